@@ -1,0 +1,111 @@
+"""Passive-steering kinematic control law of one Axel, 2D (paper Eq. 2) and 3D (Eq. 3).
+
+Per Axel, with commanded twist ``(V, omega)`` of the body (m/s, rad/s), steer target ``Psi*``
+(``Psi_hat`` in 2D, ``Psi_comp`` in 3D), measured steer ``Psi`` and slope scales ``s_l, s_r``::
+
+    v_l = s_l (V / cos(Psi*) - omega d/2) - Kp (Psi* - Psi)
+    v_r = s_r (V / cos(Psi*) + omega d/2) + Kp (Psi* - Psi)
+
+Wheel speeds come out in m/s at the contact and are divided by ``r`` for the rad/s that
+ros2_control's velocity interface takes. ``Kp`` is in (m/s)/rad. Under this package's steer
+convention (CCW positive for both Axels) a faster right wheel yaws its Axel CCW, so the feedback
+has the same sign on the rear and the front Axel.
+"""
+
+import math
+
+import numpy as np
+
+from duaxel_control.geometry import finite_float
+
+
+def nominal_steer(linear, angular, wheelbase, max_steer):
+    """Commanded steer angles ``Psi_hat`` of both Axels for a body twist (Eq. 2).
+
+    ``Psi_hat_front = atan(L / (2 R))`` with the signed turn radius ``R = V / omega`` (+ = CCW),
+    i.e. ``atan2(L omega, 2 V)`` with the sign of V carried into the numerator so that reversing
+    keeps the same axle geometry; the rear Axel takes ``-Psi_hat``. A turn on the spot (V = 0,
+    omega != 0) asks for 90 degrees, which a passively steered rover cannot reach: every angle
+    is saturated at ``max_steer`` and the saturation reported.
+
+    Args:
+        linear: V, m/s (+ forward). angular: omega, rad/s (+ CCW).
+        wheelbase: L, m. max_steer: steer joint limit, rad (0 < max_steer < pi/2).
+
+    Returns:
+        ``(steer, saturated)``: ``steer`` is ``(Psi_hat_rear, Psi_hat_front)`` (rad), ``saturated``
+        is True when the limit clipped it.
+
+    >>> steer, saturated = nominal_steer(1.0, 1.0, 2.0, 0.8)   # R = 1 m, L/2R = 1
+    >>> [round(a, 6) for a in steer], saturated
+    ([-0.785398, 0.785398], False)
+    >>> [round(a, 6) for a in nominal_steer(-1.0, 1.0, 2.0, 0.8)[0]]   # reversing: R = -1 m
+    [0.785398, -0.785398]
+    >>> nominal_steer(0.0, 0.5, 2.0, 0.8)                    # turn on the spot: saturated
+    ((-0.8, 0.8), True)
+    """
+    linear = finite_float('linear velocity', linear)
+    angular = finite_float('angular velocity', angular)
+    if not 0.0 < max_steer < math.pi / 2:
+        raise ValueError(f'max_steer must be in (0, pi/2) rad, got {max_steer!r}')
+    direction = -1.0 if linear < 0.0 else 1.0
+    front = math.atan2(wheelbase * angular * direction, 2.0 * abs(linear))
+    saturated = abs(front) > max_steer
+    front = min(max_steer, max(-max_steer, front))
+    return (-front, front), saturated
+
+
+def axel_wheel_speeds(linear, angular, steer_target, steer_measured, wheel_separation, kp,
+                      scale_left=1.0, scale_right=1.0):
+    """Left and right wheel ground speeds of one Axel, m/s (Eq. 2; Eq. 3 with the scales).
+
+    >>> axel_wheel_speeds(0.1, 0.0, 0.0, 0.0, 1.0, 0.1)           # straight: both at V
+    (0.1, 0.1)
+    >>> np.round(axel_wheel_speeds(0.1, 0.0, 0.1, 0.0, 1.0, 0.1), 6)  # steer left: right faster
+    array([0.090502, 0.110502])
+    """
+    feedforward = linear / math.cos(steer_target)
+    turn = angular * wheel_separation / 2.0
+    feedback = kp * (steer_target - steer_measured)
+    return (scale_left * (feedforward - turn) - feedback,
+            scale_right * (feedforward + turn) + feedback)
+
+
+def wheel_commands(linear, angular, steer_target, steer_measured, geometry, kp, s_comp=None):
+    """Angular speeds of all four wheels, rad/s, order ``[RL, RR, FL, FR]`` (Eqs. 2-3).
+
+    Args:
+        linear, angular: commanded body twist V (m/s), omega (rad/s).
+        steer_target: ``[rear, front]`` target steer (``Psi_hat`` or ``Psi_comp``), rad.
+        steer_measured: ``[rear, front]`` measured steer ``Psi``, rad.
+        geometry: :class:`~duaxel_control.geometry.Geometry`.
+        kp: feedback gain Kp, (m/s)/rad.
+        s_comp: per-wheel feedforward scales (Alg. 2), ones if None (the 2D law).
+
+    >>> from duaxel_control.geometry import Geometry
+    >>> wheel_commands(0.25, 0.0, [0, 0], [0, 0], Geometry(1.2, 1.0, 0.25, 0.15), 0.1)
+    array([1., 1., 1., 1.])
+    """
+    scales = (1.0, 1.0, 1.0, 1.0) if s_comp is None else s_comp
+    rear = axel_wheel_speeds(linear, angular, steer_target[0], steer_measured[0],
+                             geometry.wheel_separation, kp, scales[0], scales[1])
+    front = axel_wheel_speeds(linear, angular, steer_target[1], steer_measured[1],
+                              geometry.wheel_separation, kp, scales[2], scales[3])
+    r = geometry.wheel_radius
+    return np.array([rear[0] / r, rear[1] / r, front[0] / r, front[1] / r])
+
+
+def saturate_wheel_speeds(wheel_speeds, max_wheel_speed):
+    """Scale all four wheel speeds by one factor so none exceeds ``max_wheel_speed`` (rad/s).
+
+    One common factor keeps the ratios between wheels, hence the turn radius and the steering
+    feedback's direction; clipping wheels one by one would turn the rover.
+
+    >>> saturate_wheel_speeds(np.array([1.0, 4.0, 1.0, -2.0]), 2.0)
+    (array([ 0.5,  2. ,  0.5, -1. ]), True)
+    """
+    wheel_speeds = np.asarray(wheel_speeds, dtype=float)
+    peak = max(abs(float(w)) for w in wheel_speeds)
+    if peak <= max_wheel_speed:
+        return wheel_speeds, False
+    return wheel_speeds * (max_wheel_speed / peak), True

@@ -1,0 +1,73 @@
+"""DuAxel geometry (paper Table 1) and the input checks every core function shares."""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+
+def require_finite(name, value):
+    """Return ``value`` as a float array, or raise ``ValueError`` naming ``name`` if any is NaN/inf.
+
+    >>> require_finite('front_roll', 0.1)
+    array(0.1)
+    >>> require_finite('front_roll', float('nan'))
+    Traceback (most recent call last):
+    ...
+    ValueError: front_roll must be finite, got nan
+    """
+    array = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(array)):
+        shown = array if array.size <= 8 else f'array of shape {array.shape} with NaN/inf'
+        raise ValueError(f'{name} must be finite, got {shown}')
+    return array
+
+
+def finite_float(name, value):
+    """``float(value)``, or ``ValueError`` naming ``name`` if it is NaN/inf (scalar fast path).
+
+    >>> finite_float('kp', 0.5)
+    0.5
+    >>> finite_float('kp', float('inf'))
+    Traceback (most recent call last):
+    ...
+    ValueError: kp must be finite, got inf
+    """
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f'{name} must be finite, got {value}')
+    return value
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Rigid dimensions of DuAxel, metres (paper Table 1).
+
+    wheelbase: L, distance between the rear and front steering joints.
+    wheel_separation: d, distance between the two wheel centres of one Axel.
+    wheel_radius: r.
+    axle_drop: b, height of a steering joint above its Axel's wheel axis.
+
+    >>> Geometry(1.2, 1.0, 0.25, 0.15).contact_drop
+    0.4
+    >>> Geometry(1.2, -1.0, 0.25, 0.15)
+    Traceback (most recent call last):
+    ...
+    ValueError: wheel_separation must be a positive length in metres, got -1.0
+    """
+
+    wheelbase: float
+    wheel_separation: float
+    wheel_radius: float
+    axle_drop: float
+
+    def __post_init__(self):
+        for name in ('wheelbase', 'wheel_separation', 'wheel_radius', 'axle_drop'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+                raise ValueError(f'{name} must be a positive length in metres, got {value!r}')
+
+    @property
+    def contact_drop(self):
+        """b + r: height of a steering joint above its wheels' ground contact points, m."""
+        return self.axle_drop + self.wheel_radius

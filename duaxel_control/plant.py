@@ -1,0 +1,509 @@
+"""A headless pybullet plant of the DuAxel rover: the physics stand-in for a Gazebo diff-drive.
+
+:class:`DuAxelPlant` owns one pybullet client (``DIRECT`` unless ``gui``), so several plants can
+live in one process. It loads ``urdf/duaxel.urdf`` at a scenario's start pose, builds the ground
+and the scenario's obstacles, and steps the physics at a fixed rate. No ROS here: the node
+``sim_node.py`` wraps it.
+
+Conventions (``/work/shared/DESIGN.md``): REP-103 world frame (x forward, y left, z up), SI units,
+quaternions ``[x, y, z, w]``. Wheel commands are joint velocities in rad/s in the order
+``[rear_left, rear_right, front_left, front_right]``; positive drives the rover forward. The
+steering joints and the front roll joint are passive (motor off, small viscous damping); the
+wheels are velocity-controlled motors with a torque limit, like ros2_control's velocity interface.
+
+Friction: pybullet multiplies the two bodies' coefficients; the wheels have 1.0, so the contact
+friction is the scenario's ground friction. pybullet's default artificial link damping (0.04) is
+switched off, so the only losses are the joint damping and the contacts.
+"""
+
+from dataclasses import dataclass
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pybullet as p
+
+from duaxel_control.resources import urdf_path
+
+#: Every joint the plant reports, in URDF order.
+JOINT_NAMES = (
+    'rear_steer_joint',
+    'rear_left_wheel_joint',
+    'rear_right_wheel_joint',
+    'front_roll_joint',
+    'front_steer_joint',
+    'front_left_wheel_joint',
+    'front_right_wheel_joint',
+)
+#: The wheel joints in command order.
+WHEEL_JOINTS = (
+    'rear_left_wheel_joint',
+    'rear_right_wheel_joint',
+    'front_left_wheel_joint',
+    'front_right_wheel_joint',
+)
+#: The unactuated joints.
+PASSIVE_JOINTS = ('rear_steer_joint', 'front_roll_joint', 'front_steer_joint')
+
+GRAVITY = 9.81  # m/s^2
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Rover geometry read from the URDF (m): L, d, r, b and the wheel width."""
+
+    wheelbase: float
+    wheel_separation: float
+    wheel_radius: float
+    axle_drop: float
+    wheel_width: float
+
+
+def urdf_geometry(path=None):
+    """Read the rover geometry from the URDF's joint origins and wheel cylinders.
+
+    L = distance between the steering joints along x, d = distance between the left and right
+    wheel joints, b = the wheel joints' drop below the steering joint, r and width = the rear left
+    wheel's visual cylinder (its collision shape is a sphere of the same radius).
+
+    >>> g = urdf_geometry()
+    >>> (g.wheelbase, g.wheel_separation, g.wheel_radius, g.axle_drop)
+    (1.2, 1.0, 0.25, 0.15)
+    """
+    root = ET.parse(str(path or urdf_path())).getroot()
+    joints = {j.get('name'): j for j in root.iter('joint')}
+
+    def origin(name):
+        xyz = joints[name].find('origin').get('xyz').split()
+        return np.array([float(v) for v in xyz])
+
+    wheel = next(link for link in root.iter('link') if link.get('name') == 'rear_left_wheel')
+    cylinder = wheel.find('visual/geometry/cylinder')
+    left, right = origin('rear_left_wheel_joint'), origin('rear_right_wheel_joint')
+    return Geometry(
+        wheelbase=round(float(origin('front_roll_joint')[0] - origin('rear_steer_joint')[0]), 9),
+        wheel_separation=round(float(left[1] - right[1]), 9),
+        wheel_radius=float(cylinder.get('radius')),
+        axle_drop=round(float(-left[2]), 9),
+        wheel_width=float(cylinder.get('length')),
+    )
+
+
+@dataclass(frozen=True)
+class ImuNoise:
+    """Standard deviations of the IMU's white noise (0 = noiseless).
+
+    ``orientation`` (rad, per axis of a small rotation), ``angular_velocity`` (rad/s),
+    ``linear_acceleration`` (m/s^2).
+    """
+
+    orientation: float = 0.0
+    angular_velocity: float = 0.0
+    linear_acceleration: float = 0.0
+
+    def __post_init__(self):
+        """Reject negative or non-finite standard deviations."""
+        for name in ('orientation', 'angular_velocity', 'linear_acceleration'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f'ImuNoise.{name}: must be a finite number >= 0, got {value!r}')
+
+
+@dataclass(frozen=True)
+class ImuReading:
+    """An IMU sample at the base_link origin.
+
+    ``orientation_xyzw``: world-to-body rotation as a unit quaternion ``[x, y, z, w]``;
+    ``angular_velocity`` (rad/s) and ``linear_acceleration`` (m/s^2, specific force: +9.81 on z
+    when level and still) in the body frame.
+    """
+
+    orientation_xyzw: np.ndarray
+    angular_velocity: np.ndarray
+    linear_acceleration: np.ndarray
+
+
+@dataclass(frozen=True)
+class BasePose:
+    """Ground truth of base_link: position (m) and orientation ``[x, y, z, w]`` in the world,
+    linear (m/s) and angular (rad/s) velocity in the world frame."""
+
+    position: np.ndarray
+    orientation_xyzw: np.ndarray
+    linear_velocity: np.ndarray
+    angular_velocity: np.ndarray
+
+
+@dataclass(frozen=True)
+class WheelContact:
+    """One wheel's contact with the terrain.
+
+    ``point``: the normal-force-weighted mean contact point on the terrain (world frame, m; NaN
+    when not in contact); ``normal_force`` (N, summed); ``on_obstacle``: touching an obstacle
+    rather than the ground plane.
+    """
+
+    wheel: str
+    in_contact: bool
+    point: np.ndarray
+    normal_force: float
+    on_obstacle: bool
+
+
+def _rotation_z(yaw):
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def ramp_vertices(up_length, top_length, down_length, height, width):
+    """Vertices (8, 3) of a ramp's convex hull in its own frame (x from the up-slope's start).
+
+    >>> ramp_vertices(0.5, 1.0, 0.5, 0.1, 0.4)[:4].tolist()
+    [[0.0, -0.2, 0.0], [0.5, -0.2, 0.1], [1.5, -0.2, 0.1], [2.0, -0.2, 0.0]]
+    """
+    profile = [(0.0, 0.0), (up_length, height), (up_length + top_length, height),
+               (up_length + top_length + down_length, 0.0)]
+    return np.array([(px, sy, pz) for sy in (-width / 2, width / 2) for px, pz in profile])
+
+
+def bump_vertices(length, height, width, n=17):
+    """Vertices (2n, 3) of a bump: a circular segment (chord ``length``, rise ``height``) in x-z.
+
+    The arc through (-length/2, 0), (0, height), (length/2, 0) is sampled at ``n`` points and
+    extruded along y by ``width``, centred on the origin.
+
+    >>> v = bump_vertices(0.6, 0.1, 0.5, n=3)
+    >>> np.round(v[:3], 9).tolist()
+    [[-0.3, -0.25, 0.0], [0.0, -0.25, 0.1], [0.3, -0.25, 0.0]]
+    """
+    radius = (length ** 2 / 4 + height ** 2) / (2 * height)
+    half_angle = math.asin(min(1.0, (length / 2) / radius))
+    angles = np.linspace(-half_angle, half_angle, n)
+    xs = radius * np.sin(angles)
+    zs = np.maximum(radius * np.cos(angles) - (radius - height), 0.0)
+    return np.array([(px, sy, pz) for sy in (-width / 2, width / 2) for px, pz in zip(xs, zs)])
+
+
+class DuAxelPlant:
+    """The DuAxel rover in a pybullet world built from a :class:`~duaxel_control.scenario.Scenario`.
+
+    Bit-for-bit deterministic for the same scenario, ``seed`` and command sequence (the IMU noise
+    comes from ``numpy.random.default_rng(seed)``; it is off by default).
+    """
+
+    def __init__(self, scenario, *, physics_rate=240.0, seed=0, gui=False,
+                 wheel_torque_limit=30.0, joint_damping=0.5, imu_noise=ImuNoise(),
+                 settle_time=0.5, urdf=None):
+        """Connect a pybullet client, build the world, spawn the rover and let it settle.
+
+        ``physics_rate`` (Hz) sets the fixed time step; ``wheel_torque_limit`` (N m) is each
+        wheel motor's maximum torque; ``joint_damping`` (N m s/rad) is the viscous damping of the
+        passive steer and roll joints; ``settle_time`` (s) of zero wheel commands after spawning
+        (the clock restarts at 0 afterwards).
+        """
+        for name, value in (('physics_rate', physics_rate), ('wheel_torque_limit',
+                                                             wheel_torque_limit)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f'{name}: must be a positive number, got {value!r}')
+        if not (math.isfinite(joint_damping) and joint_damping >= 0):
+            raise ValueError(f'joint_damping: must be a number >= 0, got {joint_damping!r}')
+        self.scenario = scenario
+        self.physics_rate = float(physics_rate)
+        self.dt = 1.0 / self.physics_rate
+        self.wheel_torque_limit = float(wheel_torque_limit)
+        self.joint_damping = float(joint_damping)
+        self.imu_noise = imu_noise
+        self.geometry = urdf_geometry(urdf)
+        self._rng = np.random.default_rng(seed)
+        self._steps = 0
+        self._commands = np.zeros(4)
+
+        self._cid = p.connect(p.GUI if gui else p.DIRECT)
+        if self._cid < 0:
+            raise RuntimeError('pybullet: could not connect a physics client')
+        cid = self._cid
+        p.resetSimulation(physicsClientId=cid)
+        p.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=cid)
+        p.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSubSteps=0,
+                                    deterministicOverlappingPairs=1, physicsClientId=cid)
+        self._build_terrain()
+        self._spawn_robot(urdf)
+        self._prev_velocity = np.zeros(3)
+        self._acceleration_world = np.zeros(3)
+        self.step(int(round(settle_time * self.physics_rate)))
+        self._steps = 0
+
+    # ------------------------------------------------------------------------------------------
+    # world building
+
+    def _build_terrain(self):
+        cid = self._cid
+        ground = self.scenario.ground
+        plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
+        self.ground_id = p.createMultiBody(0, plane, physicsClientId=cid)
+        self.obstacle_ids = []
+        d = self.geometry.wheel_separation
+        for obstacle in self.scenario.obstacles:
+            kind = type(obstacle).__name__
+            y = obstacle.lateral_position(d)
+            orientation = p.getQuaternionFromEuler((0.0, 0.0, obstacle.yaw))
+            if kind == 'Box':
+                shape = p.createCollisionShape(
+                    p.GEOM_BOX, halfExtents=[obstacle.length / 2, obstacle.width / 2,
+                                             obstacle.height / 2], physicsClientId=cid)
+                position = (obstacle.x, y, obstacle.height / 2)
+                visual = p.createVisualShape(
+                    p.GEOM_BOX, halfExtents=[obstacle.length / 2, obstacle.width / 2,
+                                             obstacle.height / 2],
+                    rgbaColor=[0.5, 0.4, 0.3, 1.0], physicsClientId=cid)
+            else:
+                if kind == 'Ramp':
+                    vertices = ramp_vertices(obstacle.up_length, obstacle.top_length,
+                                             obstacle.down_length, obstacle.height, obstacle.width)
+                else:
+                    vertices = bump_vertices(obstacle.length, obstacle.height, obstacle.width)
+                shape = p.createCollisionShape(p.GEOM_MESH, vertices=vertices.tolist(),
+                                               physicsClientId=cid)
+                visual = p.createVisualShape(p.GEOM_MESH, vertices=vertices.tolist(),
+                                             rgbaColor=[0.5, 0.4, 0.3, 1.0], physicsClientId=cid)
+                position = (obstacle.x, y, 0.0)
+            body = p.createMultiBody(0, shape, visual, basePosition=position,
+                                     baseOrientation=orientation, physicsClientId=cid)
+            self.obstacle_ids.append(body)
+        for body in [self.ground_id] + self.obstacle_ids:
+            p.changeDynamics(body, -1, lateralFriction=ground.friction,
+                             restitution=ground.restitution, physicsClientId=cid)
+
+    def _spawn_robot(self, urdf):
+        cid = self._cid
+        g = self.geometry
+        start = self.scenario.start
+        # base_link sits b + r above the wheel contacts; a millimetre of air avoids a start
+        # in penetration.
+        self.robot_id = p.loadURDF(
+            str(urdf or urdf_path()), basePosition=(start.x, start.y,
+                                                    g.axle_drop + g.wheel_radius + 1e-3),
+            baseOrientation=p.getQuaternionFromEuler((0.0, 0.0, start.yaw)),
+            useFixedBase=False, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
+        index = {}
+        for j in range(p.getNumJoints(self.robot_id, physicsClientId=cid)):
+            info = p.getJointInfo(self.robot_id, j, physicsClientId=cid)
+            index[info[1].decode()] = j
+        missing = [n for n in JOINT_NAMES if n not in index]
+        if missing:
+            raise RuntimeError(f'URDF lacks joint(s): {", ".join(missing)}')
+        self._joint_index = index
+        self._joints = [index[n] for n in JOINT_NAMES]
+        self._wheels = [index[n] for n in WHEEL_JOINTS]
+        self._passive = [index[n] for n in PASSIVE_JOINTS]
+        for link in [-1] + list(range(p.getNumJoints(self.robot_id, physicsClientId=cid))):
+            p.changeDynamics(self.robot_id, link, linearDamping=0.0, angularDamping=0.0,
+                             physicsClientId=cid)
+        for j in self._wheels:
+            p.changeDynamics(self.robot_id, j, lateralFriction=1.0, spinningFriction=0.0,
+                             rollingFriction=0.0, jointDamping=0.0, physicsClientId=cid)
+        for j in self._passive:
+            # The default motor would hold the joint at its velocity target: switch it off.
+            p.setJointMotorControl2(self.robot_id, j, p.VELOCITY_CONTROL, targetVelocity=0.0,
+                                    force=0.0, physicsClientId=cid)
+            p.changeDynamics(self.robot_id, j, jointDamping=self.joint_damping,
+                             physicsClientId=cid)
+        self._apply_wheel_commands()
+
+    # ------------------------------------------------------------------------------------------
+    # commands and stepping
+
+    @property
+    def joint_names(self):
+        """The seven joint names, in the order :meth:`joint_state` reports them."""
+        return list(JOINT_NAMES)
+
+    @property
+    def wheel_names(self):
+        """The four wheel joint names, in command order."""
+        return list(WHEEL_JOINTS)
+
+    @property
+    def time(self):
+        """Simulated time since the end of settling (s): steps / physics_rate."""
+        return self._steps * self.dt
+
+    @property
+    def steps(self):
+        """Physics steps taken since the end of settling."""
+        return self._steps
+
+    @property
+    def wheel_commands(self):
+        """The wheel velocity targets in force (rad/s, command order), a copy."""
+        return self._commands.copy()
+
+    def set_wheel_commands(self, speeds):
+        """Set the four wheel velocity targets (rad/s, ``[rear_left, rear_right, front_left,
+        front_right]``); they hold until the next call.
+
+        Raises ``ValueError`` on a wrong length or a non-finite value (the targets are unchanged).
+        """
+        try:
+            values = np.asarray(speeds, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f'wheel commands: expected 4 numbers (rad/s, [rear_left, '
+                             f'rear_right, front_left, front_right]), got {speeds!r}') from None
+        if values.shape != (4,):
+            raise ValueError(f'wheel commands: expected 4 values (rad/s, [rear_left, rear_right, '
+                             f'front_left, front_right]), got {values.size}')
+        if not np.all(np.isfinite(values)):
+            raise ValueError(f'wheel commands: every value must be finite, got {values.tolist()}')
+        self._commands = values.copy()
+        self._apply_wheel_commands()
+
+    def _apply_wheel_commands(self):
+        n = len(self._wheels)
+        p.setJointMotorControlArray(self.robot_id, self._wheels, p.VELOCITY_CONTROL,
+                                    targetVelocities=self._commands.tolist(),
+                                    forces=[self.wheel_torque_limit] * n,
+                                    physicsClientId=self._cid)
+
+    def step(self, n=1):
+        """Advance the physics by ``n`` fixed steps of ``1 / physics_rate`` s."""
+        cid = self._cid
+        for _ in range(int(n)):
+            p.stepSimulation(physicsClientId=cid)
+            velocity = np.array(p.getBaseVelocity(self.robot_id, physicsClientId=cid)[0])
+            self._acceleration_world = (velocity - self._prev_velocity) * self.physics_rate
+            self._prev_velocity = velocity
+            self._steps += 1
+
+    # ------------------------------------------------------------------------------------------
+    # state and sensors
+
+    def joint_state(self):
+        """Return ``(names, positions, velocities)`` of all seven joints (rad, rad/s)."""
+        states = p.getJointStates(self.robot_id, self._joints, physicsClientId=self._cid)
+        positions = np.array([s[0] for s in states])
+        velocities = np.array([s[1] for s in states])
+        return list(JOINT_NAMES), positions, velocities
+
+    def joint_positions(self):
+        """Return ``{joint name: position}`` (rad) for all seven joints."""
+        names, positions, _ = self.joint_state()
+        return dict(zip(names, positions.tolist()))
+
+    def base_pose(self):
+        """Return the ground-truth :class:`BasePose` of base_link (world frame)."""
+        cid = self._cid
+        position, orientation = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=cid)
+        linear, angular = p.getBaseVelocity(self.robot_id, physicsClientId=cid)
+        return BasePose(np.array(position), np.array(orientation), np.array(linear),
+                        np.array(angular))
+
+    def imu(self):
+        """Return an :class:`ImuReading` at the base_link origin, with noise if configured.
+
+        The linear acceleration is the finite difference of the base velocity over the last
+        physics step, minus gravity, rotated into the body frame: ``R^T (a - g)``.
+        """
+        pose = self.base_pose()
+        rotation = quaternion_matrix(pose.orientation_xyzw)
+        angular = rotation.T @ pose.angular_velocity
+        specific_force = rotation.T @ (self._acceleration_world - np.array([0.0, 0.0, -GRAVITY]))
+        orientation = pose.orientation_xyzw
+        noise = self.imu_noise
+        if noise.orientation > 0:
+            orientation = _perturb_quaternion(orientation,
+                                              self._rng.normal(0.0, noise.orientation, 3))
+        if noise.angular_velocity > 0:
+            angular = angular + self._rng.normal(0.0, noise.angular_velocity, 3)
+        if noise.linear_acceleration > 0:
+            specific_force = specific_force + self._rng.normal(0.0, noise.linear_acceleration, 3)
+        return ImuReading(orientation, angular, specific_force)
+
+    def roll_pitch_yaw(self):
+        """Return the body's ZYX Euler angles ``(roll, pitch, yaw)`` (rad), ground truth."""
+        _, orientation = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self._cid)
+        return np.array(p.getEulerFromQuaternion(orientation))
+
+    def wheel_contacts(self):
+        """Return one :class:`WheelContact` per wheel, in command order."""
+        cid = self._cid
+        result = []
+        terrain = set([self.ground_id] + self.obstacle_ids)
+        for name, j in zip(WHEEL_JOINTS, self._wheels):
+            points = [c for c in p.getContactPoints(bodyA=self.robot_id, linkIndexA=j,
+                                                    physicsClientId=cid) if c[2] in terrain]
+            forces = np.array([c[9] for c in points])
+            total = float(forces.sum()) if points else 0.0
+            if total > 1e-9:
+                positions = np.array([c[6] for c in points])
+                point = (forces[:, None] * positions).sum(axis=0) / total
+                strongest = points[int(np.argmax(forces))]
+                on_obstacle = strongest[2] != self.ground_id
+            else:
+                point, on_obstacle = np.full(3, np.nan), False
+            result.append(WheelContact(name, total > 1e-9, point, total, bool(on_obstacle)))
+        return result
+
+    def link_position(self, link_name):
+        """Return the world position (m) of a link's URDF frame, e.g. ``'front_axel'``."""
+        for j in range(p.getNumJoints(self.robot_id, physicsClientId=self._cid)):
+            info = p.getJointInfo(self.robot_id, j, physicsClientId=self._cid)
+            if info[12].decode() == link_name:
+                state = p.getLinkState(self.robot_id, j, computeForwardKinematics=True,
+                                       physicsClientId=self._cid)
+                return np.array(state[4])
+        raise KeyError(f'no link named {link_name!r}')
+
+    def close(self):
+        """Disconnect the pybullet client (idempotent)."""
+        if self._cid is not None and self._cid >= 0:
+            try:
+                p.disconnect(physicsClientId=self._cid)
+            except p.error:  # already disconnected
+                pass
+        self._cid = None
+
+    def __enter__(self):
+        """Use the plant as a context manager that closes it."""
+        return self
+
+    def __exit__(self, *exc):
+        """Close the plant."""
+        self.close()
+
+
+def quaternion_matrix(q_xyzw):
+    """Rotation matrix (3, 3) of a unit quaternion ``[x, y, z, w]`` (body to world).
+
+    >>> np.round(quaternion_matrix([0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4)]), 9)
+    array([[ 0., -1.,  0.],
+           [ 1.,  0.,  0.],
+           [ 0.,  0.,  1.]])
+    """
+    x, y, z, w = q_xyzw
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def _perturb_quaternion(q_xyzw, rotation_vector):
+    """Compose a unit quaternion with a small rotation ``exp(rotation_vector)`` in the body frame.
+
+    >>> _perturb_quaternion(np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(3)).tolist()
+    [0.0, 0.0, 0.0, 1.0]
+    """
+    angle = float(np.linalg.norm(rotation_vector))
+    if angle < 1e-15:
+        return np.asarray(q_xyzw, dtype=float).copy()
+    axis = rotation_vector / angle
+    dq = np.concatenate([axis * math.sin(angle / 2), [math.cos(angle / 2)]])
+    x1, y1, z1, w1 = q_xyzw
+    x2, y2, z2, w2 = dq
+    q = np.array([
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+    ])
+    return q / np.linalg.norm(q)

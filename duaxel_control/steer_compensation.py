@@ -1,0 +1,262 @@
+"""Compensated steer angles Psi_comp by Newton's method (paper Alg. 1, Eqs. 9-10).
+
+Constraint (paper Fig. 5): with the compensated steer, the rear-to-front contact vectors of the
+left and right side are aligned with DuAxel's heading, and each Axel's ground-projected heading
+equals the flat-terrain command ``Psi_hat``. With the contact points ``P`` in {W} (body roll and
+pitch, measured front roll, candidate steer; yaw is irrelevant and taken as zero):
+
+- Eq. 9, heading offset ``psi - alpha`` (the paper's text is garbled; this is the project's
+  reading): ``delta = (dh_l a_r + dh_r a_l) / (dh_l + dh_r)`` where
+  ``a_side = atan2(y_front - y_rear, x_front - x_rear)`` of that side's rear-to-front vector and
+  ``dh_side = |z_front - z_rear|``: the flatter side weighs more. Both weights get ``eps`` added
+  (``flat_tolerance``, m), so on flat ground the offset is the plain mean and stays smooth.
+- Rotating all points by ``-delta`` makes the heading the x axis. Rotation about z turns every
+  ground-projected direction by the same angle, so Eq. 10's Axel heading after the rotation is
+  ``alpha_axel = beta_axel - delta`` with ``beta_axel = atan2(x_right - x_left, y_left - y_right)``
+  of the unrotated points.
+- Error ``e = Psi_hat - alpha_axel`` (2-vector, [rear, front]); Newton step
+  ``Psi_comp <- Psi_comp - J^-1 e`` with the analytic Jacobian ``J = de/dPsi_comp``::
+
+      J = diag(-dbeta_r/dPsi_r, -dbeta_f/dPsi_f) + [ddelta/dPsi_r, ddelta/dPsi_f] (each row)
+
+  built from ``dP/dPsi`` in closed form (see ``kinematics.contact_point_steer_derivatives``).
+
+The formulas are written once in ``_error_and_jacobian`` on plain arithmetic, so the same code
+runs on Python floats (one state, the controller's hot path) and on numpy arrays (a batch).
+"""
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from duaxel_control.geometry import finite_float, require_finite
+from duaxel_control.kinematics import rotate_rows, tilt_rows
+
+#: Default weight regulariser of Eq. 9, m: below this height difference a side counts as flat.
+FLAT_TOLERANCE = 1e-4
+_SINGULAR_DETERMINANT = 1e-12
+
+
+class SteerCompensation(NamedTuple):
+    """Outcome of Alg. 1 (arrays of shape ``(..., 2)`` / ``(...)`` for a batch)."""
+
+    steer: np.ndarray          #: [Psi_comp_rear, Psi_comp_front], rad (the fallback if failed)
+    iterations: int            #: Newton updates performed
+    converged: bool            #: |e| < tolerance reached with a regular Jacobian
+    heading_offset: float      #: psi - alpha of Eq. 9 at the returned steer, rad
+    residual: float            #: max |e| at the returned steer, rad
+
+
+def _math_sign(value):
+    return math.copysign(1.0, value) if value else 0.0
+
+
+_MATH_OPS = (math.atan2, math.cos, math.sin, _math_sign, abs)
+_NUMPY_OPS = (np.arctan2, np.cos, np.sin, np.sign, np.abs)
+
+
+def _angle_rate(x, y, dx, dy):
+    """Derivative of atan2(y, x) for a change (dx, dy) of the vector (x, y)."""
+    return (x * dy - y * dx) / (x * x + y * y)
+
+
+def _error_and_jacobian(geometry, tilt, front_roll, steer, nominal, flat_tolerance, ops):
+    """Eq. 9-10 error e (rear, front), Jacobian de/dsteer and heading offset, on floats/arrays."""
+    atan2, cos, sin, sign, fabs = ops
+    half, h, base = geometry.wheel_separation / 2, geometry.contact_drop, geometry.wheelbase
+    cf, sf = cos(front_roll), sin(front_roll)
+    cr, sr = cos(steer[0]), sin(steer[0])
+    cs, ss = cos(steer[1]), sin(steer[1])
+    # Body-frame differences of the closed-form contact points (kinematics.contact_points).
+    left = (base - half * ss + half * sr, half * cs * cf + h * sf - half * cr,
+            half * cs * sf - h * cf + h)
+    right = (base + half * ss - half * sr, -half * cs * cf + h * sf + half * cr,
+             -half * cs * sf - h * cf + h)
+    axle_rear = (2 * half * sr, -2 * half * cr, 0.0 * cr)
+    axle_front = (2 * half * ss, -2 * half * cs * cf, -2 * half * cs * sf)
+    # dP_RL/dPsi_r and dP_FL/dPsi_f; the right wheels move opposite to the left ones.
+    d_rear = rotate_rows(tilt, (-half * cr, -half * sr, 0.0 * cr))
+    d_front = rotate_rows(tilt, (-half * cs, -half * ss * cf, -half * ss * sf))
+    left, right = rotate_rows(tilt, left), rotate_rows(tilt, right)
+    axle_rear, axle_front = rotate_rows(tilt, axle_rear), rotate_rows(tilt, axle_front)
+
+    # Eq. 9: side angles, height differences and their steer derivatives (rear, front).
+    a_left, a_right = atan2(left[1], left[0]), atan2(right[1], right[0])
+    da_left = (_angle_rate(left[0], left[1], -d_rear[0], -d_rear[1]),
+               _angle_rate(left[0], left[1], d_front[0], d_front[1]))
+    da_right = (_angle_rate(right[0], right[1], d_rear[0], d_rear[1]),
+                _angle_rate(right[0], right[1], -d_front[0], -d_front[1]))
+    sign_left, sign_right = sign(left[2]), sign(right[2])
+    ddh_left = (-sign_left * d_rear[2], sign_left * d_front[2])
+    ddh_right = (sign_right * d_rear[2], -sign_right * d_front[2])
+    weight_left = fabs(right[2]) + flat_tolerance   # the left angle weighs by the right's dh
+    weight_right = fabs(left[2]) + flat_tolerance
+    total = weight_left + weight_right
+    offset = (weight_left * a_left + weight_right * a_right) / total
+    left_gap, right_gap = a_left - offset, a_right - offset
+    d_offset = ((ddh_right[0] * left_gap + ddh_left[0] * right_gap
+                 + weight_left * da_left[0] + weight_right * da_right[0]) / total,
+                (ddh_right[1] * left_gap + ddh_left[1] * right_gap
+                 + weight_left * da_left[1] + weight_right * da_right[1]) / total)
+
+    # Eq. 10 before the rotation, and its derivative: beta = atan2(Bx, -By) of B = P_right - P_left.
+    beta_rear = atan2(axle_rear[0], -axle_rear[1])
+    beta_front = atan2(axle_front[0], -axle_front[1])
+    dbeta_rear = _angle_rate(-axle_rear[1], axle_rear[0], 2 * d_rear[1], -2 * d_rear[0])
+    dbeta_front = _angle_rate(-axle_front[1], axle_front[0], 2 * d_front[1], -2 * d_front[0])
+
+    error = (nominal[0] - beta_rear + offset, nominal[1] - beta_front + offset)
+    jacobian = ((d_offset[0] - dbeta_rear, d_offset[1]),
+                (d_offset[0], d_offset[1] - dbeta_front))
+    return error, jacobian, offset
+
+
+def steer_error_and_jacobian(geometry, roll, pitch, front_roll, steer, steer_nominal,
+                             flat_tolerance=FLAT_TOLERANCE):
+    """Alg. 1 line 7 error ``Psi_hat - alpha_axel``, its analytic Jacobian and ``psi - alpha``.
+
+    Args:
+        geometry: :class:`~duaxel_control.geometry.Geometry`.
+        roll, pitch: body roll phi and pitch theta (rad), shape ``(...)``.
+        front_roll: Phi_f (rad), shape ``(...)``.
+        steer: candidate ``[Psi_comp_rear, Psi_comp_front]`` (rad), shape ``(..., 2)``.
+        steer_nominal: ``[Psi_hat_rear, Psi_hat_front]`` (rad), shape ``(..., 2)``.
+
+    Returns:
+        ``(error (..., 2), jacobian (..., 2, 2), heading_offset (...))``.
+
+    On flat ground the nominal steer is already the solution:
+
+    >>> from duaxel_control.geometry import Geometry
+    >>> e, J, offset = steer_error_and_jacobian(Geometry(1.2, 1.0, 0.25, 0.15), 0, 0, 0,
+    ...                                         [-0.2, 0.2], [-0.2, 0.2])
+    >>> bool(np.abs(e).max() < 1e-15), bool(abs(offset) < 1e-15)
+    (True, True)
+    """
+    steer = np.asarray(steer, dtype=float)
+    nominal = np.asarray(steer_nominal, dtype=float)
+    tilt = tilt_rows(np.asarray(roll, float), np.asarray(pitch, float), np.cos, np.sin)
+    error, jacobian, offset = _error_and_jacobian(
+        geometry, tilt, np.asarray(front_roll, float), (steer[..., 0], steer[..., 1]),
+        (nominal[..., 0], nominal[..., 1]), flat_tolerance, _NUMPY_OPS)
+    error = np.stack(np.broadcast_arrays(*error), -1)
+    jacobian = np.stack([np.stack(np.broadcast_arrays(*row), -1) for row in jacobian], -2)
+    return error, jacobian, np.asarray(offset)
+
+
+def _newton_step(error, jacobian):
+    """Determinant of J and the Newton step ``J^-1 e`` by Cramer's rule."""
+    (j00, j01), (j10, j11) = jacobian
+    det = j00 * j11 - j01 * j10
+    step0 = (j11 * error[0] - j01 * error[1]) / det
+    step1 = (-j10 * error[0] + j00 * error[1]) / det
+    return det, step0, step1
+
+
+def compensated_steer(geometry, roll, pitch, front_roll, steer_nominal, *, tolerance=1e-10,
+                      max_iterations=10, max_step=0.5, flat_tolerance=FLAT_TOLERANCE,
+                      initial=None, fallback=None):
+    """Alg. 1 for one state: ``Psi_comp`` with Newton's method and the analytic Jacobian.
+
+    Starts from ``Psi_hat`` (Alg. 1 line 1), or from ``initial`` when given (a controller
+    warm-starts from its previous solution, which saves iterations at the same answer), and stops when ``max |e| < tolerance`` (rad). Each
+    step is shortened to ``max_step`` rad in its largest component. If the error does not reach
+    the tolerance in ``max_iterations`` updates, or the Jacobian is singular, the result is not
+    converged and ``steer`` is ``fallback`` (the caller's last good solution; ``Psi_hat`` if
+    None), so a bad state never yields a wild steer target.
+
+    Args:
+        geometry: :class:`~duaxel_control.geometry.Geometry`.
+        roll, pitch: body roll phi and pitch theta from the IMU, rad.
+        front_roll: Phi_f from the front roll joint, rad.
+        steer_nominal: ``[Psi_hat_rear, Psi_hat_front]``, rad.
+
+    Returns:
+        :class:`SteerCompensation`.
+
+    On flat ground no update is needed:
+
+    >>> from duaxel_control.geometry import Geometry
+    >>> g = Geometry(1.2, 1.0, 0.25, 0.15)
+    >>> compensated_steer(g, 0.0, 0.0, 0.0, [-0.1, 0.1]).iterations
+    0
+
+    With the front Axel rolled right-side-up, both Axels steer to the right of the body:
+
+    >>> result = compensated_steer(g, 0.0, 0.0, -0.1, [0.0, 0.0])
+    >>> result.converged, bool(np.all(result.steer < 0)), result.iterations <= 5
+    (True, True, True)
+    """
+    nominal = (finite_float('steer_nominal[0]', steer_nominal[0]),
+               finite_float('steer_nominal[1]', steer_nominal[1]))
+    tilt = tilt_rows(finite_float('roll', roll), finite_float('pitch', pitch),
+                      math.cos, math.sin)
+    front_roll = finite_float('front_roll', front_roll)
+    steer = list(nominal) if initial is None else [finite_float('initial', v) for v in initial]
+    iterations, converged = 0, False
+    while True:
+        error, jacobian, offset = _error_and_jacobian(
+            geometry, tilt, front_roll, steer, nominal, flat_tolerance, _MATH_OPS)
+        residual = max(abs(error[0]), abs(error[1]))
+        if residual < tolerance:
+            converged = True
+            break
+        if iterations >= max_iterations:
+            break
+        det, step0, step1 = _newton_step(error, jacobian)
+        if not abs(det) > _SINGULAR_DETERMINANT:
+            break
+        largest = max(abs(step0), abs(step1))
+        if largest > max_step:
+            step0, step1 = step0 * max_step / largest, step1 * max_step / largest
+        steer[0] -= step0
+        steer[1] -= step1
+        iterations += 1
+    if not converged:
+        steer = list(nominal if fallback is None else fallback)
+    return SteerCompensation(np.array(steer), iterations, converged, offset, residual)
+
+
+def compensated_steer_batch(geometry, roll, pitch, front_roll, steer_nominal, *,
+                            tolerance=1e-10, max_iterations=10, max_step=0.5,
+                            flat_tolerance=FLAT_TOLERANCE):
+    """Alg. 1 for a batch of N states, vectorised; same semantics as :func:`compensated_steer`.
+
+    Args have shapes ``(N,)`` (roll, pitch, front_roll) and ``(N, 2)`` (steer_nominal). A state
+    stops updating once converged; a failed state falls back to its ``Psi_hat``. Returns a
+    :class:`SteerCompensation` of arrays: steer ``(N, 2)``, the rest ``(N,)``.
+    """
+    roll, pitch, front_roll = (require_finite(n, v) for n, v in
+                               (('roll', roll), ('pitch', pitch), ('front_roll', front_roll)))
+    nominal = require_finite('steer_nominal', steer_nominal)
+    tilt = tilt_rows(roll, pitch, np.cos, np.sin)
+    steer = [nominal[..., 0].copy(), nominal[..., 1].copy()]
+    shape = np.broadcast_shapes(roll.shape, pitch.shape, front_roll.shape, nominal.shape[:-1])
+    iterations = np.zeros(shape, dtype=int)
+    active = np.ones(shape, dtype=bool)
+    failed = np.zeros(shape, dtype=bool)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        for _ in range(max_iterations + 1):
+            error, jacobian, offset = _error_and_jacobian(
+                geometry, tilt, front_roll, steer, (nominal[..., 0], nominal[..., 1]),
+                flat_tolerance, _NUMPY_OPS)
+            residual = np.maximum(np.abs(error[0]), np.abs(error[1]))
+            active &= ~(residual < tolerance)
+            updating = active & (iterations < max_iterations)
+            if not updating.any():
+                break
+            det, step0, step1 = _newton_step(error, jacobian)
+            singular = updating & ~(np.abs(det) > _SINGULAR_DETERMINANT)
+            failed |= singular
+            active &= ~singular
+            updating &= ~singular
+            largest = np.maximum(np.abs(step0), np.abs(step1))
+            shrink = np.where(largest > max_step, max_step / largest, 1.0)
+            steer[0] = np.where(updating, steer[0] - step0 * shrink, steer[0])
+            steer[1] = np.where(updating, steer[1] - step1 * shrink, steer[1])
+            iterations = iterations + updating
+    converged = (residual < tolerance) & ~failed
+    steer = np.stack([np.where(converged, steer[0], nominal[..., 0]),
+                      np.where(converged, steer[1], nominal[..., 1])], -1)
+    return SteerCompensation(steer, iterations, converged, np.asarray(offset), residual)
