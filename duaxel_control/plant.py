@@ -16,9 +16,9 @@ friction is the scenario's ground friction. pybullet's default artificial link d
 switched off, so the only losses are the joint damping and the contacts.
 """
 
-from dataclasses import dataclass
 import math
 import xml.etree.ElementTree as ET
+from dataclasses import dataclass
 
 import numpy as np
 import pybullet as p
@@ -184,6 +184,22 @@ def bump_vertices(length, height, width, n=17):
     return np.array([(px, sy, pz) for sy in (-width / 2, width / 2) for px, pz in zip(xs, zs)])
 
 
+def prism_indices(n):
+    """Triangle indices of an extruded convex polygon: vertices ``0..n-1`` one face, ``n..2n-1``
+    the other (as :func:`ramp_vertices` and :func:`bump_vertices` lay them out).
+
+    >>> len(prism_indices(4)) // 3  # 2 caps of 2 triangles, 4 sides of 2
+    12
+    """
+    indices = []
+    for i in range(1, n - 1):
+        indices += [0, i + 1, i, n, n + i, n + i + 1]
+    for i in range(n):
+        k = (i + 1) % n
+        indices += [i, k, n + k, i, n + k, n + i]
+    return indices
+
+
 class DuAxelPlant:
     """The DuAxel rover in a pybullet world built from a :class:`~duaxel_control.scenario.Scenario`.
 
@@ -208,6 +224,7 @@ class DuAxelPlant:
         if not (math.isfinite(joint_damping) and joint_damping >= 0):
             raise ValueError(f'joint_damping: must be a number >= 0, got {joint_damping!r}')
         self.scenario = scenario
+        self.gui = bool(gui)
         self.physics_rate = float(physics_rate)
         self.dt = 1.0 / self.physics_rate
         self.wheel_torque_limit = float(wheel_torque_limit)
@@ -230,7 +247,7 @@ class DuAxelPlant:
         self._spawn_robot(urdf)
         self._prev_velocity = np.zeros(3)
         self._acceleration_world = np.zeros(3)
-        self.step(int(round(settle_time * self.physics_rate)))
+        self.step(round(settle_time * self.physics_rate))
         self._steps = 0
 
     # ------------------------------------------------------------------------------------------
@@ -252,20 +269,27 @@ class DuAxelPlant:
                     p.GEOM_BOX, halfExtents=[obstacle.length / 2, obstacle.width / 2,
                                              obstacle.height / 2], physicsClientId=cid)
                 position = (obstacle.x, y, obstacle.height / 2)
-                visual = p.createVisualShape(
-                    p.GEOM_BOX, halfExtents=[obstacle.length / 2, obstacle.width / 2,
-                                             obstacle.height / 2],
-                    rgbaColor=[0.5, 0.4, 0.3, 1.0], physicsClientId=cid)
+                visual = -1
+                if self.gui:
+                    visual = p.createVisualShape(
+                        p.GEOM_BOX, halfExtents=[obstacle.length / 2, obstacle.width / 2,
+                                                 obstacle.height / 2],
+                        rgbaColor=[0.5, 0.4, 0.3, 1.0], physicsClientId=cid)
             else:
                 if kind == 'Ramp':
                     vertices = ramp_vertices(obstacle.up_length, obstacle.top_length,
                                              obstacle.down_length, obstacle.height, obstacle.width)
                 else:
                     vertices = bump_vertices(obstacle.length, obstacle.height, obstacle.width)
+                # No indices: pybullet takes the vertices' convex hull as the collision shape.
                 shape = p.createCollisionShape(p.GEOM_MESH, vertices=vertices.tolist(),
                                                physicsClientId=cid)
-                visual = p.createVisualShape(p.GEOM_MESH, vertices=vertices.tolist(),
-                                             rgbaColor=[0.5, 0.4, 0.3, 1.0], physicsClientId=cid)
+                visual = -1
+                if self.gui:
+                    visual = p.createVisualShape(
+                        p.GEOM_MESH, vertices=vertices.tolist(),
+                        indices=prism_indices(len(vertices) // 2),
+                        rgbaColor=[0.5, 0.4, 0.3, 1.0], physicsClientId=cid)
                 position = (obstacle.x, y, 0.0)
             body = p.createMultiBody(0, shape, visual, basePosition=position,
                                      baseOrientation=orientation, physicsClientId=cid)

@@ -27,8 +27,7 @@ def share_path(*parts):
         return candidate
     looked.append(str(candidate))
     try:
-        from ament_index_python.packages import get_package_share_directory
-        from ament_index_python.packages import PackageNotFoundError
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
     except ImportError:  # pragma: no cover - ament_index_python ships with rclpy
         get_package_share_directory = None
     if get_package_share_directory is not None:

@@ -11,10 +11,9 @@ wheel track, y = -d/2 / +d/2; the wheel separation d comes from the URDF, so the
 is resolved by :meth:`Obstacle.lateral_position` when the plant builds the world.
 """
 
-from dataclasses import dataclass, field
 import math
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional, Union
 
 import yaml
 
@@ -50,7 +49,7 @@ class PathSpec:
 
     type: str = 'straight'
     heading: float = 0.0
-    radius: Optional[float] = None
+    radius: float | None = None
 
 
 @dataclass(frozen=True)
@@ -66,8 +65,8 @@ class Drive:
 class Obstacle:
     """Common part of the obstacles: lateral placement by explicit ``y`` or by wheel ``side``."""
 
-    y: Optional[float] = None
-    side: Optional[str] = None
+    y: float | None = None
+    side: str | None = None
 
     def lateral_position(self, wheel_separation):
         """Return the obstacle's y (m): the explicit ``y``, or -d/2 (right) / +d/2 (left).
@@ -130,7 +129,7 @@ class Bump(Obstacle):
     yaw: float = 0.0
 
 
-ObstacleSpec = Union[Ramp, Box, Bump]
+ObstacleSpec = Ramp | Box | Bump
 
 
 @dataclass(frozen=True)
@@ -145,7 +144,7 @@ class Scenario:
     drive: Drive = field(default_factory=Drive)
     controller: dict = field(default_factory=dict)
     obstacles: tuple = ()
-    source: Optional[str] = None
+    source: str | None = None
 
 
 # ----------------------------------------------------------------------------------------------

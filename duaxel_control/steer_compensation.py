@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 
 from duaxel_control.geometry import finite_float, require_finite
-from duaxel_control.kinematics import rotate_rows, tilt_rows
+from duaxel_control.kinematics import contact_points_dh, rot_z, rotate_rows, tilt_rows
 
 #: Default weight regulariser of Eq. 9, m: below this height difference a side counts as flat.
 FLAT_TOLERANCE = 1e-4
@@ -110,6 +110,56 @@ def _error_and_jacobian(geometry, tilt, front_roll, steer, nominal, flat_toleran
     jacobian = ((d_offset[0] - dbeta_rear, d_offset[1]),
                 (d_offset[0], d_offset[1] - dbeta_front))
     return error, jacobian, offset
+
+
+def heading_offset(points, flat_tolerance=FLAT_TOLERANCE):
+    """Eq. 9 from contact points: ``psi - alpha``, the flatter side weighing more, rad.
+
+    Args:
+        points: ``(..., 4, 3)`` contact points in {W}, order ``[RL, RR, FL, FR]``.
+
+    >>> p = np.array([[-1, 1, 0], [-1, -1, 0], [1, 1, 0.2], [1, -1, 0.0]], float)
+    >>> round(float(heading_offset(p, 0.0)), 12)   # the right side is flat: its angle wins
+    0.0
+    """
+    points = np.asarray(points, dtype=float)
+    left = points[..., 2, :] - points[..., 0, :]
+    right = points[..., 3, :] - points[..., 1, :]
+    a_left = np.arctan2(left[..., 1], left[..., 0])
+    a_right = np.arctan2(right[..., 1], right[..., 0])
+    weight_left = np.abs(right[..., 2]) + flat_tolerance
+    weight_right = np.abs(left[..., 2]) + flat_tolerance
+    return (weight_left * a_left + weight_right * a_right) / (weight_left + weight_right)
+
+
+def axel_headings(points):
+    """Eq. 10: ``alpha_axel = atan2(x_right - x_left, y_left - y_right)`` per Axel, ``(..., 2)``.
+
+    >>> p = np.array([[0, 1, 0], [0, -1, 0], [-0.1, 1, 0], [0.1, -1, 0]], float)
+    >>> axel_headings(p).round(6)
+    array([0.      , 0.099669])
+    """
+    points = np.asarray(points, dtype=float)
+    rear = np.arctan2(points[..., 1, 0] - points[..., 0, 0], points[..., 0, 1] - points[..., 1, 1])
+    front = np.arctan2(points[..., 3, 0] - points[..., 2, 0],
+                       points[..., 2, 1] - points[..., 3, 1])
+    return np.stack([rear, front], -1)
+
+
+def steer_error_literal(geometry, roll, pitch, front_roll, steer, steer_nominal,
+                        flat_tolerance=FLAT_TOLERANCE):
+    """Alg. 1 lines 4-7 written out literally, for checking: returns ``(error, heading_offset)``.
+
+    Contact points by the DH products (Eqs. 7-8), rotated about z by ``-(psi - alpha)`` so the
+    heading is the x axis (line 6), then Eq. 10 and ``e = Psi_hat - alpha_axel`` (line 7).
+    :func:`steer_error_and_jacobian` computes the same error without the explicit rotation.
+    """
+    steer = np.asarray(steer, dtype=float)
+    points = contact_points_dh(geometry, roll, pitch, 0.0, steer[..., 0], steer[..., 1],
+                               front_roll)
+    offset = heading_offset(points, flat_tolerance)
+    aligned = np.einsum('...ij,...kj->...ki', rot_z(-offset), points)
+    return np.asarray(steer_nominal, dtype=float) - axel_headings(aligned), offset
 
 
 def steer_error_and_jacobian(geometry, roll, pitch, front_roll, steer, steer_nominal,

@@ -10,7 +10,9 @@ slope from the rise of the wheel's contact point between control steps::
 height change ``dh_rover`` (Alg. 2 line 6). DuAxel does not measure ``dh_rover``; the project
 estimates it from the model by taking the lowest contact point to be on the ground: on a
 one-sided obstacle those are the flatter side's wheels, which stay on flat ground, so heights
-are measured above the lowest contact (:func:`ground_heights`).
+are measured above the lowest contact (:func:`ground_heights`). The assumption suits the
+paper's terrain, flat ground with obstacles standing on it; a wheel dropping into a ditch below
+the others would instead be read as the other wheels rising.
 
 Robustness choices, each a keyword of :class:`VelocityScaler`:
 - the asin argument is clamped to ``+-sin(max_slope)``, so ``s_comp <= 1/cos(max_slope)``;

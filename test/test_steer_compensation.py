@@ -1,0 +1,130 @@
+"""Alg. 1 (Eqs. 9-10): compensated steer by Newton's method with the analytic Jacobian."""
+
+import numpy as np
+import pytest
+
+from duaxel_control.geometry import Geometry
+from duaxel_control.steer_compensation import (compensated_steer, compensated_steer_batch,
+                                               steer_error_and_jacobian, steer_error_literal)
+
+GEOMETRY = Geometry(wheelbase=1.2, wheel_separation=1.0, wheel_radius=0.25, axle_drop=0.15)
+
+
+def random_states(n, seed):
+    """Body roll/pitch up to +-0.3, front roll up to +-0.4, steer up to +-0.6 rad."""
+    rng = np.random.default_rng(seed)
+    roll, pitch = rng.uniform(-0.3, 0.3, (2, n))
+    front_roll = rng.uniform(-0.4, 0.4, n)
+    steer = rng.uniform(-0.6, 0.6, (n, 2))
+    nominal = rng.uniform(-0.6, 0.6, (n, 2))
+    return roll, pitch, front_roll, steer, nominal
+
+
+def test_analytic_jacobian_equals_central_finite_differences():
+    roll, pitch, front_roll, steer, nominal = random_states(2000, seed=1)
+    _, jacobian, _ = steer_error_and_jacobian(GEOMETRY, roll, pitch, front_roll, steer, nominal)
+    h = 1e-6
+    numeric = np.zeros_like(jacobian)
+    for j in range(2):
+        up, down = steer.copy(), steer.copy()
+        up[:, j] += h
+        down[:, j] -= h
+        e_up = steer_error_and_jacobian(GEOMETRY, roll, pitch, front_roll, up, nominal)[0]
+        e_down = steer_error_and_jacobian(GEOMETRY, roll, pitch, front_roll, down, nominal)[0]
+        numeric[:, :, j] = (e_up - e_down) / (2 * h)
+    relative = np.abs(numeric - jacobian).max(axis=(1, 2)) / np.abs(jacobian).max(axis=(1, 2))
+    assert relative.max() < 1e-6
+
+
+def test_error_equals_alg1_written_out_with_the_explicit_heading_rotation():
+    roll, pitch, front_roll, steer, nominal = random_states(500, seed=2)
+    error, _, offset = steer_error_and_jacobian(GEOMETRY, roll, pitch, front_roll, steer, nominal)
+    literal_error, literal_offset = steer_error_literal(GEOMETRY, roll, pitch, front_roll, steer,
+                                                        nominal)
+    np.testing.assert_allclose(error, literal_error, atol=1e-12)
+    np.testing.assert_allclose(offset, literal_offset, atol=1e-12)
+
+
+def test_newton_converges_within_five_iterations_over_the_operating_range():
+    roll, pitch, front_roll, _, nominal = random_states(3000, seed=3)
+    corners = np.array(np.meshgrid([-0.3, 0.3], [-0.3, 0.3], [-0.4, 0.4], [-0.6, 0.6],
+                                   [-0.6, 0.6])).reshape(5, -1)
+    roll, pitch, front_roll = (np.concatenate([a, c]) for a, c in
+                               zip((roll, pitch, front_roll), corners[:3]))
+    nominal = np.concatenate([nominal, corners[3:].T])
+    for i in range(len(roll)):
+        result = compensated_steer(GEOMETRY, roll[i], pitch[i], front_roll[i], nominal[i])
+        assert result.converged, (roll[i], pitch[i], front_roll[i], nominal[i])
+        assert result.iterations <= 5
+        assert result.residual < 1e-10
+
+
+def test_flat_ground_needs_no_compensation():
+    for front in np.linspace(-0.6, 0.6, 13):
+        result = compensated_steer(GEOMETRY, 0.0, 0.0, 0.0, [-front, front])
+        assert result.converged and result.iterations == 0
+        np.testing.assert_array_equal(result.steer, [-front, front])
+        assert abs(result.heading_offset) < 1e-15
+
+
+def test_mirrored_state_gives_the_mirrored_compensation():
+    # Mirroring left/right (y -> -y) negates roll, front roll, steer and the heading offset.
+    roll, pitch, front_roll, _, nominal = random_states(300, seed=4)
+    for i in range(len(roll)):
+        result = compensated_steer(GEOMETRY, roll[i], pitch[i], front_roll[i], nominal[i])
+        mirror = compensated_steer(GEOMETRY, -roll[i], pitch[i], -front_roll[i], -nominal[i])
+        np.testing.assert_allclose(mirror.steer, -result.steer, atol=1e-10)
+        assert mirror.heading_offset == pytest.approx(-result.heading_offset, abs=1e-10)
+
+
+def test_front_axel_rolled_right_side_up_steers_both_axels_right():
+    # Phi_f < 0 lifts the right wheels and swings both front contacts right by (b+r) sin|Phi|,
+    # so the flat left side's rear-to-front line points right of the body x axis (offset < 0);
+    # to drive along it, both Axels must steer right (negative) by about that angle.
+    result = compensated_steer(GEOMETRY, 0.0, 0.0, -0.15, [0.0, 0.0])
+    expected = np.arctan2(GEOMETRY.contact_drop * np.sin(-0.15), GEOMETRY.wheelbase)
+    assert result.heading_offset < 0
+    assert np.all(result.steer < 0)
+    np.testing.assert_allclose(result.steer, expected, rtol=0.1)
+
+
+def test_batch_solution_equals_a_loop_over_single_states():
+    roll, pitch, front_roll, _, nominal = random_states(400, seed=5)
+    batch = compensated_steer_batch(GEOMETRY, roll, pitch, front_roll, nominal)
+    assert batch.steer.shape == (400, 2) and batch.converged.all()
+    for i in range(len(roll)):
+        single = compensated_steer(GEOMETRY, roll[i], pitch[i], front_roll[i], nominal[i])
+        np.testing.assert_allclose(batch.steer[i], single.steer, atol=1e-12)
+        assert batch.iterations[i] == single.iterations
+
+
+def test_not_converging_falls_back_to_the_given_solution_and_says_so():
+    fallback = np.array([0.01, 0.02])
+    result = compensated_steer(GEOMETRY, 0.3, -0.3, 0.4, [0.6, -0.6], max_iterations=1,
+                               fallback=fallback)
+    assert not result.converged and result.iterations == 1
+    np.testing.assert_array_equal(result.steer, fallback)
+    batch = compensated_steer_batch(GEOMETRY, [0.3], [-0.3], [0.4], [[0.6, -0.6]],
+                                    max_iterations=1)
+    assert not batch.converged[0]
+    np.testing.assert_array_equal(batch.steer[0], [0.6, -0.6])
+
+
+def test_warm_start_reaches_the_same_solution_in_fewer_iterations():
+    cold = compensated_steer(GEOMETRY, -0.1, 0.05, -0.3, [0.2, -0.2])
+    warm = compensated_steer(GEOMETRY, -0.1, 0.05, -0.3, [0.2, -0.2],
+                             initial=cold.steer + 1e-4)
+    np.testing.assert_allclose(warm.steer, cold.steer, atol=1e-12)
+    assert warm.iterations < cold.iterations
+
+
+@pytest.mark.parametrize('name', ['roll', 'pitch', 'front_roll', 'steer_nominal'])
+def test_non_finite_input_is_rejected_with_its_name(name):
+    args = dict(roll=0.0, pitch=0.0, front_roll=0.0, steer_nominal=[0.0, 0.0])
+    args[name] = [np.inf, 0.0] if name == 'steer_nominal' else np.nan
+    with pytest.raises(ValueError, match=name):
+        compensated_steer(GEOMETRY, **args)
+    batch_args = {k: (np.atleast_1d(v) if k != 'steer_nominal' else np.atleast_2d(v))
+                  for k, v in args.items()}
+    with pytest.raises(ValueError, match=name):
+        compensated_steer_batch(GEOMETRY, **batch_args)
