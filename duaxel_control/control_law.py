@@ -105,7 +105,7 @@ def saturate_wheel_speeds(wheel_speeds, max_wheel_speed):
     (array([ 0.5,  2. ,  0.5, -1. ]), True)
     """
     wheel_speeds = np.asarray(wheel_speeds, dtype=float)
-    peak = max(abs(float(w)) for w in wheel_speeds)
+    peak = max(map(abs, wheel_speeds.tolist()))
     if peak <= max_wheel_speed:
         return wheel_speeds, False
     return wheel_speeds * (max_wheel_speed / peak), True

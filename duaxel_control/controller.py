@@ -19,8 +19,8 @@ import numpy as np
 
 from duaxel_control.control_law import nominal_steer, saturate_wheel_speeds, wheel_commands
 from duaxel_control.geometry import finite_float, Geometry
-from duaxel_control.kinematics import contact_heights
-from duaxel_control.steer_compensation import compensated_steer
+from duaxel_control.kinematics import tilt_rows, tilted_contact_heights
+from duaxel_control.steer_compensation import FLAT_TOLERANCE, newton_steer
 from duaxel_control.velocity_scaling import VelocityScaler
 
 
@@ -133,23 +133,23 @@ class DuAxelController:
         roll = finite_float('body_roll', state.body_roll)
         pitch = finite_float('body_pitch', state.body_pitch)
         nominal, steer_saturated = nominal_steer(linear, angular, g.wheelbase, c.max_steer_angle)
+        tilt = tilt_rows(roll, pitch, math.cos, math.sin)
         # Alg. 2 runs every step, so its history is current when the switch is turned on.
         scales = self._scaler.update(
-            contact_heights(g, roll, pitch, measured[0], measured[1], front_roll),
+            tilted_contact_heights(g, tilt, measured[0], measured[1], front_roll),
             state.wheel_speeds, dt)
 
         target, iterations, converged, offset = nominal, 0, True, 0.0
         if c.roll_compensation and c.steer_compensation:
+            # Warm start from the last good correction carried onto the new command; it is
+            # also the fallback if Newton fails on this state.
             carried = (nominal[0] + self._correction[0], nominal[1] + self._correction[1])
-            result = compensated_steer(
-                g, roll, pitch, front_roll, nominal, tolerance=c.newton_tolerance,
-                max_iterations=c.newton_max_iterations, max_step=c.newton_max_step,
-                initial=carried, fallback=carried)
-            iterations, converged, offset = result.iterations, result.converged, \
-                result.heading_offset
+            steer, iterations, converged, offset, _ = newton_steer(
+                g, tilt, front_roll, nominal, carried, c.newton_tolerance,
+                c.newton_max_iterations, c.newton_max_step, FLAT_TOLERANCE)
             limit = c.max_steer_angle
-            target = (min(limit, max(-limit, float(result.steer[0]))),
-                      min(limit, max(-limit, float(result.steer[1]))))
+            steer = steer if converged else carried
+            target = (min(limit, max(-limit, steer[0])), min(limit, max(-limit, steer[1])))
             if converged:
                 self._correction = (target[0] - nominal[0], target[1] - nominal[1])
         if not (c.roll_compensation and c.velocity_scaling):

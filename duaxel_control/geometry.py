@@ -39,6 +39,24 @@ def finite_float(name, value):
     return value
 
 
+def finite_floats(name, values):
+    """``values`` as a tuple of floats, or ``ValueError`` naming the first NaN/inf element.
+
+    >>> finite_floats('wheel_speeds', [1, 2.5])
+    (1.0, 2.5)
+    >>> finite_floats('wheel_speeds', [1.0, float('nan')])
+    Traceback (most recent call last):
+    ...
+    ValueError: wheel_speeds[1] must be finite, got nan
+    """
+    values = tuple(map(float, values))
+    if not math.isfinite(sum(values)):  # NaN and inf propagate through the sum; check which
+        for i, value in enumerate(values):
+            if not math.isfinite(value):
+                raise ValueError(f'{name}[{i}] must be finite, got {value}')
+    return values
+
+
 @dataclass(frozen=True)
 class Geometry:
     """Rigid dimensions of DuAxel, metres (paper Table 1).

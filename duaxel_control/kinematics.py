@@ -236,7 +236,13 @@ def contact_heights(geometry, roll, pitch, steer_rear, steer_front, front_roll):
     >>> [round(z, 12) for z in contact_heights(Geometry(1.2, 1.0, 0.25, 0.15), 0, 0, 0, 0, 0)]
     [-0.4, -0.4, -0.4, -0.4]
     """
-    g, h, i = tilt_rows(roll, pitch, math.cos, math.sin)[2]
+    return tilted_contact_heights(geometry, tilt_rows(roll, pitch, math.cos, math.sin),
+                                  steer_rear, steer_front, front_roll)
+
+
+def tilted_contact_heights(geometry, tilt, steer_rear, steer_front, front_roll):
+    """:func:`contact_heights` for a precomputed ``tilt = tilt_rows(roll, pitch, ...)``."""
+    g, h, i = tilt[2]
     points = body_contact_points(geometry, steer_rear, steer_front, front_roll,
                                  math.cos, math.sin)
     return tuple(g * x + h * y + i * z for x, y, z in points)

@@ -21,7 +21,7 @@ pitch, measured front roll, candidate steer; yaw is irrelevant and taken as zero
 
   built from ``dP/dPsi`` in closed form (see ``kinematics.contact_point_steer_derivatives``).
 
-The formulas are written once in ``_error_and_jacobian`` on plain arithmetic, so the same code
+The formulas are written once (``_error_terms``, ``_jacobian``) on plain arithmetic, so the same code
 runs on Python floats (one state, the controller's hot path) and on numpy arrays (a batch).
 """
 
@@ -61,28 +61,45 @@ def _angle_rate(x, y, dx, dy):
     return (x * dy - y * dx) / (x * x + y * y)
 
 
-def _error_and_jacobian(geometry, tilt, front_roll, steer, nominal, flat_tolerance, ops):
-    """Eq. 9-10 error e (rear, front), Jacobian de/dsteer and heading offset, on floats/arrays."""
-    atan2, cos, sin, sign, fabs = ops
+def _error_terms(geometry, tilt, front_roll, steer, nominal, flat_tolerance, ops):
+    """Eq. 9-10 error e (rear, front) and heading offset, plus the terms the Jacobian reuses."""
+    atan2, cos, sin, _, fabs = ops
     half, h, base = geometry.wheel_separation / 2, geometry.contact_drop, geometry.wheelbase
     cf, sf = cos(front_roll), sin(front_roll)
     cr, sr = cos(steer[0]), sin(steer[0])
     cs, ss = cos(steer[1]), sin(steer[1])
-    # Body-frame differences of the closed-form contact points (kinematics.contact_points).
-    left = (base - half * ss + half * sr, half * cs * cf + h * sf - half * cr,
-            half * cs * sf - h * cf + h)
-    right = (base + half * ss - half * sr, -half * cs * cf + h * sf + half * cr,
-             -half * cs * sf - h * cf + h)
-    axle_rear = (2 * half * sr, -2 * half * cr, 0.0 * cr)
-    axle_front = (2 * half * ss, -2 * half * cs * cf, -2 * half * cs * sf)
+    # Differences of the closed-form contact points (kinematics.body_contact_points), in {W}.
+    left = rotate_rows(tilt, (base - half * ss + half * sr, half * cs * cf + h * sf - half * cr,
+                              half * cs * sf - h * cf + h))
+    right = rotate_rows(tilt, (base + half * ss - half * sr,
+                               -half * cs * cf + h * sf + half * cr,
+                               -half * cs * sf - h * cf + h))
+    axle_rear = rotate_rows(tilt, (2 * half * sr, -2 * half * cr, 0.0 * cr))
+    axle_front = rotate_rows(tilt, (2 * half * ss, -2 * half * cs * cf, -2 * half * cs * sf))
+
+    # Eq. 9: the left angle weighs by the right side's height difference and vice versa.
+    a_left, a_right = atan2(left[1], left[0]), atan2(right[1], right[0])
+    weight_left = fabs(right[2]) + flat_tolerance
+    weight_right = fabs(left[2]) + flat_tolerance
+    offset = (weight_left * a_left + weight_right * a_right) / (weight_left + weight_right)
+    # Eq. 10 before the rotation: beta = atan2(Bx, -By) of B = P_right - P_left.
+    beta_rear = atan2(axle_rear[0], -axle_rear[1])
+    beta_front = atan2(axle_front[0], -axle_front[1])
+    error = (nominal[0] - beta_rear + offset, nominal[1] - beta_front + offset)
+    terms = (cr, sr, cs, ss, cf, sf, left, right, axle_rear, axle_front, a_left, a_right,
+             weight_left, weight_right, offset)
+    return error, offset, terms
+
+
+def _jacobian(geometry, tilt, terms, ops):
+    """Analytic ``de/dsteer`` (2x2 nested tuple) from :func:`_error_terms`' terms."""
+    sign = ops[3]
+    half = geometry.wheel_separation / 2
+    (cr, sr, cs, ss, cf, sf, left, right, axle_rear, axle_front, a_left, a_right,
+     weight_left, weight_right, offset) = terms
     # dP_RL/dPsi_r and dP_FL/dPsi_f; the right wheels move opposite to the left ones.
     d_rear = rotate_rows(tilt, (-half * cr, -half * sr, 0.0 * cr))
     d_front = rotate_rows(tilt, (-half * cs, -half * ss * cf, -half * ss * sf))
-    left, right = rotate_rows(tilt, left), rotate_rows(tilt, right)
-    axle_rear, axle_front = rotate_rows(tilt, axle_rear), rotate_rows(tilt, axle_front)
-
-    # Eq. 9: side angles, height differences and their steer derivatives (rear, front).
-    a_left, a_right = atan2(left[1], left[0]), atan2(right[1], right[0])
     da_left = (_angle_rate(left[0], left[1], -d_rear[0], -d_rear[1]),
                _angle_rate(left[0], left[1], d_front[0], d_front[1]))
     da_right = (_angle_rate(right[0], right[1], d_rear[0], d_rear[1]),
@@ -90,26 +107,16 @@ def _error_and_jacobian(geometry, tilt, front_roll, steer, nominal, flat_toleran
     sign_left, sign_right = sign(left[2]), sign(right[2])
     ddh_left = (-sign_left * d_rear[2], sign_left * d_front[2])
     ddh_right = (sign_right * d_rear[2], -sign_right * d_front[2])
-    weight_left = fabs(right[2]) + flat_tolerance   # the left angle weighs by the right's dh
-    weight_right = fabs(left[2]) + flat_tolerance
-    total = weight_left + weight_right
-    offset = (weight_left * a_left + weight_right * a_right) / total
     left_gap, right_gap = a_left - offset, a_right - offset
+    total = weight_left + weight_right
     d_offset = ((ddh_right[0] * left_gap + ddh_left[0] * right_gap
                  + weight_left * da_left[0] + weight_right * da_right[0]) / total,
                 (ddh_right[1] * left_gap + ddh_left[1] * right_gap
                  + weight_left * da_left[1] + weight_right * da_right[1]) / total)
-
-    # Eq. 10 before the rotation, and its derivative: beta = atan2(Bx, -By) of B = P_right - P_left.
-    beta_rear = atan2(axle_rear[0], -axle_rear[1])
-    beta_front = atan2(axle_front[0], -axle_front[1])
     dbeta_rear = _angle_rate(-axle_rear[1], axle_rear[0], 2 * d_rear[1], -2 * d_rear[0])
     dbeta_front = _angle_rate(-axle_front[1], axle_front[0], 2 * d_front[1], -2 * d_front[0])
-
-    error = (nominal[0] - beta_rear + offset, nominal[1] - beta_front + offset)
-    jacobian = ((d_offset[0] - dbeta_rear, d_offset[1]),
-                (d_offset[0], d_offset[1] - dbeta_front))
-    return error, jacobian, offset
+    return ((d_offset[0] - dbeta_rear, d_offset[1]),
+            (d_offset[0], d_offset[1] - dbeta_front))
 
 
 def heading_offset(points, flat_tolerance=FLAT_TOLERANCE):
@@ -187,9 +194,10 @@ def steer_error_and_jacobian(geometry, roll, pitch, front_roll, steer, steer_nom
     steer = np.asarray(steer, dtype=float)
     nominal = np.asarray(steer_nominal, dtype=float)
     tilt = tilt_rows(np.asarray(roll, float), np.asarray(pitch, float), np.cos, np.sin)
-    error, jacobian, offset = _error_and_jacobian(
+    error, offset, terms = _error_terms(
         geometry, tilt, np.asarray(front_roll, float), (steer[..., 0], steer[..., 1]),
         (nominal[..., 0], nominal[..., 1]), flat_tolerance, _NUMPY_OPS)
+    jacobian = _jacobian(geometry, tilt, terms, _NUMPY_OPS)
     error = np.stack(np.broadcast_arrays(*error), -1)
     jacobian = np.stack([np.stack(np.broadcast_arrays(*row), -1) for row in jacobian], -2)
     return error, jacobian, np.asarray(offset)
@@ -204,17 +212,46 @@ def _newton_step(error, jacobian):
     return det, step0, step1
 
 
+def newton_steer(geometry, tilt, front_roll, nominal, initial, tolerance, max_iterations,
+                 max_step, flat_tolerance):
+    """Alg. 1's Newton loop on plain floats, inputs unchecked (see :func:`compensated_steer`).
+
+    ``tilt`` is ``kinematics.tilt_rows(roll, pitch, math.cos, math.sin)``. Returns
+    ``(steer, iterations, converged, heading_offset, residual)`` with ``steer`` the last iterate.
+    """
+    steer0, steer1 = initial
+    iterations = 0
+    while True:
+        error, offset, terms = _error_terms(geometry, tilt, front_roll, (steer0, steer1),
+                                            nominal, flat_tolerance, _MATH_OPS)
+        residual = max(abs(error[0]), abs(error[1]))
+        if residual < tolerance:
+            return (steer0, steer1), iterations, True, offset, residual
+        if iterations >= max_iterations:
+            return (steer0, steer1), iterations, False, offset, residual
+        det, step0, step1 = _newton_step(error, _jacobian(geometry, tilt, terms, _MATH_OPS))
+        if not abs(det) > _SINGULAR_DETERMINANT:
+            return (steer0, steer1), iterations, False, offset, residual
+        largest = max(abs(step0), abs(step1))
+        if largest > max_step:
+            step0, step1 = step0 * max_step / largest, step1 * max_step / largest
+        steer0 -= step0
+        steer1 -= step1
+        iterations += 1
+
+
 def compensated_steer(geometry, roll, pitch, front_roll, steer_nominal, *, tolerance=1e-10,
                       max_iterations=10, max_step=0.5, flat_tolerance=FLAT_TOLERANCE,
                       initial=None, fallback=None):
     """Alg. 1 for one state: ``Psi_comp`` with Newton's method and the analytic Jacobian.
 
     Starts from ``Psi_hat`` (Alg. 1 line 1), or from ``initial`` when given (a controller
-    warm-starts from its previous solution, which saves iterations at the same answer), and stops when ``max |e| < tolerance`` (rad). Each
-    step is shortened to ``max_step`` rad in its largest component. If the error does not reach
-    the tolerance in ``max_iterations`` updates, or the Jacobian is singular, the result is not
-    converged and ``steer`` is ``fallback`` (the caller's last good solution; ``Psi_hat`` if
-    None), so a bad state never yields a wild steer target.
+    warm-starts from its previous solution: the same answer in fewer iterations), and stops
+    when ``max |e| < tolerance`` (rad). Each step is shortened to ``max_step`` rad in its largest
+    component. If the error does not reach the tolerance in ``max_iterations`` updates, or the
+    Jacobian is singular, the result is not converged and ``steer`` is ``fallback`` (the
+    caller's last good solution; ``Psi_hat`` if None), so a bad state never yields a wild
+    steer target. The heading offset and residual are those of the last iterate.
 
     Args:
         geometry: :class:`~duaxel_control.geometry.Geometry`.
@@ -241,31 +278,17 @@ def compensated_steer(geometry, roll, pitch, front_roll, steer_nominal, *, toler
     nominal = (finite_float('steer_nominal[0]', steer_nominal[0]),
                finite_float('steer_nominal[1]', steer_nominal[1]))
     tilt = tilt_rows(finite_float('roll', roll), finite_float('pitch', pitch),
-                      math.cos, math.sin)
+                     math.cos, math.sin)
     front_roll = finite_float('front_roll', front_roll)
-    steer = list(nominal) if initial is None else [finite_float('initial', v) for v in initial]
-    iterations, converged = 0, False
-    while True:
-        error, jacobian, offset = _error_and_jacobian(
-            geometry, tilt, front_roll, steer, nominal, flat_tolerance, _MATH_OPS)
-        residual = max(abs(error[0]), abs(error[1]))
-        if residual < tolerance:
-            converged = True
-            break
-        if iterations >= max_iterations:
-            break
-        det, step0, step1 = _newton_step(error, jacobian)
-        if not abs(det) > _SINGULAR_DETERMINANT:
-            break
-        largest = max(abs(step0), abs(step1))
-        if largest > max_step:
-            step0, step1 = step0 * max_step / largest, step1 * max_step / largest
-        steer[0] -= step0
-        steer[1] -= step1
-        iterations += 1
+    start = nominal if initial is None else (finite_float('initial[0]', initial[0]),
+                                             finite_float('initial[1]', initial[1]))
+    steer, iterations, converged, offset, residual = newton_steer(
+        geometry, tilt, front_roll, nominal, start, tolerance, max_iterations, max_step,
+        flat_tolerance)
     if not converged:
-        steer = list(nominal if fallback is None else fallback)
-    return SteerCompensation(np.array(steer), iterations, converged, offset, residual)
+        steer = nominal if fallback is None else fallback
+    return SteerCompensation(np.array(steer, dtype=float), iterations, converged, offset,
+                             residual)
 
 
 def compensated_steer_batch(geometry, roll, pitch, front_roll, steer_nominal, *,
@@ -288,7 +311,7 @@ def compensated_steer_batch(geometry, roll, pitch, front_roll, steer_nominal, *,
     failed = np.zeros(shape, dtype=bool)
     with np.errstate(divide='ignore', invalid='ignore'):
         for _ in range(max_iterations + 1):
-            error, jacobian, offset = _error_and_jacobian(
+            error, offset, terms = _error_terms(
                 geometry, tilt, front_roll, steer, (nominal[..., 0], nominal[..., 1]),
                 flat_tolerance, _NUMPY_OPS)
             residual = np.maximum(np.abs(error[0]), np.abs(error[1]))
@@ -296,7 +319,7 @@ def compensated_steer_batch(geometry, roll, pitch, front_roll, steer_nominal, *,
             updating = active & (iterations < max_iterations)
             if not updating.any():
                 break
-            det, step0, step1 = _newton_step(error, jacobian)
+            det, step0, step1 = _newton_step(error, _jacobian(geometry, tilt, terms, _NUMPY_OPS))
             singular = updating & ~(np.abs(det) > _SINGULAR_DETERMINANT)
             failed |= singular
             active &= ~singular

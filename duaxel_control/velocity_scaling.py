@@ -23,7 +23,7 @@ Robustness choices, each a keyword of :class:`VelocityScaler`:
 
 import math
 
-from duaxel_control.geometry import finite_float
+from duaxel_control.geometry import finite_float, finite_floats
 
 
 def slope_scale(height_change, travel, max_slope):
@@ -104,8 +104,8 @@ class VelocityScaler:
                 changes nothing and returns the previous scales.
         """
         dt = finite_float('dt', dt)
-        heights = ground_heights([finite_float('contact_z', z) for z in contact_z])
-        speeds = [finite_float('wheel_speeds', w) for w in wheel_speeds]
+        heights = ground_heights(finite_floats('contact_z', contact_z))
+        speeds = finite_floats('wheel_speeds', wheel_speeds)
         if dt <= 0.0:
             return self.scales
         scales = list(self.scales)

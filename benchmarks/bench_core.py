@@ -1,0 +1,171 @@
+"""Benchmark of the core library: one full controller step, and the batch path.
+
+Compares, in one run, the package's implementation (closed-form contact points, analytic
+Jacobian, scalar hot path, vectorised batch) with a straightforward baseline written for the
+comparison: contact points by generic 4x4 DH products (Eqs. 5-8 literally), Alg. 1 with the
+explicit heading rotation and a central finite-difference Jacobian. Both solve the same states to
+the same tolerance, with the same warm start. Figures are printed as ratios to the baseline; the
+last line is one JSON object.
+
+Run: ``scripts/run.sh bench core [--states N] [--batch N]``.
+"""
+
+import argparse
+import json
+import math
+import time
+
+import numpy as np
+
+from duaxel_control.control_law import nominal_steer, saturate_wheel_speeds, wheel_commands
+from duaxel_control.controller import ControllerConfig, DuAxelController, RoverState
+from duaxel_control.geometry import Geometry
+from duaxel_control.kinematics import contact_points, contact_points_dh
+from duaxel_control.steer_compensation import compensated_steer_batch, steer_error_literal
+from duaxel_control.velocity_scaling import VelocityScaler
+
+GEOMETRY = Geometry(wheelbase=1.2, wheel_separation=1.0, wheel_radius=0.25, axle_drop=0.15)
+TOLERANCE = 1e-10
+DT = 0.02
+
+
+def trajectory(n, seed=0):
+    """A drive over rough ground: smooth roll/pitch/front roll and a slowly varying command."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * DT
+    roll = 0.15 * np.sin(0.31 * t) + 0.01 * rng.standard_normal(n)
+    pitch = 0.1 * np.sin(0.17 * t + 1.0) + 0.01 * rng.standard_normal(n)
+    front_roll = 0.3 * np.sin(0.23 * t + 2.0) + 0.01 * rng.standard_normal(n)
+    linear = 0.1 + 0.05 * np.sin(0.05 * t)
+    angular = 0.05 * np.sin(0.07 * t)
+    steer = 0.3 * np.sin(0.07 * t)[:, None] * [-1, 1] + 0.02 * rng.standard_normal((n, 2))
+    speeds = 0.4 + 0.01 * rng.standard_normal((n, 4))
+    return [(linear[i], angular[i], RoverState(steer[i, 0], steer[i, 1], front_roll[i], roll[i],
+                                               pitch[i], tuple(speeds[i]))) for i in range(n)]
+
+
+def finite_difference_newton(roll, pitch, front_roll, nominal, initial, max_iterations=10,
+                             h=1e-7):
+    """Alg. 1 with the literal error and a central-difference Jacobian; works on (N, 2) too."""
+    steer = np.array(initial, dtype=float)
+    for _ in range(max_iterations + 1):
+        error, _ = steer_error_literal(GEOMETRY, roll, pitch, front_roll, steer, nominal)
+        if np.max(np.abs(error)) < TOLERANCE:
+            break
+        jacobian = np.empty(error.shape + (2,))
+        for j in range(2):
+            step = np.zeros(2)
+            step[j] = h
+            e_up, _ = steer_error_literal(GEOMETRY, roll, pitch, front_roll, steer + step, nominal)
+            e_down, _ = steer_error_literal(GEOMETRY, roll, pitch, front_roll, steer - step,
+                                            nominal)
+            jacobian[..., j] = (e_up - e_down) / (2 * h)
+        steer = steer - np.linalg.solve(jacobian, error[..., None])[..., 0]
+    return steer
+
+
+class BaselineController:
+    """The same step as DuAxelController, written the straightforward way."""
+
+    def __init__(self):
+        self.scaler = VelocityScaler(GEOMETRY.wheel_radius)
+        self.correction = np.zeros(2)
+
+    def step(self, linear, angular, state, dt):
+        nominal, _ = nominal_steer(linear, angular, GEOMETRY.wheelbase, 0.785)
+        nominal = np.array(nominal)
+        points = contact_points_dh(GEOMETRY, state.body_roll, state.body_pitch, 0.0,
+                                   state.steer_rear, state.steer_front, state.front_roll)
+        scales = self.scaler.update(points[:, 2], state.wheel_speeds, dt)
+        target = finite_difference_newton(state.body_roll, state.body_pitch, state.front_roll,
+                                          nominal, nominal + self.correction)
+        self.correction = target - nominal
+        speeds = wheel_commands(linear, angular, target, (state.steer_rear, state.steer_front),
+                                GEOMETRY, 0.1, scales)
+        return saturate_wheel_speeds(speeds, 10.0)[0]
+
+
+def time_steps(step, states, warmup=200):
+    """Per-call wall time of ``step`` over ``states``, microseconds."""
+    for linear, angular, state in states[:warmup]:
+        step(linear, angular, state, DT)
+    samples = np.empty(len(states))
+    clock = time.perf_counter_ns
+    for i, (linear, angular, state) in enumerate(states):
+        start = clock()
+        step(linear, angular, state, DT)
+        samples[i] = (clock() - start) / 1e3
+    return float(np.median(samples)), float(np.percentile(samples, 99))
+
+
+def batch_inputs(n, seed=1):
+    rng = np.random.default_rng(seed)
+    roll, pitch = rng.uniform(-0.3, 0.3, (2, n))
+    front_roll = rng.uniform(-0.4, 0.4, n)
+    nominal = rng.uniform(-0.6, 0.6, n)[:, None] * [-1, 1]
+    steer = nominal + 0.05 * rng.standard_normal((n, 2))
+    return roll, pitch, front_roll, nominal, steer
+
+
+def batch_rate(solve, n, repeats=3):
+    """Best-of-``repeats`` throughput of ``solve`` on n states, states per second."""
+    inputs = batch_inputs(n)
+    best = math.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        solve(*inputs)
+        best = min(best, time.perf_counter() - start)
+    return n / best
+
+
+def ours_batch(roll, pitch, front_roll, nominal, steer):
+    contact_points(GEOMETRY, roll, pitch, 0.0, steer[:, 0], steer[:, 1], front_roll)
+    return compensated_steer_batch(GEOMETRY, roll, pitch, front_roll, nominal,
+                                   tolerance=TOLERANCE)
+
+
+def baseline_batch(roll, pitch, front_roll, nominal, steer):
+    contact_points_dh(GEOMETRY, roll, pitch, 0.0, steer[:, 0], steer[:, 1], front_roll)
+    return finite_difference_newton(roll, pitch, front_roll, nominal, nominal)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--states', type=int, default=20000, help='single-step samples')
+    parser.add_argument('--batch', type=int, default=100000, help='states in one batch')
+    args = parser.parse_args()
+
+    states = trajectory(args.states)
+    ours = DuAxelController(ControllerConfig(GEOMETRY, newton_tolerance=TOLERANCE))
+    ours_median, ours_p99 = time_steps(ours.step, states)
+    base_median, base_p99 = time_steps(BaselineController().step, states[:max(2000, 1)])
+    ours_rate = batch_rate(ours_batch, args.batch)
+    base_rate = batch_rate(baseline_batch, args.batch)
+
+    # The same answer, or the comparison means nothing.
+    check = batch_inputs(2000)
+    agree = np.max(np.abs(ours_batch(*check).steer - baseline_batch(*check)))
+
+    figures = {
+        'step_median_us': round(ours_median, 2), 'step_p99_us': round(ours_p99, 2),
+        'baseline_step_median_us': round(base_median, 2),
+        'baseline_step_p99_us': round(base_p99, 2),
+        'step_speedup_median': round(base_median / ours_median, 2),
+        'batch_states_per_s': round(ours_rate), 'baseline_batch_states_per_s': round(base_rate),
+        'batch_speedup': round(ours_rate / base_rate, 2),
+        'max_steer_difference_rad': float(agree),
+        'goals_met': bool(ours_median <= 50 and base_median / ours_median >= 5
+                          and ours_rate >= 1e5),
+    }
+    print(f'single controller step   ours {ours_median:8.1f} us median {ours_p99:8.1f} us p99')
+    print(f'                     baseline {base_median:8.1f} us median {base_p99:8.1f} us p99'
+          f'   -> {base_median / ours_median:.1f}x faster')
+    print(f'batch (contact points + Alg. 1)   ours {ours_rate:12,.0f} states/s, baseline '
+          f'{base_rate:12,.0f} states/s -> {ours_rate / base_rate:.1f}x')
+    print(f'solutions agree to {agree:.1e} rad; goals (<= 50 us, >= 5x, >= 1e5 states/s) '
+          f'{"met" if figures["goals_met"] else "NOT met"}')
+    print(json.dumps(figures))
+
+
+if __name__ == '__main__':
+    main()
