@@ -5,7 +5,7 @@ live in one process. It loads ``urdf/duaxel.urdf`` at a scenario's start pose, b
 and the scenario's obstacles, and steps the physics at a fixed rate. No ROS here: the node
 ``sim_node.py`` wraps it.
 
-Conventions (``/work/shared/DESIGN.md``): REP-103 world frame (x forward, y left, z up), SI units,
+Conventions (the project's DESIGN.md): REP-103 world frame (x forward, y left, z up), SI units,
 quaternions ``[x, y, z, w]``. Wheel commands are joint velocities in rad/s in the order
 ``[rear_left, rear_right, front_left, front_right]``; positive drives the rover forward. The
 steering joints and the front roll joint are passive (motor off, small viscous damping); the
@@ -336,6 +336,11 @@ class DuAxelPlant:
 
     # ------------------------------------------------------------------------------------------
     # commands and stepping
+
+    @property
+    def client_id(self):
+        """The pybullet physics client id (for ray tests and debugging; pass it everywhere)."""
+        return self._cid
 
     @property
     def joint_names(self):

@@ -154,12 +154,13 @@ _MISSING = object()
 
 
 def _check_keys(data, where, allowed, required=()):
+    label = where or 'scenario'
     if not isinstance(data, dict):
-        raise ScenarioError(f'{where}: must be a mapping, got {_show(data)}')
+        raise ScenarioError(f'{label}: must be a mapping, got {_show(data)}')
     unknown = sorted(str(k) for k in data if k not in allowed)
     if unknown:
         raise ScenarioError(
-            f"{where}: unknown key(s) {', '.join(unknown)} (allowed: {', '.join(sorted(allowed))})")
+            f"{label}: unknown key(s) {', '.join(unknown)} (allowed: {', '.join(sorted(allowed))})")
     for key in required:
         if key not in data:
             raise ScenarioError(f'{_join(where, key)}: required')

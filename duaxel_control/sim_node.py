@@ -31,7 +31,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import InvalidParameterValueException, ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
@@ -372,7 +372,8 @@ class DuAxelSimNode(Node):
                 due = max_due
                 self._restart_pacing()
         else:
-            due = max(1, round(self.physics_rate / self.publish_rate))
+            # as fast as possible: a batch of 0.1 s per tick keeps the executor overhead small
+            due = max(1, round(0.1 * self.physics_rate))
         published = False
         for _ in range(due):
             self.advance(1)
@@ -397,13 +398,19 @@ def main(args=None):
     rclpy.init(args=args)
     node = None
     try:
+        executor = SingleThreadedExecutor()
         node = DuAxelSimNode()
-        rclpy.spin(node)
+        executor.add_node(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ScenarioError, ParameterException, ValueError) as exc:
         print(f'{NODE_NAME}: error: {exc}', file=sys.stderr)
         return 1
+    except Exception:
+        if rclpy.ok():
+            raise
+        # A signal shut the context down while the node was starting: a normal exit.
     finally:
         if node is not None:
             node.destroy_node()

@@ -1,0 +1,101 @@
+"""Real-time factor of the pybullet plant alone, against an empty pybullet world.
+
+    scripts/run.sh bench plant [--seconds 60] [--rate 240] [--scenario ramp_right]
+
+Drives the scenario's wheel speed (drive.linear / r on all four wheels, open loop) for
+``--seconds`` of simulated time at ``--rate`` Hz, then steps an empty world (a ground plane and
+gravity) the same number of steps. The last line printed is one JSON object with the figures.
+"""
+
+import argparse
+import json
+import math
+import time
+
+import pybullet as p
+
+from duaxel_control.plant import DuAxelPlant
+from duaxel_control.resources import scenario_path
+from duaxel_control.scenario import load_scenario
+
+
+def run_empty_world(steps, physics_rate=240.0):
+    """Step an empty world (ground plane, gravity) ``steps`` times; return wall seconds."""
+    client = p.connect(p.DIRECT)
+    try:
+        p.setGravity(0, 0, -9.81, physicsClientId=client)
+        p.setPhysicsEngineParameter(fixedTimeStep=1.0 / physics_rate, physicsClientId=client)
+        plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=client)
+        p.createMultiBody(0, plane, physicsClientId=client)
+        start = time.perf_counter()
+        for _ in range(steps):
+            p.stepSimulation(physicsClientId=client)
+        return time.perf_counter() - start
+    finally:
+        p.disconnect(physicsClientId=client)
+
+
+def run_plant_alone(scenario='ramp_right', sim_seconds=60.0, physics_rate=240.0):
+    """Drive the plant open loop for ``sim_seconds``; return the figures as a dict.
+
+    Keys: ``plant_rtf`` (simulated s per wall s), ``plant_wall_s``, ``plant_setup_s``
+    (connect, build, settle), ``empty_world_rtf``, ``empty_world_wall_s``, ``rtf_ratio``
+    (empty / plant: how much slower the rover makes a step), ``steps``, ``physics_rate``,
+    ``sim_seconds``, ``scenario``, ``final_x`` / ``final_y`` / ``final_yaw_deg`` (where the
+    open-loop drive ended).
+    """
+    spec = load_scenario(scenario_path(scenario))
+    steps = round(sim_seconds * physics_rate)
+    start = time.perf_counter()
+    plant = DuAxelPlant(spec, physics_rate=physics_rate)
+    setup = time.perf_counter() - start
+    try:
+        plant.set_wheel_commands([spec.drive.linear / plant.geometry.wheel_radius] * 4)
+        start = time.perf_counter()
+        plant.step(steps)
+        wall = time.perf_counter() - start
+        pose = plant.base_pose()
+        yaw = plant.roll_pitch_yaw()[2]
+    finally:
+        plant.close()
+    empty_wall = run_empty_world(steps, physics_rate)
+    sim = steps / physics_rate
+    return {
+        'plant_rtf': sim / wall,
+        'plant_wall_s': wall,
+        'plant_setup_s': setup,
+        'empty_world_rtf': sim / empty_wall,
+        'empty_world_wall_s': empty_wall,
+        'rtf_ratio': (sim / empty_wall) / (sim / wall),
+        'steps': steps,
+        'physics_rate': physics_rate,
+        'sim_seconds': sim,
+        'scenario': scenario,
+        'final_x': float(pose.position[0]),
+        'final_y': float(pose.position[1]),
+        'final_yaw_deg': math.degrees(yaw),
+    }
+
+
+def main():
+    """Parse the arguments, run the benchmark, print a summary and the JSON line."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--seconds', type=float, default=60.0, help='simulated seconds')
+    parser.add_argument('--rate', type=float, default=240.0, help='physics rate [Hz]')
+    parser.add_argument('--scenario', default='ramp_right', help='shipped scenario name')
+    args = parser.parse_args()
+    figures = run_plant_alone(args.scenario, args.seconds, args.rate)
+    print(f"plant alone   : {figures['sim_seconds']:.0f} s simulated ({figures['steps']} steps at "
+          f"{figures['physics_rate']:g} Hz) in {figures['plant_wall_s']:.2f} s wall -> "
+          f"real-time factor {figures['plant_rtf']:.1f} (setup {figures['plant_setup_s']:.2f} s)")
+    print(f"empty world   : same steps in {figures['empty_world_wall_s']:.2f} s wall -> "
+          f"real-time factor {figures['empty_world_rtf']:.1f}")
+    print(f"ratio         : the rover makes a step {figures['rtf_ratio']:.1f}x slower than an "
+          'empty world')
+    print(f"open-loop end : x = {figures['final_x']:.3f} m, y = {figures['final_y']:+.3f} m, "
+          f"yaw = {figures['final_yaw_deg']:+.2f} deg")
+    print(json.dumps(figures))
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,303 @@
+"""The pybullet plant on its own (no ROS): kinematics it must reproduce, sensors, determinism.
+
+Geometry (urdf/duaxel.urdf): L = 1.2 m between the steering joints, d = 1.0 m between the
+wheels of an Axel, r = 0.25 m, b = 0.15 m. At rest on level ground the wheels touch the ground
+at x = +-L/2, y = +-d/2 and base_link is b + r = 0.4 m up.
+"""
+
+import math
+
+import numpy as np
+import pybullet as p
+import pytest
+
+from duaxel_control.plant import JOINT_NAMES, WHEEL_JOINTS, DuAxelPlant, ImuNoise
+from duaxel_control.resources import scenario_path
+from duaxel_control.scenario import load_scenario, parse_scenario
+
+L, D, R, B = 1.2, 1.0, 0.25, 0.15
+RATE = 240
+
+
+def flat():
+    return load_scenario(scenario_path('flat'))
+
+
+def ramp_scenario(side='right', x=1.0, height=0.12):
+    """A short run-up: the ramp's up-slope starts 0.4 m ahead of the front wheels (at x = 0.6)."""
+    return parse_scenario({'obstacles': [{
+        'type': 'ramp', 'side': side, 'x': x, 'up_length': 0.6, 'top_length': 0.8,
+        'down_length': 0.6, 'height': height, 'width': 0.5}]})
+
+
+@pytest.fixture
+def make_plant():
+    plants = []
+
+    def make(scenario=None, **kwargs):
+        plant = DuAxelPlant(scenario or flat(), **kwargs)
+        plants.append(plant)
+        return plant
+    yield make
+    for plant in plants:
+        plant.close()
+
+
+def yaw_of(plant):
+    return plant.roll_pitch_yaw()[2]
+
+
+def test_rover_settles_on_its_wheels_at_the_geometry_height(make_plant):
+    plant = make_plant()
+    assert plant.time == 0.0
+    pose = plant.base_pose()
+    assert pose.position[2] == pytest.approx(B + R, abs=0.002)
+    assert np.abs(pose.linear_velocity).max() < 1e-3
+    contacts = plant.wheel_contacts()
+    assert [c.wheel for c in contacts] == list(WHEEL_JOINTS)
+    expected = [(-L / 2, D / 2), (-L / 2, -D / 2), (L / 2, D / 2), (L / 2, -D / 2)]
+    for contact, (x, y) in zip(contacts, expected):
+        assert contact.in_contact and not contact.on_obstacle
+        assert contact.point == pytest.approx([x, y, 0.0], abs=0.002)
+    # the normal forces carry the whole rover: 81 kg * 9.81 m/s^2
+    assert sum(c.normal_force for c in contacts) == pytest.approx(81.0 * 9.81, rel=0.01)
+
+
+def test_equal_wheel_speeds_on_flat_ground_drive_straight_at_omega_r(make_plant):
+    plant = make_plant()
+    omega = 4.0  # rad/s -> 1 m/s
+    plant.set_wheel_commands([omega] * 4)
+    plant.step(RATE)  # 1 s to spin up
+    x1, t1 = plant.base_pose().position[0], plant.time
+    while plant.base_pose().position[0] < 5.0:
+        plant.step(24)
+    pose = plant.base_pose()
+    speed = (pose.position[0] - x1) / (plant.time - t1)
+    assert speed == pytest.approx(omega * R, rel=0.02)
+    assert abs(math.degrees(yaw_of(plant))) < 0.1
+    assert abs(pose.position[1]) < 0.01
+    steer = plant.joint_positions()
+    assert abs(steer['rear_steer_joint']) < 1e-3 and abs(steer['front_steer_joint']) < 1e-3
+
+
+@pytest.mark.parametrize('axel, faster, sign', [
+    ('rear', 'right', +1), ('rear', 'left', -1), ('front', 'right', +1), ('front', 'left', -1)])
+def test_a_faster_wheel_steers_that_axel_towards_the_other_side(make_plant, axel, faster, sign):
+    """A faster right wheel yaws its Axel CCW: that Axel's steer angle grows positive.
+
+    The Axel's wheels run at 1 -+ 0.1 rad/s (mean 1 rad/s, like the other Axel, so the two
+    steering joints keep their distance): a yaw rate of (v_r - v_l) / d = 0.05 rad/s.
+    """
+    plant = make_plant()
+    fast, slow = 1.1, 0.9
+    pair = [slow, fast] if faster == 'right' else [fast, slow]
+    commands = pair + [1.0, 1.0] if axel == 'rear' else [1.0, 1.0] + pair
+    plant.set_wheel_commands(commands)
+    plant.step(2 * RATE)
+    steer = plant.joint_positions()
+    own, other = steer[f'{axel}_steer_joint'], steer[
+        f"{'front' if axel == 'rear' else 'rear'}_steer_joint"]
+    assert sign * own > 0.05  # kinematics: ~0.1 rad after 2 s, less the body's own yaw
+    assert abs(own) > 3 * abs(other)
+
+
+def drive_over_ramp(plant, until_x, speed=0.3, every=12):
+    """Drive at ``speed`` (m/s) until base_link passes ``until_x``; log the state every step."""
+    plant.set_wheel_commands([speed / R] * 4)
+    log = []
+    while plant.base_pose().position[0] < until_x:
+        plant.step(every)
+        contacts = plant.wheel_contacts()
+        log.append({
+            'x': plant.base_pose().position[0],
+            'rpy': plant.roll_pitch_yaw(),
+            'joints': plant.joint_positions(),
+            'z': [c.point[2] if c.in_contact else math.nan for c in contacts],
+            'on_obstacle': [c.on_obstacle for c in contacts],
+        })
+    return log
+
+
+def test_right_wheels_on_a_ramp_roll_the_front_axel_by_the_ramp_geometry(make_plant):
+    """The front Axel rolls right side up (negative) as its right wheel climbs, by -asin(h/d).
+
+    The rear Axel has no roll joint: while both rear wheels are on flat ground the body's roll is
+    held at 0, so the front roll joint alone absorbs the front wheels' height difference. With
+    the front-right wheel on the ramp's flat top (height h) and the front-left on the ground, the
+    axle line between the wheel centres rises by h over d: rotating it about x by phi lifts the
+    right wheel (y = -d/2) by -(d/2) sin(phi) and drops the left by the same, so
+    h = -d sin(phi) and phi = -asin(h/d) = -0.1203 rad for h = 0.12 m. (The body pitches by
+    about h/(2L) nose up; the roll about the pitched x axis differs from this at second order.)
+    Later, with both right wheels on the top (rear too), the body itself rolls by -asin(h/d) and
+    the front Axel is level with it; once the front is back down, front roll = +asin(h/d).
+    """
+    h, ramp_x = 0.12, 1.0
+    plant = make_plant(ramp_scenario('right', x=ramp_x, height=h))
+    log = drive_over_ramp(plant, until_x=2.9)
+    predicted = -math.asin(h / D)
+    rear_flat = [not s['on_obstacle'][0] and not s['on_obstacle'][1] for s in log]
+
+    # first contact: the front-right wheel goes up while the rear is flat -> roll negative
+    first = next(i for i, s in enumerate(log) if s['on_obstacle'][3])
+    assert rear_flat[first]
+    later = log[first + 5]
+    assert later['on_obstacle'][3] and later['joints']['front_roll_joint'] < -0.005
+
+    # front-right wheel on the middle of the flat top (front contact at x = base + L/2)
+    top_start, top_end = ramp_x + 0.6, ramp_x + 0.6 + 0.8
+    on_top = [s for s, flat_rear in zip(log, rear_flat)
+              if flat_rear and top_start + 0.15 < s['x'] + L / 2 < top_end - 0.15]
+    assert len(on_top) >= 5
+    for s in on_top:
+        assert s['z'][3] == pytest.approx(h, abs=0.003)  # the wheel really is up there
+        assert s['joints']['front_roll_joint'] == pytest.approx(predicted, rel=0.10)
+        assert abs(s['rpy'][0]) < 0.01  # body roll held by the rear Axel
+
+    # the rear-right wheel on the top, the front back on flat ground (the top, 0.8 m, is shorter
+    # than L, so both right wheels are never on it together): the body rolls by -asin(h/d) and
+    # the front Axel, level on the ground, rolls back by +asin(h/d) relative to it
+    ramp_end = ramp_x + 2.0
+    rear_up = [s for s in log if top_start + 0.15 < s['x'] - L / 2 < top_end - 0.15
+               and s['x'] + L / 2 > ramp_end + 0.1]
+    assert len(rear_up) >= 5
+    for s in rear_up:
+        assert s['rpy'][0] == pytest.approx(predicted, rel=0.10)
+        assert s['joints']['front_roll_joint'] == pytest.approx(-predicted, rel=0.10)
+
+
+def test_left_ramp_rolls_the_front_axel_left_side_up(make_plant):
+    plant = make_plant(ramp_scenario('left'))
+    log = drive_over_ramp(plant, until_x=1.3)
+    assert max(s['joints']['front_roll_joint'] for s in log) == pytest.approx(
+        math.asin(0.12 / D), rel=0.10)
+
+
+def test_terrain_is_built_where_the_scenario_puts_it(make_plant):
+    """Vertical rays onto the ramp, box and bump find the heights of their profiles."""
+    scenario = parse_scenario({'obstacles': [
+        {'type': 'ramp', 'side': 'right', 'x': 2.0, 'up_length': 0.6, 'top_length': 0.8,
+         'down_length': 0.4, 'height': 0.12, 'width': 0.5},
+        {'type': 'box', 'x': 2.0, 'y': 3.0, 'length': 1.0, 'width': 0.4, 'height': 0.2,
+         'yaw': math.pi / 2},
+        {'type': 'bump', 'x': 5.0, 'side': 'left', 'length': 0.6, 'height': 0.1, 'width': 0.5},
+    ]})
+    plant = make_plant(scenario)
+
+    def height(x, y):
+        hit = p.rayTest([x, y, 2.0], [x, y, -1.0], physicsClientId=plant.client_id)[0]
+        return hit[3][2]
+
+    margin = 0.002  # pybullet's convex-hull collision margin puts the surface ~1 mm proud
+    assert height(2.3, -0.5) == pytest.approx(0.06, abs=margin)  # half-way up the slope
+    assert height(3.0, -0.5) == pytest.approx(0.12, abs=margin)  # the top
+    assert height(3.6, -0.5) == pytest.approx(0.06, abs=margin)  # half-way down (0.4 m)
+    assert height(3.0, -0.2) == pytest.approx(0.0, abs=margin)   # beside it (width 0.5)
+    assert height(2.0, 3.45) == pytest.approx(0.2, abs=margin)   # yawed box: 1 m along y
+    assert height(2.3, 3.0) == pytest.approx(0.0, abs=margin)    # ... and 0.4 m along x
+    assert height(5.0, 0.5) == pytest.approx(0.1, abs=margin)    # bump crest
+    # circular segment, chord 0.6, rise 0.1: radius 0.5, at x = 0.2 from the crest
+    assert height(5.2, 0.5) == pytest.approx(math.sqrt(0.25 - 0.04) - 0.4, abs=0.004)
+
+
+def test_imu_at_rest_is_level_still_and_feels_gravity_up(make_plant):
+    plant = make_plant()
+    reading = plant.imu()
+    assert np.linalg.norm(reading.orientation_xyzw) == pytest.approx(1.0, abs=1e-12)
+    assert reading.orientation_xyzw == pytest.approx([0, 0, 0, 1], abs=1e-4)
+    assert reading.angular_velocity == pytest.approx([0, 0, 0], abs=1e-4)
+    assert reading.linear_acceleration == pytest.approx([0, 0, 9.81], abs=0.01)
+
+
+def test_imu_measures_forward_acceleration_and_yaw_rate_in_the_body_frame(make_plant):
+    """Spin-up along a rotated heading: acceleration shows on body x, not on world x."""
+    scenario = parse_scenario({'start': {'x': 0.0, 'y': 0.0, 'yaw': math.pi / 2}})
+    plant = make_plant(scenario)
+    plant.set_wheel_commands([2.0] * 4)
+    plant.step(6)
+    reading = plant.imu()
+    assert reading.linear_acceleration[0] > 0.5
+    assert abs(reading.linear_acceleration[1]) < 0.1 * reading.linear_acceleration[0]
+    # turn left: front Axel steers + (right faster), rear - (left faster) -> yaw rate +z
+    plant.set_wheel_commands([2.5, 1.5, 1.5, 2.5])
+    plant.step(RATE)
+    assert plant.imu().angular_velocity[2] > 0.05
+    steer = plant.joint_positions()
+    assert steer['front_steer_joint'] > 0.05 and steer['rear_steer_joint'] < -0.05
+
+
+def test_imu_noise_is_seeded_and_has_the_configured_spread(make_plant):
+    noise = ImuNoise(orientation=0.01, angular_velocity=0.02, linear_acceleration=0.05)
+    a, b, c = (make_plant(imu_noise=noise, seed=s) for s in (7, 7, 8))
+    ra = np.array([a.imu().angular_velocity for _ in range(2000)])
+    rb = np.array([b.imu().angular_velocity for _ in range(2000)])
+    rc = np.array([c.imu().angular_velocity for _ in range(2000)])
+    assert np.array_equal(ra, rb)
+    assert not np.array_equal(ra, rc)
+    assert ra.std(axis=0) == pytest.approx([0.02] * 3, rel=0.1)
+    accel = np.array([a.imu().linear_acceleration for _ in range(2000)])
+    assert accel.mean(axis=0) == pytest.approx([0, 0, 9.81], abs=0.01)
+    assert accel.std(axis=0) == pytest.approx([0.05] * 3, rel=0.1)
+
+
+def run_trajectory(plant):
+    """A fixed command sequence over the ramp; returns (steps, 13 + 14) state array."""
+    rows = []
+    for k in range(40):
+        plant.set_wheel_commands([1.2 + 0.1 * math.sin(k), 1.2, 1.2, 1.2 - 0.1 * math.cos(k)])
+        plant.step(12)
+        pose = plant.base_pose()
+        _, q, v = plant.joint_state()
+        rows.append(np.concatenate([pose.position, pose.orientation_xyzw, pose.linear_velocity,
+                                    pose.angular_velocity, q, v, plant.imu().linear_acceleration]))
+    return np.array(rows)
+
+
+def test_two_runs_of_the_same_scenario_are_bitwise_identical(make_plant):
+    scenario = ramp_scenario(x=0.8)
+    noise = ImuNoise(linear_acceleration=0.1)
+    first = run_trajectory(make_plant(scenario, imu_noise=noise, seed=3))
+    # a second plant alive at the same time in the same process must not disturb the first
+    a, b = make_plant(scenario, imu_noise=noise, seed=3), make_plant(scenario)
+    b.set_wheel_commands([3.0, -1.0, 2.0, 0.5])
+    b.step(100)
+    second = run_trajectory(a)
+    assert first.shape == (40, 3 + 4 + 3 + 3 + 7 + 7 + 3)
+    assert np.array_equal(first, second)
+
+
+@pytest.mark.parametrize('bad, message', [
+    ([1.0, 2.0, 3.0], 'expected 4 values'),
+    ([1.0] * 5, 'expected 4 values'),
+    ([[1.0, 2.0], [3.0, 4.0]], 'expected 4 values'),
+    ('fast', 'expected 4'),
+    ([1.0, math.nan, 1.0, 1.0], 'finite'),
+    ([1.0, 1.0, -math.inf, 1.0], 'finite'),
+])
+def test_malformed_wheel_commands_raise_value_error(make_plant, bad, message):
+    plant = make_plant()
+    plant.set_wheel_commands([1.0, 2.0, 3.0, 4.0])
+    with pytest.raises(ValueError, match=message):
+        plant.set_wheel_commands(bad)
+    assert plant.wheel_commands.tolist() == [1.0, 2.0, 3.0, 4.0]  # unchanged
+
+
+def test_joint_state_reports_all_seven_joints(make_plant):
+    plant = make_plant()
+    names, positions, velocities = plant.joint_state()
+    assert names == list(JOINT_NAMES) == plant.joint_names
+    assert positions.shape == velocities.shape == (7,)
+
+
+@pytest.mark.parametrize('kwargs, message', [
+    ({'physics_rate': 0.0}, 'physics_rate'),
+    ({'wheel_torque_limit': -1.0}, 'wheel_torque_limit'),
+    ({'joint_damping': math.nan}, 'joint_damping'),
+])
+def test_invalid_plant_settings_are_rejected(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        DuAxelPlant(flat(), **kwargs)
+
+
+def test_imu_noise_rejects_negative_stddev():
+    with pytest.raises(ValueError, match='angular_velocity'):
+        ImuNoise(angular_velocity=-0.1)
