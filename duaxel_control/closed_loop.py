@@ -1,0 +1,251 @@
+"""Controller and plant nodes on one executor, in lockstep on simulated time (launch-free).
+
+:class:`ClosedLoop` wires ``duaxel_sim`` (lockstep mode), ``duaxel_controller``
+(``use_sim_time``), a teleop node that publishes the scenario's twist on ``cmd_vel`` the way
+``ros2 topic pub`` would, and a recorder node, all on one ``SingleThreadedExecutor`` in a private
+``rclpy.Context``. Everything crosses real ROS topics; only the order of events is fixed, so a
+run is deterministic. One control period ``k`` is:
+
+1. teleop publishes ``cmd_vel``; the plant publishes ``joint_states``/``imu``/``odom`` stamped
+   ``t_k``; spin until the controller has seen all three;
+2. the plant publishes ``/clock = t_k``; the controller's timer fires; spin until the plant has
+   received that step's wheel command;
+3. record, then advance the physics to ``t_{k+1}``.
+
+The waits have wall-clock guards (a stuck loop raises instead of hanging) but no sleeps: time only
+moves when the plant steps.
+"""
+
+import math
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Imu, JointState
+import yaml
+
+from duaxel_control.controller_node import DuAxelControllerNode
+from duaxel_control.metrics import axel_ground_heading, path_errors
+from duaxel_control.resources import share_path
+from duaxel_control.sim_node import DuAxelSimNode
+
+_NS = 1_000_000_000
+#: Per-step columns of a run's record (SI units: m, rad, rad/s, s).
+COLUMNS = (
+    't', 'distance', 'x', 'y', 'yaw', 'heading_error', 'lateral_offset', 'front_roll',
+    'steer_rear', 'steer_front', 'rear_axel_heading_error', 'front_axel_heading_error',
+    'steer_target_rear', 'steer_target_front', 'heading_offset', 'newton_iterations',
+    's_comp_rear_left', 's_comp_rear_right', 's_comp_front_left', 's_comp_front_right',
+    'cmd_rear_left', 'cmd_rear_right', 'cmd_front_left', 'cmd_front_right', 'all_on_ground')
+
+
+class LoopStalled(RuntimeError):
+    """A node did not answer within the wall-clock guard; the message says which."""
+
+
+def controller_parameters(path=None, **overrides):
+    """The controller's parameters from its YAML file (``config/duaxel_controller.yaml``).
+
+    Returns a ``{name: value}`` dict with ``overrides`` applied, as the experiment's defaults:
+    the same file a rover engineer tunes.
+    """
+    path = share_path('config', 'duaxel_controller.yaml') if path is None else path
+    with open(path, encoding='utf-8') as stream:
+        document = yaml.safe_load(stream)
+    try:
+        values = dict(document['duaxel_controller']['ros__parameters'])
+    except (KeyError, TypeError) as error:
+        raise ValueError(f'{path}: expected duaxel_controller: ros__parameters: ...') from error
+    values.update(overrides)
+    return values
+
+
+def _flatten(values, prefix=''):
+    """YAML nesting (``linear: {x: {max_velocity: ...}}``) to ROS names (``linear.x.max_...``)."""
+    flat = {}
+    for key, value in values.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            flat.update(_flatten(value, name + '.'))
+        else:
+            flat[name] = value
+    return flat
+
+
+class ClosedLoop:
+    """One closed-loop run of a scenario; use as a context manager or call :meth:`close`.
+
+    Args:
+        scenario_path: scenario YAML (``config/scenarios/*.yaml``).
+        controller: controller parameter values (see :func:`controller_parameters`); the
+            scenario's ``controller:`` overrides and ``use_sim_time`` are applied on top.
+        physics_rate: plant steps per second (Hz). seed: plant noise seed.
+        stall_timeout: wall seconds a single wait may take before :class:`LoopStalled`.
+    """
+
+    def __init__(self, scenario_path, controller, *, physics_rate=240.0, seed=0,
+                 stall_timeout=10.0):
+        self.stall_timeout = stall_timeout
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self._nodes = []
+        try:
+            self._build(scenario_path, controller, physics_rate, seed)
+        except BaseException:
+            self.close()
+            raise
+
+    def _build(self, scenario_path, controller, physics_rate, seed):
+        ctx = self.context
+        self.sim = self._add(DuAxelSimNode(context=ctx, parameter_overrides=[
+            Parameter('scenario', value=str(scenario_path)), Parameter('lockstep', value=True),
+            Parameter('physics_rate', value=float(physics_rate)), Parameter('seed', value=seed),
+        ]))
+        self.scenario = self.sim.scenario
+        values = dict(controller)
+        values.update(self.scenario.controller)
+        self.control_rate = float(values.get('control_rate', 50.0))
+        values['use_sim_time'] = True
+        self.controller = self._add(DuAxelControllerNode(context=ctx, parameter_overrides=[
+            Parameter(name, value=value) for name, value in _flatten(values).items()]))
+        self.teleop = self._add(rclpy.create_node('duaxel_teleop', context=ctx))
+        self._cmd_pub = self.teleop.create_publisher(Twist, 'cmd_vel', 10)
+        self.recorder = self._add(rclpy.create_node('duaxel_recorder', context=ctx))
+        self.diagnostics, self.joint_states, self.imu = [], {}, {}
+        self.recorder.create_subscription(DiagnosticArray, '/diagnostics',
+                                          self.diagnostics.append, 10)
+        self.recorder.create_subscription(JointState, 'joint_states', self._keep_joints, 10)
+        self.recorder.create_subscription(Imu, 'imu', self._keep_imu, 10)
+        self.executor = SingleThreadedExecutor(context=ctx)
+        for node in self._nodes:
+            self.executor.add_node(node)
+        self.physics_rate = float(physics_rate)
+        self._period = 0
+        self._wait_for_discovery()
+
+    def _add(self, node):
+        self._nodes.append(node)
+        return node
+
+    def _keep_joints(self, msg):
+        self.joint_states[_stamp_ns(msg.header.stamp)] = msg
+
+    def _keep_imu(self, msg):
+        self.imu[_stamp_ns(msg.header.stamp)] = msg
+
+    def _spin_until(self, done, what):
+        deadline = time.monotonic() + self.stall_timeout
+        while not done():
+            if time.monotonic() > deadline:
+                raise LoopStalled(f'closed loop stalled waiting for {what} '
+                                  f'(control period {self._period})')
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def _wait_for_discovery(self):
+        ctl, sim = self.controller, self.sim
+        checks = (
+            (lambda: self._cmd_pub.get_subscription_count() >= 1, 'cmd_vel subscriber'),
+            (lambda: sim.count_subscribers('joint_states') >= 2, 'joint_states subscribers'),
+            (lambda: sim.count_subscribers('imu') >= 2, 'imu subscribers'),
+            (lambda: sim.count_subscribers('/clock') >= 1, 'the controller on /clock'),
+            (lambda: ctl.count_subscribers('wheel_velocity_controller/commands') >= 1,
+             'the plant on the wheel commands'),
+            (lambda: ctl.count_subscribers('/diagnostics') >= 1, 'the /diagnostics recorder'),
+        )
+        for done, what in checks:
+            self._spin_until(done, what)
+
+    @property
+    def steps_per_period(self):
+        """Physics steps from period k to k + 1 (time of period k is ceil(k * rate / f))."""
+        k = self._period
+        return (math.ceil((k + 1) * self.physics_rate / self.control_rate)
+                - math.ceil(k * self.physics_rate / self.control_rate))
+
+    def run_period(self, linear, angular):
+        """Advance one control period with the twist ``(linear m/s, angular rad/s)`` commanded."""
+        sim, ctl = self.sim, self.controller
+        self.sim.advance(self.steps_per_period)
+        self._period += 1
+        stamp = sim.sim_time_ns()
+        before = ctl.input_counts()['cmd_vel']
+        twist = Twist()
+        twist.linear.x, twist.angular.z = float(linear), float(angular)
+        self._cmd_pub.publish(twist)
+        sim.publish_sensors()
+        self._spin_until(lambda: (ctl.latest_input_stamps()['joint_states'] == stamp
+                                  and ctl.latest_input_stamps()['imu'] == stamp
+                                  and ctl.input_counts()['cmd_vel'] > before
+                                  and stamp in self.joint_states and stamp in self.imu),
+                         'the controller to receive cmd_vel, joint_states and imu')
+        received = sim.commands_received + sim.commands_rejected
+        steps = ctl.steps
+        sim.publish_clock()
+        self._spin_until(lambda: sim.commands_received + sim.commands_rejected > received,
+                         'the wheel command of this control step')
+        if ctl.steps != steps + 1:
+            raise LoopStalled(f'expected one control step per period, got {ctl.steps - steps}')
+        return stamp
+
+    def sample(self, stamp):
+        """Ground truth and controller state now, as a dict of floats (see ``COLUMNS``)."""
+        plant, scenario = self.sim.plant, self.scenario
+        pose = plant.base_pose()
+        _, _, yaw = plant.roll_pitch_yaw()
+        joints = plant.joint_positions()
+        (desired,), (offset,) = path_errors(scenario.path, scenario.start, [pose.position[0]],
+                                            [pose.position[1]])
+        heading = {}
+        for axel in ('rear', 'front'):
+            ground = axel_ground_heading(plant.link_position(f'{axel}_left_wheel'),
+                                         plant.link_position(f'{axel}_right_wheel'))
+            heading[axel] = _wrap(float(ground) - desired)
+        result = self.controller.last_result
+        command = self.controller.last_command
+        contacts = plant.wheel_contacts()
+        row = {
+            't': stamp / _NS, 'x': float(pose.position[0]), 'y': float(pose.position[1]),
+            'yaw': float(yaw), 'heading_error': _wrap(float(yaw) - desired),
+            'lateral_offset': float(offset), 'front_roll': joints['front_roll_joint'],
+            'steer_rear': joints['rear_steer_joint'], 'steer_front': joints['front_steer_joint'],
+            'rear_axel_heading_error': heading['rear'],
+            'front_axel_heading_error': heading['front'],
+            'all_on_ground': float(all(c.in_contact and not c.on_obstacle for c in contacts)),
+        }
+        nan = math.nan
+        row.update({
+            'steer_target_rear': result.steer_target[0] if result else nan,
+            'steer_target_front': result.steer_target[1] if result else nan,
+            'heading_offset': result.heading_offset if result else nan,
+            'newton_iterations': float(result.newton_iterations) if result else nan,
+        })
+        for i, wheel in enumerate(('rear_left', 'rear_right', 'front_left', 'front_right')):
+            row[f's_comp_{wheel}'] = result.s_comp[i] if result else nan
+            row[f'cmd_{wheel}'] = float(command[i])
+        return row
+
+    def close(self):
+        """Destroy the nodes and shut the private context down (idempotent)."""
+        for node in reversed(self._nodes):
+            node.destroy_node()
+        self._nodes = []
+        rclpy.try_shutdown(context=self.context)
+
+    def __enter__(self):
+        """Run inside a ``with`` block; :meth:`close` on exit."""
+        return self
+
+    def __exit__(self, *exc):
+        """Close the loop."""
+        self.close()
+
+
+def _stamp_ns(stamp):
+    return stamp.sec * _NS + stamp.nanosec
+
+
+def _wrap(angle):
+    return (angle + math.pi) % (2 * math.pi) - math.pi
