@@ -34,13 +34,14 @@ TABLE_COLUMNS = (
 
 
 def run_scenario(scenario_path, roll_compensation, *, controller=None, physics_rate=240.0,
-                 seed=0, progress=None):
+                 seed=0, duration=None, progress=None):
     """Drive one scenario closed-loop; returns the record, a dict ``column -> list``.
 
     Args:
         scenario_path: a scenario YAML file.
         roll_compensation: the controller's master switch for this run.
         controller: controller parameter values; default ``config/duaxel_controller.yaml``.
+        duration: simulated seconds to drive (default: the scenario's ``drive.duration``).
         progress: optional callable ``progress(n_periods)`` called as the run advances.
     """
     values = controller_parameters() if controller is None else dict(controller)
@@ -48,7 +49,7 @@ def run_scenario(scenario_path, roll_compensation, *, controller=None, physics_r
     record = {name: [] for name in COLUMNS}
     with ClosedLoop(scenario_path, values, physics_rate=physics_rate, seed=seed) as loop:
         drive = loop.scenario.drive
-        periods = round(drive.duration * loop.control_rate)
+        periods = round((drive.duration if duration is None else duration) * loop.control_rate)
         previous = None
         distance = 0.0
         for _ in range(periods):
@@ -100,7 +101,7 @@ def obstacle_footprints(scenario, wheel_separation):
 
 
 def run_experiment(scenario_path, output_dir, *, modes=('on', 'off'), plots=True,
-                   show_progress=True):
+                   show_progress=True, duration=None):
     """Run the scenario in each mode, write CSVs, figures and the summary; return summaries."""
     from duaxel_control import plots as figures  # matplotlib only when plotting
 
@@ -109,14 +110,15 @@ def run_experiment(scenario_path, output_dir, *, modes=('on', 'off'), plots=True
     output_dir.mkdir(parents=True, exist_ok=True)
     controller = controller_parameters()
     rate = float(dict(controller, **scenario.controller).get('control_rate', 50.0))
-    periods = round(scenario.drive.duration * rate)
+    duration = scenario.drive.duration if duration is None else duration
+    periods = round(duration * rate)
     runs, summaries = {}, {}
-    with tqdm(total=periods * len(modes), unit='step', disable=not show_progress, mininterval=1.0,
-              desc=f'{scenario.name}', file=sys.stderr) as bar:
+    with tqdm(total=periods * len(modes), unit='step', desc=scenario.name, file=sys.stderr,
+              disable=not show_progress, mininterval=1.0) as bar:
         for mode in modes:
             bar.set_postfix_str(f'compensation {mode.upper()}')
             record = run_scenario(scenario_path, MODES[mode], controller=controller,
-                                  progress=bar.update)
+                                  duration=duration, progress=bar.update)
             write_csv(record, output_dir / f'{scenario.name}_{mode}.csv')
             runs[MODES[mode]] = record
             summaries[mode] = summarise(record)
@@ -154,6 +156,8 @@ def main(argv=None):
                         help='output folder (default: results/<scenario name>)')
     parser.add_argument('--modes', default='on,off',
                         help='comma-separated subset of on,off (default: on,off)')
+    parser.add_argument('--duration', type=float, default=None,
+                        help="simulated seconds to drive (default: the scenario's duration)")
     parser.add_argument('--no-plots', action='store_true', help='skip the figures')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     args = parser.parse_args(argv)
@@ -162,6 +166,8 @@ def main(argv=None):
     unknown = [m for m in modes if m not in MODES]
     if unknown or not modes:
         parser.error(f'--modes: expected a subset of on,off, got {args.modes!r}')
+    if args.duration is not None and not args.duration > 0:
+        parser.error(f'--duration: must be > 0 s, got {args.duration}')
     try:
         scenario_path = _scenario_argument(args.scenario)
         scenario = load_scenario(scenario_path)
@@ -170,7 +176,8 @@ def main(argv=None):
         return 2
     output = Path(args.output) if args.output else Path('results') / scenario.name
     summaries, table = run_experiment(scenario_path, output, modes=modes,
-                                      plots=not args.no_plots, show_progress=not args.quiet)
+                                      plots=not args.no_plots, show_progress=not args.quiet,
+                                      duration=args.duration)
     print(f'\n{scenario.name}: {scenario.description.strip()}\n')
     print(table)
     print(f'\nwrote {output}/: {", ".join(f"{scenario.name}_{m}.csv" for m in modes)}, '

@@ -125,8 +125,10 @@ class ImuReading:
 
 @dataclass(frozen=True)
 class BasePose:
-    """Ground truth of base_link: position (m) and orientation ``[x, y, z, w]`` in the world,
-    linear (m/s) and angular (rad/s) velocity in the world frame."""
+    """Ground truth of base_link, all in the world frame.
+
+    Position (m), orientation ``[x, y, z, w]``, linear (m/s) and angular (rad/s) velocity.
+    """
 
     position: np.ndarray
     orientation_xyzw: np.ndarray
@@ -185,8 +187,10 @@ def bump_vertices(length, height, width, n=17):
 
 
 def prism_indices(n):
-    """Triangle indices of an extruded convex polygon: vertices ``0..n-1`` one face, ``n..2n-1``
-    the other (as :func:`ramp_vertices` and :func:`bump_vertices` lay them out).
+    """Triangle indices of an extruded convex polygon.
+
+    Vertices ``0..n-1`` are one face and ``n..2n-1`` the other (as :func:`ramp_vertices` and
+    :func:`bump_vertices` lay them out).
 
     >>> len(prism_indices(4)) // 3  # 2 caps of 2 triangles, 4 sides of 2
     12
@@ -368,8 +372,9 @@ class DuAxelPlant:
         return self._commands.copy()
 
     def set_wheel_commands(self, speeds):
-        """Set the four wheel velocity targets (rad/s, ``[rear_left, rear_right, front_left,
-        front_right]``); they hold until the next call.
+        """Set the four wheel velocity targets; they hold until the next call.
+
+        ``speeds``: rad/s, ``[rear_left, rear_right, front_left, front_right]``.
 
         Raises ``ValueError`` on a wrong length or a non-finite value (the targets are unchanged).
         """

@@ -211,7 +211,8 @@ def _ground(data, where):
 
 def _start(data, where):
     _check_keys(data, where, {'x', 'y', 'yaw'})
-    return Pose2D(x=_number(data, 'x', where, default=0.0), y=_number(data, 'y', where, default=0.0),
+    return Pose2D(x=_number(data, 'x', where, default=0.0),
+                  y=_number(data, 'y', where, default=0.0),
                   yaw=_number(data, 'yaw', where, default=0.0))
 
 

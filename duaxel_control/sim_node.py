@@ -76,8 +76,11 @@ def _boolean(value):
 
 @dataclass(frozen=True)
 class ParameterSpec:
-    """A node parameter: default, description, validator (value -> reason or None) and whether
-    it may change at run time (the others are read-only)."""
+    """A node parameter of ``duaxel_sim``.
+
+    Default, description, validator (value -> reason or None) and whether it may change at run
+    time (the others are read-only).
+    """
 
     default: object
     description: str

@@ -21,8 +21,8 @@ pitch, measured front roll, candidate steer; yaw is irrelevant and taken as zero
 
   built from ``dP/dPsi`` in closed form (see ``kinematics.contact_point_steer_derivatives``).
 
-The formulas are written once (``_error_terms``, ``_jacobian``) on plain arithmetic, so the same code
-runs on Python floats (one state, the controller's hot path) and on numpy arrays (a batch).
+The formulas are written once (``_error_terms``, ``_jacobian``) on plain arithmetic, so the same
+code runs on Python floats (one state, the controller's hot path) and on numpy arrays (a batch).
 """
 
 import math

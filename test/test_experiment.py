@@ -1,0 +1,145 @@
+"""Closed loop, controller + plant over real ROS topics in lockstep: the paper's experiment.
+
+Every run here goes through ``duaxel_sim`` (pybullet) and ``duaxel_controller`` on one executor;
+the two runs of a scenario differ only in the controller's ``roll_compensation`` parameter. The
+thresholds were set from what the physics gives (measured values in the comments), with margin.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from duaxel_control.closed_loop import controller_parameters
+from duaxel_control.experiment import main, run_scenario
+from duaxel_control.geometry import Geometry
+from duaxel_control.kinematics import contact_heights
+from duaxel_control.metrics import summarise
+from duaxel_control.resources import share_path
+from duaxel_control.ros_conversions import quaternion_to_rpy
+from duaxel_control.steer_compensation import compensated_steer
+from duaxel_control.velocity_scaling import VelocityScaler
+
+_RUNS = {}
+
+
+def scenario(name):
+    return share_path('config', 'scenarios', f'{name}.yaml')
+
+
+def run(name, compensation, duration=None):
+    """One closed-loop run, cached for the test session (each costs 5-20 s of wall time)."""
+    key = (name, compensation, duration)
+    if key not in _RUNS:
+        _RUNS[key] = run_scenario(scenario(name), compensation, duration=duration)
+    return _RUNS[key]
+
+
+def test_paper_ramp_compensation_on_beats_off_on_heading_and_drift():
+    on, off = summarise(run('ramp_right', True)), summarise(run('ramp_right', False))
+    assert on['settled_on_flat_ground'] and off['settled_on_flat_ground']
+    # Measured: final |yaw - heading| 0.004 deg ON vs 0.61 deg OFF; final lateral offset
+    # 0.07 cm ON vs 6.4 cm OFF (and still growing OFF, the rover drives a skewed line).
+    assert on['final_heading_error_deg'] < 0.1
+    assert off['final_heading_error_deg'] > 0.3
+    assert off['final_heading_error_deg'] > 10 * on['final_heading_error_deg']
+    assert off['final_lateral_offset_cm'] > 5 * on['final_lateral_offset_cm']
+    assert on['final_lateral_offset_cm'] < 1.0
+    # The steer angles realign with the heading ON; OFF both Axels point off the path.
+    assert on['final_steer_misalignment_deg'] < 0.1
+    assert off['final_steer_misalignment_deg'] > 0.3
+
+
+def test_paper_ramp_really_rolls_the_front_axel_both_ways():
+    record = run('ramp_right', True)
+    front_roll = np.array(record['front_roll'])
+    # Front-right wheel up first (right side up: negative), then the rear climbs and the front
+    # Axel rolls the other way relative to the body: about asin(0.12 / 1.0) = 0.12 rad each.
+    assert front_roll.min() < -0.1 and front_roll.max() > 0.1
+    assert np.argmin(front_roll) < np.argmax(front_roll)
+    assert max(record['s_comp_front_right']) > 1.01
+
+
+def test_flat_ground_compensation_is_inert():
+    on, off = run('flat', True, duration=20.0), run('flat', False, duration=20.0)
+    for key in ('x', 'y', 'yaw', 'steer_rear', 'steer_front'):
+        np.testing.assert_allclose(on[key], off[key], atol=1e-6, err_msg=key)
+    np.testing.assert_allclose(on['s_comp_front_right'], 1.0, atol=1e-9)
+    assert on['x'][-1] > 1.9  # it did drive: 20 s at 0.1 m/s after the speed ramp
+
+
+def test_left_ramp_is_the_mirror_image_of_the_right_ramp():
+    for compensation in (True, False):
+        right, left = run('ramp_right', compensation), run('ramp_left', compensation)
+        for key, scale in (('heading_error', math.radians(0.05)), ('lateral_offset', 0.005),
+                           ('front_roll', 0.005), ('steer_front', math.radians(0.05))):
+            mirrored = -np.array(left[key])
+            np.testing.assert_allclose(mirrored, right[key], atol=scale, err_msg=key)
+
+
+def test_same_seed_gives_the_same_run():
+    first = run_scenario(scenario('ramp_right'), True, duration=30.0)
+    second = run('ramp_right', True)
+    n = len(first['t'])
+    for key in ('x', 'y', 'yaw', 'front_roll', 'cmd_front_right'):
+        assert first[key] == second[key][:n], key
+
+
+def test_diagnostics_report_the_library_values_for_the_recorded_states():
+    record = run('ramp_right', True)
+    values = controller_parameters()
+    geometry = Geometry(values['wheelbase'], values['wheel_separation'],
+                        values['wheel_radius'], values['axle_drop'])
+    scaler = VelocityScaler(geometry.wheel_radius, max_slope=values['max_terrain_slope'],
+                            min_travel=values['slope_min_travel'])
+    # Replay Alg. 2 over the states the controller saw, step by step.
+    expected_scales, previous = {}, None
+    for stamp in sorted(record['joint_states']):
+        joints = record['joint_states'][stamp]
+        positions = dict(zip(joints.name, joints.position))
+        velocities = dict(zip(joints.name, joints.velocity))
+        quaternion = record['imu'][stamp].orientation
+        tilt, _ = quaternion_to_rpy(quaternion.x, quaternion.y, quaternion.z, quaternion.w)
+        roll, pitch = tilt.roll, tilt.pitch
+        heights = contact_heights(geometry, roll, pitch, positions['rear_steer_joint'],
+                                  positions['front_steer_joint'], positions['front_roll_joint'])
+        wheels = [velocities[name] for name in values['wheel_joints']]
+        dt = 1.0 / values['control_rate'] if previous is None else (stamp - previous) / 1e9
+        expected_scales[stamp] = (scaler.update(heights, wheels, dt), roll, pitch, positions)
+        previous = stamp
+
+    checked = 0
+    for message in record['diagnostics']:
+        status = {kv.key: kv.value for kv in message.status[0].values}
+        stamp = int(status['step_time_ns']) if 'step_time_ns' in status else None
+        if stamp not in expected_scales or status['steer_target_front'] == 'n/a':
+            continue
+        scales, roll, pitch, positions = expected_scales[stamp]
+        for i, wheel in enumerate(('rear_left', 'rear_right', 'front_left', 'front_right')):
+            assert float(status[f's_comp_{wheel}']) == pytest.approx(scales[i], abs=1e-5)
+        nominal = (float(status['steer_nominal_rear']), float(status['steer_nominal_front']))
+        reference = compensated_steer(geometry, roll, pitch, positions['front_roll_joint'],
+                                      nominal)
+        assert float(status['steer_target_rear']) == pytest.approx(reference.steer[0], abs=1e-6)
+        assert float(status['steer_target_front']) == pytest.approx(reference.steer[1], abs=1e-6)
+        assert float(status['heading_offset']) == pytest.approx(reference.heading_offset,
+                                                                abs=1e-6)
+        checked += 1
+    # 2 Hz diagnostics over 80 s; every one of them carries a step we can check.
+    assert checked >= 150
+
+
+def test_experiment_command_writes_table_figures_and_csv(tmp_path, capsys):
+    code = main(['--scenario', 'flat', '--output', str(tmp_path), '--quiet', '--modes', 'on',
+                 '--duration', '4'])
+    assert code == 0
+    for name in ('flat_on.csv', 'summary.md', 'summary.json', 'fig8.png', 'paths.png'):
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert 'final abs(yaw - heading)' in capsys.readouterr().out
+
+
+def test_experiment_command_names_a_bad_scenario(tmp_path, capsys):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('name: bad\nobstacles: [{type: ramp, height: -1}]\n')
+    assert main(['--scenario', str(bad), '--output', str(tmp_path)]) == 2
+    assert 'obstacles[0]' in capsys.readouterr().err
