@@ -23,6 +23,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu, JointState
 import yaml
@@ -100,7 +101,11 @@ class ClosedLoop:
 
     def _build(self, scenario_path, controller, physics_rate, seed):
         ctx = self.context
-        self.sim = self._add(DuAxelSimNode(context=ctx, parameter_overrides=[
+        # No parameter or type-description services: nothing calls them in-process, and each
+        # is an entity the executor would wait on at every spin.
+        quiet = dict(context=ctx, start_parameter_services=False)
+        no_type_service = [Parameter('start_type_description_service', value=False)]
+        self.sim = self._add(DuAxelSimNode(**quiet, parameter_overrides=no_type_service + [
             Parameter('scenario', value=str(scenario_path)), Parameter('lockstep', value=True),
             Parameter('physics_rate', value=float(physics_rate)), Parameter('seed', value=seed),
         ]))
@@ -109,17 +114,19 @@ class ClosedLoop:
         values.update(self.scenario.controller)
         self.control_rate = float(values.get('control_rate', 50.0))
         values['use_sim_time'] = True
-        self.controller = self._add(DuAxelControllerNode(context=ctx, parameter_overrides=[
-            Parameter(name, value=value) for name, value in _flatten(values).items()]))
-        self.teleop = self._add(rclpy.create_node('duaxel_teleop', context=ctx))
+        self.controller = self._add(DuAxelControllerNode(
+            **quiet, parameter_overrides=no_type_service + [
+                Parameter(name, value=value) for name, value in _flatten(values).items()]))
+        # One node plays teleop (cmd_vel, as `ros2 topic pub` would) and recorder.
+        self.teleop = self._add(rclpy.create_node('duaxel_experiment', **quiet,
+                                                  parameter_overrides=no_type_service))
         self._cmd_pub = self.teleop.create_publisher(Twist, 'cmd_vel', 10)
-        self.recorder = self._add(rclpy.create_node('duaxel_recorder', context=ctx))
         self.diagnostics, self.joint_states, self.imu = [], {}, {}
-        self.recorder.create_subscription(DiagnosticArray, '/diagnostics',
-                                          self.diagnostics.append, 10)
-        self.recorder.create_subscription(JointState, 'joint_states', self._keep_joints, 10)
-        self.recorder.create_subscription(Imu, 'imu', self._keep_imu, 10)
-        self.executor = SingleThreadedExecutor(context=ctx)
+        self.teleop.create_subscription(DiagnosticArray, '/diagnostics',
+                                        self.diagnostics.append, 10)
+        self.teleop.create_subscription(JointState, 'joint_states', self._keep_joints, 10)
+        self.teleop.create_subscription(Imu, 'imu', self._keep_imu, 10)
+        self.executor = EventsExecutor(context=ctx)
         for node in self._nodes:
             self.executor.add_node(node)
         self.physics_rate = float(physics_rate)
