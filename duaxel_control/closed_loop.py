@@ -2,27 +2,28 @@
 
 :class:`ClosedLoop` wires ``duaxel_sim`` (lockstep mode), ``duaxel_controller``
 (``use_sim_time``), a teleop node that publishes the scenario's twist on ``cmd_vel`` the way
-``ros2 topic pub`` would, and a recorder node, all on one ``SingleThreadedExecutor`` in a private
+``ros2 topic pub`` would and records what the controller sees, all on one executor in a private
 ``rclpy.Context``. Everything crosses real ROS topics; only the order of events is fixed, so a
 run is deterministic. One control period ``k`` is:
 
-1. teleop publishes ``cmd_vel``; the plant publishes ``joint_states``/``imu``/``odom`` stamped
+1. the physics advances to ``t_k`` with the last wheel command;
+2. teleop publishes ``cmd_vel``; the plant publishes ``joint_states``/``imu``/``odom`` stamped
    ``t_k``; spin until the controller has seen all three;
-2. the plant publishes ``/clock = t_k``; the controller's timer fires; spin until the plant has
-   received that step's wheel command;
-3. record, then advance the physics to ``t_{k+1}``.
+3. the plant publishes ``/clock = t_k``; the controller's timer fires; spin until the plant has
+   received that step's wheel command (the caller then records the period).
 
 The waits have wall-clock guards (a stuck loop raises instead of hanging) but no sleeps: time only
 moves when the plant steps.
 """
 
+import io
 import math
+import sys
 import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu, JointState
@@ -126,7 +127,7 @@ class ClosedLoop:
                                         self.diagnostics.append, 10)
         self.teleop.create_subscription(JointState, 'joint_states', self._keep_joints, 10)
         self.teleop.create_subscription(Imu, 'imu', self._keep_imu, 10)
-        self.executor = EventsExecutor(context=ctx)
+        self.executor = _events_executor(ctx)
         for node in self._nodes:
             self.executor.add_node(node)
         self.physics_rate = float(physics_rate)
@@ -248,6 +249,23 @@ class ClosedLoop:
     def __exit__(self, *exc):
         """Close the loop."""
         self.close()
+
+
+def _events_executor(context):
+    """rclpy's EventsExecutor, for far less Python work per spin than SingleThreadedExecutor.
+
+    It enables ``faulthandler`` on ``sys.stderr``, which needs a real file descriptor, so a
+    captured stderr (pytest, notebooks) is swapped out meanwhile.
+    """
+    stderr = sys.stderr
+    try:
+        stderr.fileno()
+    except (AttributeError, ValueError, io.UnsupportedOperation):
+        sys.stderr = sys.__stderr__
+    try:
+        return EventsExecutor(context=context)
+    finally:
+        sys.stderr = stderr
 
 
 def _stamp_ns(stamp):
