@@ -1,6 +1,6 @@
 # Parameters of the duaxel_controller node (ros2 run duaxel_control duaxel_controller
 #   --ros-args --params-file config/duaxel_controller.yaml).
-# Geometry must match urdf/duaxel.urdf (test_geometry_consistency checks it).
+# Geometry must match urdf/duaxel.urdf (test_urdf.py checks it).
 duaxel_controller:
   ros__parameters:
     # --- geometry [m] (paper Table 1) ---
@@ -8,3 +8,47 @@ duaxel_controller:
     wheel_separation: 1.0   # d, between the wheel centres of one Axel
     wheel_radius: 0.25      # r
     axle_drop: 0.15         # b, steering joint height above the wheel axis
+
+    # --- control law (paper Eqs. 2-3) ---
+    kp: 0.1                   # steering feedback gain, (m/s)/rad
+    roll_compensation: true   # false = the 2D law of Eq. 2 (changeable at run time)
+    steer_compensation: true  # Alg. 1 Psi_comp (with roll_compensation)
+    velocity_scaling: true    # Alg. 2 s_comp (with roll_compensation)
+    max_steer_angle: 0.785    # rad, |Psi| limit of the targets, in (0, pi/2)
+    max_wheel_speed: 10.0     # rad/s per wheel; all four are scaled together above it
+
+    # --- command limits (diff_drive_controller naming; magnitudes, symmetric fwd/rev) ---
+    linear:
+      x:
+        max_velocity: 1.0       # m/s
+        max_acceleration: 0.5   # m/s^2 while |V| grows
+        max_deceleration: 1.0   # m/s^2 while |V| shrinks (also braking on cmd_vel timeout)
+        max_jerk: 0.0           # m/s^3, 0 = no jerk limit
+    angular:
+      z:
+        max_velocity: 1.0       # rad/s
+        max_acceleration: 1.0   # rad/s^2
+        max_deceleration: 2.0   # rad/s^2
+        max_jerk: 0.0           # rad/s^3, 0 = no jerk limit
+
+    # --- roll compensation solver (Alg. 1) and slope scaling (Alg. 2) ---
+    newton_tolerance: 1.0e-10   # rad
+    newton_max_iterations: 10
+    newton_max_step: 0.5        # rad
+    max_terrain_slope: 0.6      # rad, caps s_comp at 1/cos of it
+    slope_min_travel: 0.005     # m of wheel travel per slope measurement
+
+    # --- timing and safety ---
+    control_rate: 50.0          # Hz (read-only)
+    control_trigger: timer      # timer | joint_states | manual (read-only)
+    diagnostics_rate: 2.0       # Hz, /diagnostics (read-only)
+    cmd_vel_timeout: 0.5        # s, then brake to zero through the deceleration limits
+    sensor_timeout: 0.5         # s, then zero wheel commands at once + ERROR
+    use_stamped_vel: false      # cmd_vel as TwistStamped (read-only)
+
+    # --- joint names in joint_states (read-only) ---
+    rear_steer_joint: rear_steer_joint
+    front_steer_joint: front_steer_joint
+    front_roll_joint: front_roll_joint
+    wheel_joints: [rear_left_wheel_joint, rear_right_wheel_joint,
+                   front_left_wheel_joint, front_right_wheel_joint]

@@ -1,0 +1,163 @@
+"""Message fields to the plain values of :mod:`duaxel_control.controller`, with input checks.
+
+Every check returns its outcome as a value: a result and ``None``, or ``None`` and a reason a
+person can act on (the node puts it into its ERROR diagnostic). No ROS imports: the functions
+take message fields (or anything with the same attributes), so they test without a middleware.
+
+Orientation convention (DESIGN.md): ``R_WB = Rz(yaw) Ry(pitch) Rx(roll)`` (ZYX Euler angles,
+as pybullet's ``getEulerFromQuaternion``), quaternion ``(x, y, z, w)`` as in ROS messages.
+"""
+
+import math
+from typing import NamedTuple
+
+#: |norm - 1| above which a quaternion is refused rather than normalised.
+UNIT_TOLERANCE = 0.01
+#: |roll| above this is an upside-down rover, which the passive-steering law cannot drive, rad.
+MAX_ROLL = math.pi / 2
+
+
+class Tilt(NamedTuple):
+    """ZYX Euler angles of the body in the world, rad."""
+
+    roll: float
+    pitch: float
+    yaw: float
+
+
+def quaternion_to_rpy(x, y, z, w, *, unit_tolerance=UNIT_TOLERANCE, max_roll=MAX_ROLL):
+    """ZYX roll, pitch, yaw of a unit quaternion, or the reason it is unusable.
+
+    A quaternion within ``unit_tolerance`` of unit norm is normalised; a zero, non-finite or
+    clearly non-unit one is refused (an IMU driver bug or an uninitialised message), and so is
+    ``|roll| > max_roll`` (the rover is upside down).
+
+    Returns:
+        ``(Tilt, None)`` or ``(None, reason)``.
+
+    >>> half = 0.1 / 2                                   # a roll of 0.1 rad about x
+    >>> tilt, reason = quaternion_to_rpy(math.sin(half), 0.0, 0.0, math.cos(half))
+    >>> [round(a, 12) for a in tilt], reason
+    ([0.1, 0.0, 0.0], None)
+    >>> quaternion_to_rpy(0.0, 0.0, 0.0, 0.0)
+    (None, 'orientation quaternion is zero (not filled in by the IMU driver?)')
+    >>> quaternion_to_rpy(1.0, 0.0, 0.0, 0.0)[1]         # rolled by pi
+    'rover is upside down: roll 3.142 rad (|roll| > 1.571 rad)'
+    """
+    values = (float(x), float(y), float(z), float(w))
+    if not all(math.isfinite(v) for v in values):
+        return None, f'orientation quaternion has NaN/inf: {values}'
+    norm = math.sqrt(sum(v * v for v in values))
+    if norm < 1e-9:
+        return None, 'orientation quaternion is zero (not filled in by the IMU driver?)'
+    if abs(norm - 1.0) > unit_tolerance:
+        return None, (f'orientation quaternion is not unit: norm {norm:.4g} '
+                      f'(accepted within {unit_tolerance:g} of 1)')
+    x, y, z, w = (v / norm for v in values)
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    if abs(roll) > max_roll:
+        return None, (f'rover is upside down: roll {roll:.3f} rad '
+                      f'(|roll| > {max_roll:.3f} rad)')
+    return Tilt(roll, pitch, yaw), None
+
+
+def imu_tilt(imu):
+    """:func:`quaternion_to_rpy` of a ``sensor_msgs/Imu`` (or anything shaped like one).
+
+    An IMU that does not estimate orientation sets ``orientation_covariance[0] = -1``
+    (sensor_msgs convention); that is refused too.
+    """
+    covariance = imu.orientation_covariance
+    if len(covariance) and covariance[0] == -1.0:
+        return None, 'IMU reports no orientation estimate (orientation_covariance[0] = -1)'
+    q = imu.orientation
+    return quaternion_to_rpy(q.x, q.y, q.z, q.w)
+
+
+class JointSelection(NamedTuple):
+    """The configured joints picked out of a JointState, in the configured order."""
+
+    positions: tuple      #: rad (rad or m for prismatic joints), one per wanted joint
+    velocities: tuple     #: rad/s per wanted joint, or None when the message has none
+
+
+def select_joints(names, positions, velocities, wanted, *, velocities_needed=()):
+    """Positions (and velocities, if sent) of the ``wanted`` joints from JointState fields.
+
+    The message may hold other joints, in any order. Velocities are optional in a JointState
+    (an empty list); when sent they must match ``names`` in length, and those of the joints in
+    ``velocities_needed`` (a subset of ``wanted``) must be finite.
+
+    Returns:
+        ``(JointSelection, None)`` or ``(None, reason)``.
+
+    >>> select_joints(['b', 'x', 'a'], [2.0, 9.0, 1.0], [], ['a', 'b'])
+    (JointSelection(positions=(1.0, 2.0), velocities=None), None)
+    >>> select_joints(['b'], [2.0], [], ['a', 'b'])
+    (None, "joint 'a' missing from joint_states (it has: 'b')")
+    >>> select_joints(['a', 'b'], [1.0], [], ['a'])
+    (None, 'joint_states has 2 names but 1 positions')
+    >>> select_joints(['a'], [float('nan')], [], ['a'])
+    (None, "joint 'a' position is nan")
+    """
+    names = list(names)
+    if len(positions) != len(names):
+        return None, f'joint_states has {len(names)} names but {len(positions)} positions'
+    if len(velocities) not in (0, len(names)):
+        return None, (f'joint_states has {len(names)} names but {len(velocities)} velocities '
+                      '(must be 0 or equal)')
+    index = {}
+    for k, name in enumerate(names):
+        index.setdefault(name, k)
+    picked = []
+    for name in wanted:
+        k = index.get(name)
+        if k is None:
+            have = ', '.join(repr(n) for n in names) or 'no joints'
+            return None, f'joint {name!r} missing from joint_states (it has: {have})'
+        value = float(positions[k])
+        if not math.isfinite(value):
+            return None, f'joint {name!r} position is {value}'
+        picked.append(k)
+    if not len(velocities):
+        return JointSelection(tuple(float(positions[k]) for k in picked), None), None
+    selected_velocities = tuple(float(velocities[k]) for k in picked)
+    for name, value in zip(wanted, selected_velocities):
+        if name in velocities_needed and not math.isfinite(value):
+            return None, f'joint {name!r} velocity is {value}'
+    return JointSelection(tuple(float(positions[k]) for k in picked), selected_velocities), None
+
+
+def stamp_to_ns(stamp):
+    """``builtin_interfaces/Time`` (``sec``, ``nanosec``) as integer nanoseconds.
+
+    >>> from types import SimpleNamespace
+    >>> stamp_to_ns(SimpleNamespace(sec=2, nanosec=500))
+    2000000500
+    """
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def is_zero_stamp(stamp):
+    """True for an unset header stamp (0 s, 0 ns), which ``TwistStamped`` users mean as "now".
+
+    >>> from types import SimpleNamespace
+    >>> is_zero_stamp(SimpleNamespace(sec=0, nanosec=0)), is_zero_stamp(SimpleNamespace(sec=0,
+    ...     nanosec=1))
+    (True, False)
+    """
+    return stamp.sec == 0 and stamp.nanosec == 0
+
+
+def finite_twist(linear, angular):
+    """``(linear, angular)`` as floats, or ``None`` and the reason if either is NaN/inf.
+
+    >>> finite_twist(0.1, float('inf'))
+    (None, 'cmd_vel has a non-finite value: linear.x 0.1, angular.z inf')
+    """
+    linear, angular = float(linear), float(angular)
+    if not (math.isfinite(linear) and math.isfinite(angular)):
+        return None, f'cmd_vel has a non-finite value: linear.x {linear}, angular.z {angular}'
+    return (linear, angular), None

@@ -1,0 +1,544 @@
+"""The duaxel_controller node in process, driven over real topics in lockstep on /clock.
+
+A rig node publishes ``/clock``, ``joint_states``, ``imu`` and ``cmd_vel`` and records the
+wheel commands and ``/diagnostics``. The controller runs with ``use_sim_time`` and its control
+timer: every :meth:`Rig.advance` publishes the sensor data of time ``t``, waits until the
+controller has them, then publishes ``/clock = t`` and waits for the one command that step
+publishes. No wall-clock sleeps; the wall time only bounds the waits.
+"""
+
+import math
+import time
+
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Twist, TwistStamped
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray
+
+from duaxel_control.control_law import nominal_steer, wheel_commands
+from duaxel_control.controller import DuAxelController, RoverState
+from duaxel_control.controller_node import DuAxelControllerNode, STATUS_NAME
+from duaxel_control.geometry import Geometry
+from duaxel_control.parameters import controller_config, default_values, ParameterError
+
+GEOMETRY = Geometry(1.2, 1.0, 0.25, 0.15)
+JOINTS = ['rear_steer_joint', 'front_steer_joint', 'front_roll_joint', 'rear_left_wheel_joint',
+          'rear_right_wheel_joint', 'front_left_wheel_joint', 'front_right_wheel_joint']
+PERIOD = 0.02                   # 1 / control_rate (50 Hz default)
+FAST_LIMITS = {f'{axis}.{kind}': 1e6 for axis in ('linear.x', 'angular.z')
+               for kind in ('max_velocity', 'max_acceleration', 'max_deceleration')}
+WALL_TIMEOUT = 10.0
+
+
+@pytest.fixture(scope='module')
+def context():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.shutdown(context=ctx)
+
+
+def quaternion(roll, pitch=0.0):
+    """(x, y, z, w) of Ry(pitch) Rx(roll)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    return (sr * cp, cr * sp, -sr * sp, cr * cp)
+
+
+def stamp(t):
+    sec = math.floor(t + 1e-12)
+    return TimeMsg(sec=sec, nanosec=round((t - sec) * 1e9))
+
+
+def ns(t):
+    return round(t * 1e9)
+
+
+class Rig:
+    """Test node + controller on one executor, stepped in lockstep on /clock."""
+
+    def __init__(self, context, **params):
+        self.executor = SingleThreadedExecutor(context=context)
+        self.node = Node('rig', context=context)
+        overrides = [Parameter('use_sim_time', value=True)]
+        overrides += [Parameter(name, value=value) for name, value in params.items()]
+        self.controller = DuAxelControllerNode(context=context, parameter_overrides=overrides)
+        stamped = params.get('use_stamped_vel', False)
+        self.clock_pub = self.node.create_publisher(Clock, '/clock', 10)
+        self.cmd_pub = self.node.create_publisher(TwistStamped if stamped else Twist,
+                                                  'cmd_vel', 10)
+        self.joint_pub = self.node.create_publisher(JointState, 'joint_states', 10)
+        self.imu_pub = self.node.create_publisher(Imu, 'imu', 10)
+        self.commands = []
+        self.diagnostics = []
+        self.node.create_subscription(Float64MultiArray, 'wheel_velocity_controller/commands',
+                                      lambda m: self.commands.append(np.array(m.data)), 10)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                      self.diagnostics.append, 10)
+        for node in (self.node, self.controller):
+            self.executor.add_node(node)
+        self.t = 0.0
+        self.steer = [0.0, 0.0]
+        self.front_roll = 0.0
+        self.body_roll = 0.0
+        self.body_pitch = 0.0
+        self.wheel_velocities = None
+        self.spin_until(lambda: all(p.get_subscription_count() > 0 for p in (
+            self.cmd_pub, self.joint_pub, self.imu_pub, self.clock_pub)) and
+            self.node.count_publishers('wheel_velocity_controller/commands') > 0)
+
+    def close(self):
+        self.executor.shutdown()
+        self.controller.destroy_node()
+        self.node.destroy_node()
+
+    def spin_until(self, condition, on_wait=None):
+        deadline = time.monotonic() + WALL_TIMEOUT
+        last_nudge = time.monotonic()
+        while not condition():
+            assert time.monotonic() < deadline, 'timed out waiting for the controller'
+            self.executor.spin_once(timeout_sec=0.01)
+            if on_wait and time.monotonic() - last_nudge > 0.1:   # /clock is best effort
+                on_wait()
+                last_nudge = time.monotonic()
+
+    # --- inputs ---
+    def joint_state(self, t):
+        msg = JointState()
+        msg.header.stamp = stamp(t)
+        # Extra joint, shuffled order: the controller must pick its joints by name.
+        msg.name = ['camera_pan'] + JOINTS[::-1]
+        positions = [self.steer[0], self.steer[1], self.front_roll, 0.0, 0.0, 0.0, 0.0]
+        msg.position = [0.3] + positions[::-1]
+        if self.wheel_velocities is not None:
+            msg.velocity = [0.0] + ([0.0, 0.0, 0.0] + list(self.wheel_velocities))[::-1]
+        return msg
+
+    def imu(self, t, q=None):
+        msg = Imu()
+        msg.header.stamp = stamp(t)
+        q = quaternion(self.body_roll, self.body_pitch) if q is None else q
+        msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = q
+        return msg
+
+    def twist(self, linear, angular, t=None):
+        msg = Twist()
+        msg.linear.x, msg.angular.z = linear, angular
+        if self.cmd_pub.msg_type is TwistStamped:
+            stamped = TwistStamped(twist=msg)
+            if t is not None:
+                stamped.header.stamp = stamp(t)
+            return stamped
+        return msg
+
+    def publish(self, *, joints=True, imu=True, cmd=None, joint_msg=None, imu_msg=None):
+        """Publish the inputs of time ``self.t + PERIOD`` and wait until the controller has them."""
+        t = self.t + PERIOD
+        counts = dict(self.controller.input_counts())
+        if joints or joint_msg is not None:
+            self.joint_pub.publish(joint_msg if joint_msg is not None else self.joint_state(t))
+            counts['joint_states'] += 1
+        if imu or imu_msg is not None:
+            self.imu_pub.publish(imu_msg if imu_msg is not None else self.imu(t))
+            counts['imu'] += 1
+        if cmd is not None:
+            self.cmd_pub.publish(cmd if not isinstance(cmd, tuple) else self.twist(*cmd))
+            counts['cmd_vel'] += 1
+        self.spin_until(lambda: self.controller.input_counts() == counts)
+
+    def tick(self):
+        """Publish /clock = t + PERIOD; wait for the one command of that control step."""
+        self.t += PERIOD
+        published = self.controller.commands_published
+        clock = Clock(clock=stamp(self.t))
+        self.clock_pub.publish(clock)
+        self.spin_until(lambda: self.controller.commands_published > published
+                        and len(self.commands) == self.controller.commands_published,
+                        on_wait=lambda: self.clock_pub.publish(clock))
+        assert self.controller.commands_published == published + 1
+        return self.commands[-1]
+
+    def advance(self, steps=1, **inputs):
+        """``steps`` control steps, publishing the inputs before each; the last command."""
+        for _ in range(steps):
+            self.publish(**inputs)
+            command = self.tick()
+        return command
+
+
+@pytest.fixture
+def rig_factory(context):
+    rigs = []
+
+    def make(**params):
+        rigs.append(Rig(context, **params))
+        return rigs[-1]
+    yield make
+    for rig in rigs:
+        rig.close()
+
+
+def reference_2d(linear, angular, steer_measured, kp=0.1, max_steer=0.785):
+    nominal, _ = nominal_steer(linear, angular, GEOMETRY.wheelbase, max_steer)
+    return wheel_commands(linear, angular, nominal, steer_measured, GEOMETRY, kp)
+
+
+def status_of(rig):
+    return rig.controller.status
+
+
+def values_of(status):
+    return {kv.key: kv.value for kv in status.values}
+
+
+# --- the law on the wire ------------------------------------------------------------------
+def test_flat_ground_commands_equal_the_library_2d_law(rig_factory):
+    rig = rig_factory(roll_compensation=False, **FAST_LIMITS)
+    rig.steer = [-0.05, 0.12]
+    command = rig.advance(3, cmd=(0.3, 0.2))
+    np.testing.assert_array_equal(command, reference_2d(0.3, 0.2, rig.steer))
+    assert rig.controller.last_twist == (0.3, 0.2)
+    assert rig.controller.status == (DiagnosticStatus.OK, 'running')
+
+
+def test_flat_ground_3d_law_reduces_to_the_2d_law(rig_factory):
+    rig = rig_factory(**FAST_LIMITS)
+    rig.steer = [-0.1, 0.1]
+    command = rig.advance(3, cmd=(0.3, 0.2))
+    np.testing.assert_allclose(command, reference_2d(0.3, 0.2, rig.steer), rtol=1e-9)
+
+
+@pytest.mark.parametrize('send_wheel_velocities', [True, False])
+def test_rolled_state_gives_exactly_the_library_3d_commands(rig_factory, send_wheel_velocities):
+    rig = rig_factory(**FAST_LIMITS)
+    reference = DuAxelController(controller_config(default_values()))
+    previous = (0.0, 0.0, 0.0, 0.0)
+    for k in range(20):
+        # Climbing onto a one-sided obstacle: the roll grows, so Alg. 2 sees slopes (and dt).
+        rig.steer = [0.02, -0.03]
+        rig.front_roll, rig.body_roll, rig.body_pitch = -0.15 - 0.004 * k, -0.05 - 0.002 * k, 0.03
+        rig.wheel_velocities = (0.4 + 0.01 * k, 0.41, 0.39, 0.4) if send_wheel_velocities \
+            else None
+        command = rig.advance(1, cmd=(0.1, 0.0))
+        wheels = rig.wheel_velocities if send_wheel_velocities else previous
+        state = RoverState(0.02, -0.03, rig.front_roll, rig.body_roll, 0.03, tuple(wheels))
+        result = reference.step(0.1, 0.0, state, PERIOD)
+        np.testing.assert_allclose(command, result.wheel_speeds, rtol=1e-12, atol=1e-12)
+        previous = tuple(result.wheel_speeds)
+    # And the compensation really acted (steer and slope terms), so the comparison can fail.
+    assert not np.allclose(command, reference_2d(0.1, 0.0, rig.steer), atol=1e-4)
+    assert any(abs(s - 1.0) > 1e-3 for s in result.s_comp)
+    assert rig.controller.last_result.newton_converged
+
+
+def test_roll_compensation_switch_takes_effect_on_the_next_step(rig_factory):
+    rig = rig_factory(**FAST_LIMITS)
+    rig.steer, rig.front_roll, rig.body_roll = [0.0, 0.0], -0.15, -0.05
+    compensated = rig.advance(2, cmd=(0.1, 0.0))
+    result = rig.controller.set_parameters([Parameter('roll_compensation', value=False)])[0]
+    assert result.successful
+    plain = rig.advance(1, cmd=(0.1, 0.0))
+    np.testing.assert_array_equal(plain, reference_2d(0.1, 0.0, rig.steer))
+    assert not np.allclose(plain, compensated, atol=1e-4)
+    rig.controller.set_parameters([Parameter('roll_compensation', value=True)])
+    again = rig.advance(1, cmd=(0.1, 0.0))
+    assert not np.allclose(again, plain, atol=1e-4)
+
+
+def test_commands_ramp_up_through_the_acceleration_limit(rig_factory):
+    rig = rig_factory()
+    speeds = []
+    for _ in range(5):
+        rig.advance(1, cmd=(0.5, 0.0))
+        speeds.append(rig.controller.last_twist[0])
+    # linear.x.max_acceleration 0.5 m/s^2 * 0.02 s = 0.01 m/s per step.
+    assert speeds == pytest.approx([0.01, 0.02, 0.03, 0.04, 0.05])
+
+
+def test_absurd_cmd_vel_is_clamped_by_the_limiter(rig_factory):
+    rig = rig_factory(**{**FAST_LIMITS, 'linear.x.max_velocity': 0.8,
+                         'angular.z.max_velocity': 0.4})
+    command = rig.advance(2, cmd=(1e9, -1e9))
+    assert rig.controller.last_twist == (0.8, -0.4)
+    assert np.all(np.abs(command) <= 10.0)
+
+
+def test_cmd_vel_timeout_brakes_to_zero_through_the_deceleration_limit(rig_factory):
+    rig = rig_factory(**{'linear.x.max_acceleration': 5.0, 'linear.x.max_deceleration': 1.0})
+    rig.advance(20, cmd=(0.3, 0.0))                 # 5 m/s^2: at 0.3 m/s after 3 steps
+    assert rig.controller.last_twist[0] == pytest.approx(0.3)
+    last_cmd_time = rig.t                           # received at clock t - PERIOD
+    speeds, times = [], []
+    while rig.t < last_cmd_time + 1.0:
+        rig.advance(1)
+        speeds.append(rig.controller.last_twist[0])
+        times.append(rig.t)
+    speeds = np.array(speeds)
+    holding = speeds[np.array(times) <= last_cmd_time - PERIOD + 0.5 + 1e-9]
+    assert holding == pytest.approx(0.3)            # within cmd_vel_timeout: keep going
+    braking = np.diff(speeds[len(holding) - 1:])
+    ramp = braking[:15]                             # 0.3 m/s at 1 m/s^2: 15 steps of -0.02
+    assert ramp == pytest.approx(-0.02 * np.ones(15), abs=1e-12)
+    assert speeds[-1] == 0.0
+    np.testing.assert_array_equal(rig.commands[-1], np.zeros(4))
+    level, message = rig.controller.status
+    assert level == DiagnosticStatus.OK and 'no cmd_vel for' in message
+
+
+def test_sensor_timeout_stops_at_once_with_an_error_and_recovers_with_a_ramp(rig_factory):
+    rig = rig_factory()
+    rig.advance(30, cmd=(0.5, 0.0))
+    assert rig.controller.last_twist[0] == pytest.approx(0.3)
+    commands = []
+    for _ in range(30):                              # 0.6 s without joint_states
+        commands.append(rig.advance(1, joints=False, cmd=(0.5, 0.0)))
+    ages = np.arange(1, 31) * PERIOD + PERIOD       # joint_states age at each of those steps
+    stopped = [np.all(c == 0.0) for c in commands]
+    assert stopped == list(ages > 0.5 + 1e-9)
+    level, message = rig.controller.status
+    assert level == DiagnosticStatus.ERROR
+    assert 'no joint_states for' in message and 'sensor_timeout 0.5 s' in message
+    assert 'joint_state_broadcaster' in message
+    # Data back: running again, ramping from rest through the acceleration limit.
+    rig.advance(1, cmd=(0.5, 0.0))
+    assert rig.controller.last_twist[0] == pytest.approx(0.01)
+    assert rig.controller.status[0] == DiagnosticStatus.OK
+    assert np.all(rig.commands[-1] > 0.0)
+
+
+def test_no_sensor_data_at_start_gives_zero_commands_and_an_error(rig_factory):
+    rig = rig_factory()
+    rig.publish(joints=False, imu=False, cmd=(0.5, 0.0))
+    np.testing.assert_array_equal(rig.tick(), np.zeros(4))
+    level, message = rig.controller.status
+    assert level == DiagnosticStatus.ERROR and 'no joint_states received yet' in message
+    assert 'no imu received yet' in message
+
+
+# --- bad inputs ---------------------------------------------------------------------------
+def test_nan_twist_is_refused_and_treated_as_no_new_command(rig_factory):
+    rig = rig_factory(**FAST_LIMITS)
+    before = rig.advance(2, cmd=(0.2, 0.0))
+    after = rig.advance(1, cmd=(math.nan, 0.0))
+    np.testing.assert_array_equal(after, before)      # the last good command is kept
+    level, message = rig.controller.status
+    assert level == DiagnosticStatus.WARN and 'cmd_vel refused' in message
+    assert 'non-finite' in message
+    rig.advance(1, cmd=(0.2, math.inf))
+    assert np.all(np.isfinite(rig.commands[-1]))
+
+
+@pytest.mark.parametrize('q, words', [
+    ((0.0, 0.0, 0.0, 0.0), 'quaternion is zero'),
+    ((math.nan, 0.0, 0.0, 1.0), 'NaN'),
+    ((0.0, 0.0, 0.0, 2.0), 'not unit'),
+    ((1.0, 0.0, 0.0, 0.0), 'upside down'),
+])
+def test_bad_quaternion_stops_the_wheels_with_an_error(rig_factory, q, words):
+    rig = rig_factory()
+    rig.advance(5, cmd=(0.5, 0.0))
+    assert np.any(rig.commands[-1] != 0.0)
+    command = rig.advance(1, imu=False, imu_msg=rig.imu(rig.t + PERIOD, q), cmd=(0.5, 0.0))
+    np.testing.assert_array_equal(command, np.zeros(4))
+    level, message = rig.controller.status
+    assert level == DiagnosticStatus.ERROR and 'imu unusable' in message and words in message
+    rig.advance(1, cmd=(0.5, 0.0))
+    assert rig.controller.last_twist[0] == pytest.approx(0.01)    # ramps again from rest
+
+
+def _joint_msg(names, positions, velocities=()):
+    msg = JointState(name=names, position=positions, velocity=list(velocities))
+    return msg
+
+
+@pytest.mark.parametrize('msg, words', [
+    (_joint_msg(JOINTS[:-1], [0.0] * 6), "'front_right_wheel_joint' missing"),
+    (_joint_msg(JOINTS, [0.0] * 6), '7 names but 6 positions'),
+    (_joint_msg(JOINTS, [0.0, math.nan] + [0.0] * 5), "'front_steer_joint' position is nan"),
+    (_joint_msg(JOINTS, [0.0] * 7, [0.0] * 6 + [math.nan]), 'velocity is nan'),
+])
+def test_unusable_joint_states_stop_the_wheels_with_an_error(rig_factory, msg, words):
+    rig = rig_factory()
+    rig.advance(5, cmd=(0.5, 0.0))
+    command = rig.advance(1, joints=False, joint_msg=msg, cmd=(0.5, 0.0))
+    np.testing.assert_array_equal(command, np.zeros(4))
+    level, message = rig.controller.status
+    assert level == DiagnosticStatus.ERROR and 'joint_states unusable' in message
+    assert words in message and 'joint name parameters' in message
+
+
+def test_library_value_error_gives_zero_command_and_error_not_a_crash(rig_factory, monkeypatch):
+    rig = rig_factory()
+    rig.advance(3, cmd=(0.5, 0.0))
+
+    def broken(*args):
+        raise ValueError('steer_rear must be finite, got nan')
+    monkeypatch.setattr(rig.controller.controller, 'step', broken)
+    np.testing.assert_array_equal(rig.advance(1, cmd=(0.5, 0.0)), np.zeros(4))
+    level, message = rig.controller.status
+    assert level == DiagnosticStatus.ERROR and 'control step failed' in message
+
+
+def test_non_finite_law_output_is_never_published(rig_factory, monkeypatch):
+    rig = rig_factory()
+    rig.advance(3, cmd=(0.5, 0.0))
+    real = rig.controller.controller.step
+
+    def poisoned(*args):
+        return real(*args)._replace(wheel_speeds=np.array([1.0, math.nan, 1.0, math.inf]))
+    monkeypatch.setattr(rig.controller.controller, 'step', poisoned)
+    np.testing.assert_array_equal(rig.advance(1, cmd=(0.5, 0.0)), np.zeros(4))
+    assert rig.controller.status[0] == DiagnosticStatus.ERROR
+
+
+# --- parameters at run time -----------------------------------------------------------------
+@pytest.mark.parametrize('name, value, words', [
+    ('wheelbase', -1.2, 'wheelbase must be > 0'),
+    ('wheel_radius', math.nan, 'wheel_radius must be > 0'),
+    ('cmd_vel_timeout', -0.5, 'cmd_vel_timeout must be > 0'),
+    ('sensor_timeout', 0.001, 'must exceed one control period'),
+    ('max_steer_angle', 2.0, 'out of range'),
+    ('front_roll_joint', 'x', 'read-only'),
+])
+def test_invalid_parameter_at_run_time_is_rejected_with_reason(rig_factory, name, value, words):
+    rig = rig_factory(**FAST_LIMITS)
+    before = rig.advance(2, cmd=(0.3, 0.1))
+    old = rig.controller.get_parameter(name).value
+    result = rig.controller.set_parameters([Parameter(name, value=value)])[0]
+    assert not result.successful and words in result.reason
+    assert rig.controller.get_parameter(name).value == old
+    np.testing.assert_array_equal(rig.advance(1, cmd=(0.3, 0.1)), before)
+
+
+def test_geometry_change_at_run_time_takes_effect(rig_factory):
+    rig = rig_factory(roll_compensation=False, **FAST_LIMITS)
+    rig.advance(2, cmd=(0.25, 0.0))
+    assert rig.controller.set_parameters([Parameter('wheel_radius', value=0.5)])[0].successful
+    np.testing.assert_allclose(rig.advance(1, cmd=(0.25, 0.0)), 0.5 * np.ones(4))
+
+
+def test_limits_change_at_run_time_keeps_the_ramp_state(rig_factory):
+    rig = rig_factory()
+    rig.advance(2, cmd=(0.5, 0.0))
+    rig.controller.set_parameters([Parameter('linear.x.max_acceleration', value=1.0)])
+    rig.advance(1, cmd=(0.5, 0.0))
+    assert rig.controller.last_twist[0] == pytest.approx(0.04)
+
+
+def test_invalid_parameters_at_construction_raise_a_clear_error(context):
+    with pytest.raises(ParameterError, match='wheel_joints must list 4 joints'):
+        DuAxelControllerNode(context=context, parameter_overrides=[
+            Parameter('wheel_joints', value=['a', 'b', 'c'])])
+    with pytest.raises(ParameterError, match='joint names must be distinct'):
+        DuAxelControllerNode(context=context, parameter_overrides=[
+            Parameter('rear_steer_joint', value='front_roll_joint')])
+
+
+# --- stamped twists ----------------------------------------------------------------------
+def test_stamped_twist_zero_stamp_means_now_and_old_stamps_are_ignored(rig_factory):
+    rig = rig_factory(use_stamped_vel=True, **FAST_LIMITS)
+    rig.advance(2, cmd=rig.twist(0.2, 0.0))          # zero stamp
+    assert rig.controller.last_twist == (0.2, 0.0)
+    rig.advance(1, cmd=rig.twist(0.3, 0.0, t=rig.t))  # fresh stamp
+    assert rig.controller.last_twist == (0.3, 0.0)
+    assert rig.controller.latest_input_stamps()['cmd_vel'] == ns(rig.t - PERIOD)
+    rig.advance(30)
+    rig.advance(1, cmd=rig.twist(0.4, 0.0, t=rig.t - 0.7))   # 0.7 s old: ignored
+    level, message = rig.controller.status
+    assert rig.controller.last_twist == (0.0, 0.0)
+    assert level == DiagnosticStatus.WARN and 'older than cmd_vel_timeout' in message
+
+
+def test_stamped_twist_age_counts_from_its_stamp(rig_factory):
+    rig = rig_factory(use_stamped_vel=True, **FAST_LIMITS)
+    rig.advance(1, cmd=rig.twist(0.2, 0.0, t=rig.t - 0.4))    # accepted: 0.4 s old
+    assert rig.controller.last_twist == (0.2, 0.0)
+    rig.advance(5)                                             # 0.52 s old now: stop
+    assert rig.controller.last_twist == (0.0, 0.0)
+
+
+def test_diagnostics_carry_the_compensation_terms_and_ages(rig_factory):
+    rig = rig_factory()
+    rig.front_roll, rig.body_roll = -0.15, -0.05
+    rig.advance(30, cmd=(0.1, 0.0))                  # passes t = 0.5 s: one diagnostics tick
+    rig.spin_until(lambda: len(rig.diagnostics) > 0)
+    status = rig.diagnostics[-1].status[0]
+    assert status.name == STATUS_NAME
+    values = values_of(status)
+    for key in ('steer_nominal_rear', 'steer_nominal_front', 'steer_target_rear',
+                'steer_target_front', 's_comp_rear_left', 's_comp_rear_right',
+                's_comp_front_left', 's_comp_front_right', 'newton_iterations',
+                'newton_converged', 'heading_offset', 'roll_compensation', 'velocity_scaling',
+                'steer_saturated', 'wheel_saturated', 'cmd_vel_age', 'joint_states_age',
+                'imu_age'):
+        assert key in values, key
+    assert values['roll_compensation'] == 'true' and values['newton_converged'] == 'true'
+    assert float(values['steer_target_front']) != 0.0            # compensation acted
+    assert float(values['joint_states_age']) == pytest.approx(PERIOD)
+    assert int(values['step_time_ns']) == ns(0.5)                # the step it reports
+    assert rig.diagnostics[-1].header.stamp.sec == 0             # sim time
+
+
+def test_diagnostics_rate_follows_the_node_clock(rig_factory):
+    rig = rig_factory(diagnostics_rate=5.0)
+    rig.advance(50, cmd=(0.1, 0.0))                  # 1 s of sim time: 5 diagnostics
+    rig.spin_until(lambda: len(rig.diagnostics) >= 5)
+    assert len(rig.diagnostics) == 5
+
+
+def test_turn_on_the_spot_warns_about_the_passive_steering_limit(rig_factory):
+    rig = rig_factory(**FAST_LIMITS)
+    rig.advance(2, cmd=(0.0, 0.5))
+    level, message = rig.controller.status
+    assert level == DiagnosticStatus.WARN
+    assert 'turn radius below the passive-steering limit' in message
+    assert rig.controller.last_result.steer_saturated
+    assert values_of(rig.controller.diagnostic_status())['steer_saturated'] == 'true'
+
+
+def test_wheel_saturation_is_reported(rig_factory):
+    rig = rig_factory(max_wheel_speed=1.0, **FAST_LIMITS)
+    command = rig.advance(2, cmd=(0.5, 0.0))
+    assert np.max(np.abs(command)) == pytest.approx(1.0)
+    level, message = rig.controller.status
+    assert level == DiagnosticStatus.WARN and 'max_wheel_speed' in message
+
+
+def test_latest_input_stamps_tell_a_runner_what_the_controller_has_seen(rig_factory):
+    rig = rig_factory()
+    assert rig.controller.latest_input_stamps() == {'joint_states': None, 'imu': None,
+                                                    'cmd_vel': None}
+    rig.advance(3)
+    stamps = rig.controller.latest_input_stamps()
+    assert stamps['joint_states'] == stamps['imu'] == ns(rig.t)
+
+
+# --- other triggers -----------------------------------------------------------------------
+def test_manual_trigger_steps_only_when_called(rig_factory):
+    rig = rig_factory(control_trigger='manual', **FAST_LIMITS)
+    rig.publish(cmd=(0.25, 0.0))
+    rig.clock_pub.publish(Clock(clock=stamp(0.02)))
+    for _ in range(20):
+        rig.executor.spin_once(timeout_sec=0.005)
+    assert rig.controller.commands_published == 0
+    rig.controller.step(ns(0.02))
+    rig.spin_until(lambda: len(rig.commands) == 1)
+    np.testing.assert_allclose(rig.commands[0], np.ones(4))
+
+
+def test_joint_states_trigger_steps_on_each_arrival(rig_factory):
+    rig = rig_factory(control_trigger='joint_states', **FAST_LIMITS)
+    rig.publish(joints=False, cmd=(0.25, 0.0))
+    for k in range(1, 4):
+        rig.publish(imu=False)
+        rig.spin_until(lambda k=k: len(rig.commands) == k)
+    assert rig.controller.commands_published == 3
+    np.testing.assert_allclose(rig.commands[-1], np.ones(4))

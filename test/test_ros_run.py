@@ -1,0 +1,189 @@
+"""The ``ros2 run duaxel_control duaxel_controller`` path: colcon install, ament index, process.
+
+There is no ``ros2`` CLI here, so the test does what it does: build with colcon into a temporary
+prefix, find the executable through ``ament_index_python`` under ``AMENT_PREFIX_PATH``, and start
+it with the environment ``install/setup.bash`` would give. This path is necessarily wall-clock;
+every wait is on a condition with a generous bound.
+"""
+
+import math
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+from geometry_msgs.msg import Twist
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = 'duaxel_control'
+JOINTS = ['rear_steer_joint', 'front_steer_joint', 'front_roll_joint', 'rear_left_wheel_joint',
+          'rear_right_wheel_joint', 'front_left_wheel_joint', 'front_right_wheel_joint']
+BUILD_TIMEOUT = 300.0
+WALL_TIMEOUT = 60.0
+
+
+@pytest.fixture(scope='session')
+def install_prefix(tmp_path_factory):
+    """colcon-built install space of the package; returns the package's install prefix."""
+    base = tmp_path_factory.mktemp('colcon')
+    command = [sys.executable, '-m', 'colcon', '--log-base', str(base / 'log'), 'build',
+               '--base-paths', str(ROOT), '--build-base', str(base / 'build'),
+               '--install-base', str(base / 'install')]
+    done = subprocess.run(command, check=False, capture_output=True, text=True,
+                          timeout=BUILD_TIMEOUT, cwd=base)
+    assert done.returncode == 0, done.stdout + done.stderr
+    return base / 'install' / PACKAGE
+
+
+@pytest.fixture
+def installed_env(install_prefix, monkeypatch):
+    """os.environ as after ``source install/setup.bash`` (ROS_* variables inherited)."""
+    site = next((install_prefix / 'lib').glob('python3*/site-packages'))
+    monkeypatch.setenv('AMENT_PREFIX_PATH', os.pathsep.join(
+        [str(install_prefix)] + [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(
+            os.pathsep) if p]))
+    # Only the install space, not the source tree: the installed package must stand alone.
+    monkeypatch.setenv('PYTHONPATH', str(site))
+    return dict(os.environ)
+
+
+def executable(name):
+    """The file ``ros2 run duaxel_control <name>`` would start."""
+    from ament_index_python.packages import get_package_prefix, get_package_share_directory
+    prefix = get_package_prefix(PACKAGE)
+    path = Path(prefix) / 'lib' / PACKAGE / name
+    return path, Path(get_package_share_directory(PACKAGE))
+
+
+def test_install_space_has_the_ament_index_marker_and_the_data_files(install_prefix):
+    share = install_prefix / 'share'
+    assert (share / 'ament_index' / 'resource_index' / 'packages' / PACKAGE).is_file()
+    for relative in ('package.xml', 'config/duaxel_controller.yaml', 'urdf/duaxel.urdf'):
+        assert (share / PACKAGE / relative).is_file(), relative
+
+
+def test_ros2_run_finds_the_executable_through_the_ament_index(installed_env, install_prefix):
+    path, share = executable('duaxel_controller')
+    assert path.parent.parent.parent == install_prefix
+    assert path.is_file() and os.access(path, os.X_OK)
+    assert (share / 'config' / 'duaxel_controller.yaml').is_file()
+
+
+class Teleop:
+    """What ``ros2 topic pub cmd_vel ...`` plus a plant would publish, and a command listener."""
+
+    def __init__(self):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = Node('teleop_probe', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.cmd = self.node.create_publisher(Twist, 'cmd_vel', 10)     # ros2 topic pub's QoS
+        self.joints = self.node.create_publisher(JointState, 'joint_states', 10)
+        self.imu = self.node.create_publisher(Imu, 'imu', 10)
+        self.commands = []
+        self.node.create_subscription(Float64MultiArray, 'wheel_velocity_controller/commands',
+                                      lambda m: self.commands.append(list(m.data)), 10)
+
+    def publish(self):
+        twist = Twist()
+        twist.linear.x, twist.angular.z = 0.3, 0.1
+        self.cmd.publish(twist)
+        joints = JointState(name=JOINTS, position=[0.0] * 7)
+        joints.header.stamp = self.node.get_clock().now().to_msg()
+        self.joints.publish(joints)
+        imu = Imu()
+        imu.header.stamp = joints.header.stamp
+        imu.orientation.w = 1.0
+        self.imu.publish(imu)
+
+    def spin_until(self, condition, process, what, publish=True):
+        deadline = time.monotonic() + WALL_TIMEOUT
+        while not condition():
+            if process.poll() is not None and not condition():
+                pytest.fail(f'controller exited with {process.returncode} while waiting for '
+                            f'{what}')
+            assert time.monotonic() < deadline, f'timed out waiting for {what}'
+            if publish:
+                self.publish()
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
+def test_installed_controller_drives_and_stops_cleanly_on_a_signal(installed_env, tmp_path,
+                                                                  signum):
+    path, share = executable('duaxel_controller')
+    log = open(tmp_path / 'controller.log', 'w+')  # noqa: SIM115 - closed in finally
+    process = subprocess.Popen(
+        [str(path), '--ros-args', '--params-file', str(share / 'config' /
+                                                       'duaxel_controller.yaml')],
+        env=installed_env, stdout=log, stderr=subprocess.STDOUT)
+    teleop = Teleop()
+    try:
+        teleop.spin_until(lambda: teleop.cmd.get_subscription_count() > 0
+                          and teleop.joints.get_subscription_count() > 0
+                          and teleop.imu.get_subscription_count() > 0, process,
+                          'the controller to subscribe', publish=False)
+
+        def driving():
+            return any(all(math.isfinite(v) for v in c) and any(v != 0.0 for v in c)
+                       for c in teleop.commands)
+        teleop.spin_until(driving, process, 'a non-zero wheel command')
+        moving = next(c for c in teleop.commands if any(v != 0.0 for v in c))
+        # Left turn with the steer joints still at 0: the feedback turns the front Axel CCW
+        # (right wheel faster) and the rear Axel CW (left wheel faster).
+        assert len(moving) == 4 and moving[3] > moving[2] and moving[0] > moving[1]
+
+        process.send_signal(signum)
+        teleop.spin_until(lambda: process.poll() is not None, process, 'the controller to exit',
+                          publish=False)
+        for _ in range(10):                       # anything still in flight
+            teleop.executor.spin_once(timeout_sec=0.01)
+        assert process.returncode == 0
+        assert teleop.commands[-1] == [0.0, 0.0, 0.0, 0.0]
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+        teleop.close()
+        log.seek(0)
+        print(log.read())
+        log.close()
+
+
+def test_invalid_params_file_exits_non_zero_with_a_readable_message(installed_env, tmp_path):
+    path, share = executable('duaxel_controller')
+    text = (share / 'config' / 'duaxel_controller.yaml').read_text()
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(text.replace('wheelbase: 1.2', 'wheelbase: -1.2').replace(
+        'control_rate: 50.0', 'control_rate: 50'))
+    done = subprocess.run([str(path), '--ros-args', '--params-file', str(bad)],
+                          check=False, env=installed_env, capture_output=True, text=True,
+                          timeout=WALL_TIMEOUT)
+    assert done.returncode == 1
+    assert 'wheelbase must be > 0, got -1.2' in done.stderr
+    assert 'control_rate must be a double (e.g. 50.0)' in done.stderr
+    assert 'Traceback' not in done.stderr
+
+
+def test_unreadable_params_file_exits_non_zero(installed_env, tmp_path):
+    path, _ = executable('duaxel_controller')
+    done = subprocess.run([str(path), '--ros-args', '--params-file',
+                           str(tmp_path / 'missing.yaml')], check=False,
+                          env=installed_env,
+                          capture_output=True, text=True, timeout=WALL_TIMEOUT)
+    assert done.returncode != 0
+    assert 'Traceback' not in done.stderr
