@@ -1,10 +1,15 @@
-"""Real-time factor of the pybullet plant alone, against an empty pybullet world.
+"""Real-time factor of the pybullet plant alone, and of plant + controller in closed loop.
 
     scripts/run.sh bench plant [--seconds 60] [--rate 240] [--scenario ramp_right]
 
-Drives the scenario's wheel speed (drive.linear / r on all four wheels, open loop) for
-``--seconds`` of simulated time at ``--rate`` Hz, then steps an empty world (a ground plane and
-gravity) the same number of steps. The last line printed is one JSON object with the figures.
+1. Plant alone: drives the scenario's wheel speed (drive.linear / r on all four wheels, open
+   loop) for ``--seconds`` of simulated time at ``--rate`` Hz; baseline in the same run: an
+   empty pybullet world (a ground plane and gravity) stepped the same number of steps.
+2. Closed loop: ``duaxel_sim`` and ``duaxel_controller`` exchanging real ROS topics in lockstep
+   (``closed_loop.ClosedLoop``, 50 Hz control), over the same simulated time; its cost is also
+   given as a ratio to the plant alone.
+
+The last line printed is one JSON object with the figures.
 """
 
 import argparse
@@ -77,6 +82,44 @@ def run_plant_alone(scenario='ramp_right', sim_seconds=60.0, physics_rate=240.0)
     }
 
 
+def run_closed_loop(scenario='ramp_right', sim_seconds=60.0, physics_rate=240.0):
+    """Plant + controller nodes over real topics, lockstep, no recording; figures as a dict.
+
+    Keys: ``closed_loop_rtf``, ``closed_loop_wall_s``, ``closed_loop_setup_s``,
+    ``control_periods``, ``control_rate``, ``period_wall_ms_median``/``_p99``.
+    """
+    import numpy as np
+    import rclpy  # noqa: F401  (the ROS part only when asked for)
+
+    from duaxel_control.closed_loop import ClosedLoop, controller_parameters
+
+    start = time.perf_counter()
+    loop = ClosedLoop(scenario_path(scenario), controller_parameters(),
+                      physics_rate=physics_rate, record=False)
+    setup = time.perf_counter() - start
+    try:
+        drive = loop.scenario.drive
+        periods = round(sim_seconds * loop.control_rate)
+        samples = np.empty(periods)
+        start = time.perf_counter()
+        for k in range(periods):
+            tick = time.perf_counter()
+            loop.run_period(drive.linear, drive.angular)
+            samples[k] = time.perf_counter() - tick
+        wall = time.perf_counter() - start
+    finally:
+        loop.close()
+    return {
+        'closed_loop_rtf': periods / loop.control_rate / wall,
+        'closed_loop_wall_s': wall,
+        'closed_loop_setup_s': setup,
+        'control_periods': periods,
+        'control_rate': loop.control_rate,
+        'period_wall_ms_median': float(np.median(samples) * 1e3),
+        'period_wall_ms_p99': float(np.percentile(samples, 99) * 1e3),
+    }
+
+
 def main():
     """Parse the arguments, run the benchmark, print a summary and the JSON line."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -85,6 +128,9 @@ def main():
     parser.add_argument('--scenario', default='ramp_right', help='shipped scenario name')
     args = parser.parse_args()
     figures = run_plant_alone(args.scenario, args.seconds, args.rate)
+    figures.update(run_closed_loop(args.scenario, args.seconds, args.rate))
+    figures['closed_loop_vs_plant_alone'] = figures['plant_rtf'] / figures['closed_loop_rtf']
+    figures['goals_met'] = bool(figures['plant_rtf'] >= 40 and figures['closed_loop_rtf'] >= 10)
     print(f"plant alone   : {figures['sim_seconds']:.0f} s simulated ({figures['steps']} steps at "
           f"{figures['physics_rate']:g} Hz) in {figures['plant_wall_s']:.2f} s wall -> "
           f"real-time factor {figures['plant_rtf']:.1f} (setup {figures['plant_setup_s']:.2f} s)")
@@ -94,6 +140,13 @@ def main():
           'empty world')
     print(f"open-loop end : x = {figures['final_x']:.3f} m, y = {figures['final_y']:+.3f} m, "
           f"yaw = {figures['final_yaw_deg']:+.2f} deg")
+    print(f"closed loop   : {figures['control_periods']} control periods at "
+          f"{figures['control_rate']:g} Hz over ROS topics in {figures['closed_loop_wall_s']:.2f} s"
+          f" wall -> real-time factor {figures['closed_loop_rtf']:.1f} (median period "
+          f"{figures['period_wall_ms_median']:.2f} ms, p99 {figures['period_wall_ms_p99']:.2f} ms;"
+          f" {figures['closed_loop_vs_plant_alone']:.1f}x the plant-alone cost)")
+    print(f"goals (plant >= 40x, closed loop >= 10x real time): "
+          f"{'met' if figures['goals_met'] else 'NOT met'}")
     print(json.dumps(figures))
 
 

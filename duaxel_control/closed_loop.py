@@ -86,11 +86,13 @@ class ClosedLoop:
             scenario's ``controller:`` overrides and ``use_sim_time`` are applied on top.
         physics_rate: plant steps per second (Hz). seed: plant noise seed.
         stall_timeout: wall seconds a single wait may take before :class:`LoopStalled`.
+        record: keep every ``joint_states``/``imu``/``/diagnostics`` message (off for benchmarks).
     """
 
     def __init__(self, scenario_path, controller, *, physics_rate=240.0, seed=0,
-                 stall_timeout=10.0):
+                 stall_timeout=10.0, record=True):
         self.stall_timeout = stall_timeout
+        self.record = record
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self._nodes = []
@@ -123,10 +125,11 @@ class ClosedLoop:
                                                   parameter_overrides=no_type_service))
         self._cmd_pub = self.teleop.create_publisher(Twist, 'cmd_vel', 10)
         self.diagnostics, self.joint_states, self.imu = [], {}, {}
-        self.teleop.create_subscription(DiagnosticArray, '/diagnostics',
-                                        self.diagnostics.append, 10)
-        self.teleop.create_subscription(JointState, 'joint_states', self._keep_joints, 10)
-        self.teleop.create_subscription(Imu, 'imu', self._keep_imu, 10)
+        if self.record:
+            self.teleop.create_subscription(DiagnosticArray, '/diagnostics',
+                                            self.diagnostics.append, 10)
+            self.teleop.create_subscription(JointState, 'joint_states', self._keep_joints, 10)
+            self.teleop.create_subscription(Imu, 'imu', self._keep_imu, 10)
         self.executor = _events_executor(ctx)
         for node in self._nodes:
             self.executor.add_node(node)
@@ -154,14 +157,16 @@ class ClosedLoop:
 
     def _wait_for_discovery(self):
         ctl, sim = self.controller, self.sim
+        readers = 2 if self.record else 1
         checks = (
             (lambda: self._cmd_pub.get_subscription_count() >= 1, 'cmd_vel subscriber'),
-            (lambda: sim.count_subscribers('joint_states') >= 2, 'joint_states subscribers'),
-            (lambda: sim.count_subscribers('imu') >= 2, 'imu subscribers'),
+            (lambda: sim.count_subscribers('joint_states') >= readers, 'joint_states readers'),
+            (lambda: sim.count_subscribers('imu') >= readers, 'imu readers'),
             (lambda: sim.count_subscribers('/clock') >= 1, 'the controller on /clock'),
             (lambda: ctl.count_subscribers('wheel_velocity_controller/commands') >= 1,
              'the plant on the wheel commands'),
-            (lambda: ctl.count_subscribers('/diagnostics') >= 1, 'the /diagnostics recorder'),
+            (lambda: ctl.count_subscribers('/diagnostics') >= readers - 1,
+             'the /diagnostics recorder'),
         )
         for done, what in checks:
             self._spin_until(done, what)
@@ -187,7 +192,8 @@ class ClosedLoop:
         self._spin_until(lambda: (ctl.latest_input_stamps()['joint_states'] == stamp
                                   and ctl.latest_input_stamps()['imu'] == stamp
                                   and ctl.input_counts()['cmd_vel'] > before
-                                  and stamp in self.joint_states and stamp in self.imu),
+                                  and (not self.record or (stamp in self.joint_states
+                                                           and stamp in self.imu))),
                          'the controller to receive cmd_vel, joint_states and imu')
         received = sim.commands_received + sim.commands_rejected
         steps = ctl.steps
