@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from duaxel_control.geometry import Geometry
 from duaxel_control.resources import urdf_path
 
 #: Every joint the plant reports, in URDF order.
@@ -48,23 +49,12 @@ PASSIVE_JOINTS = ('rear_steer_joint', 'front_roll_joint', 'front_steer_joint')
 GRAVITY = 9.81  # m/s^2
 
 
-@dataclass(frozen=True)
-class Geometry:
-    """Rover geometry read from the URDF (m): L, d, r, b and the wheel width."""
-
-    wheelbase: float
-    wheel_separation: float
-    wheel_radius: float
-    axle_drop: float
-    wheel_width: float
-
-
 def urdf_geometry(path=None):
-    """Read the rover geometry from the URDF's joint origins and wheel cylinders.
+    """Read the rover :class:`~duaxel_control.geometry.Geometry` from the URDF.
 
     L = distance between the steering joints along x, d = distance between the left and right
-    wheel joints, b = the wheel joints' drop below the steering joint, r and width = the rear left
-    wheel's visual cylinder (its collision shape is a sphere of the same radius).
+    wheel joints, b = the wheel joints' drop below the steering joint, r = the rear left wheel's
+    visual cylinder radius (its collision shape is a sphere of the same radius).
 
     >>> g = urdf_geometry()
     >>> (g.wheelbase, g.wheel_separation, g.wheel_radius, g.axle_drop)
@@ -85,7 +75,6 @@ def urdf_geometry(path=None):
         wheel_separation=round(float(left[1] - right[1]), 9),
         wheel_radius=float(cylinder.get('radius')),
         axle_drop=round(float(-left[2]), 9),
-        wheel_width=float(cylinder.get('length')),
     )
 
 
