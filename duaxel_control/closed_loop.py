@@ -214,9 +214,13 @@ class ClosedLoop:
                                             [pose.position[1]])
         heading = {}
         for axel in ('rear', 'front'):
-            ground = axel_ground_heading(plant.link_position(f'{axel}_left_wheel'),
-                                         plant.link_position(f'{axel}_right_wheel'))
-            heading[axel] = _wrap(float(ground) - desired)
+            left = plant.link_position(f'{axel}_left_wheel')
+            right = plant.link_position(f'{axel}_right_wheel')
+            # Against the path's tangent at the Axel itself: on an arc each Axel points along
+            # its own tangent, which is what the nominal steer asks of it.
+            middle = (left + right) / 2
+            (tangent,), _ = path_errors(scenario.path, scenario.start, [middle[0]], [middle[1]])
+            heading[axel] = _wrap(float(axel_ground_heading(left, right)) - tangent)
         result = self.controller.last_result
         command = self.controller.last_command
         contacts = plant.wheel_contacts()

@@ -9,7 +9,8 @@ Definitions (angles in degrees, distances in centimetres in :func:`summarise`):
 - heading error: body yaw minus the desired heading (the path tangent at the closest point);
 - lateral offset: signed distance of the body origin from the desired path (+ = left of it);
 - steer misalignment: the larger, over the two Axels, of |ground-projected Axel heading minus
-  the desired heading|; an Axel's ground heading is the direction normal to its wheel axis.
+  the path's tangent at that Axel|; an Axel's ground heading is the direction normal to its
+  wheel axis (on a straight path the tangent is the desired heading everywhere).
 """
 
 import math
