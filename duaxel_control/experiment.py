@@ -24,7 +24,14 @@ from duaxel_control.metrics import summarise
 from duaxel_control.resources import share_path
 from duaxel_control.scenario import load_scenario, Ramp, ScenarioError
 
-MODES = {'on': True, 'off': False}
+#: Controller switches of each mode: the paper's ON and OFF, and the two terms alone.
+MODES = {
+    'on': dict(roll_compensation=True, steer_compensation=True, velocity_scaling=True),
+    'off': dict(roll_compensation=False),
+    'steer-only': dict(roll_compensation=True, steer_compensation=True, velocity_scaling=False),
+    'scaling-only': dict(roll_compensation=True, steer_compensation=False,
+                         velocity_scaling=True),
+}
 TABLE_COLUMNS = (
     ('final_heading_error_deg', 'final abs(yaw - heading) [deg]', '{:.3f}'),
     ('max_lateral_offset_cm', 'max lateral offset [cm]', '{:.2f}'),
@@ -80,12 +87,16 @@ def write_csv(record, path):
 
 def format_table(summaries):
     """Markdown table of the ON/OFF summaries (``mode -> summarise(...) dict``)."""
-    lines = ['| metric | ' + ' | '.join(f'compensation {m.upper()}' for m in summaries) + ' |',
+    lines = ['| metric | ' + ' | '.join(_label(m) for m in summaries) + ' |',
              '|---|' + '---|' * len(summaries)]
     for key, label, fmt in TABLE_COLUMNS:
         cells = [fmt.format(summary[key]) for summary in summaries.values()]
         lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)
+
+
+def _label(mode):
+    return f'compensation {mode.upper()}' if mode in ('on', 'off') else mode
 
 
 def obstacle_footprints(scenario, wheel_separation):
@@ -117,10 +128,11 @@ def run_experiment(scenario_path, output_dir, *, modes=('on', 'off'), plots=True
               disable=not show_progress, mininterval=1.0) as bar:
         for mode in modes:
             bar.set_postfix_str(f'compensation {mode.upper()}')
-            record = run_scenario(scenario_path, MODES[mode], controller=controller,
+            values = dict(controller, **MODES[mode])
+            record = run_scenario(scenario_path, values['roll_compensation'], controller=values,
                                   duration=duration, progress=bar.update)
             write_csv(record, output_dir / f'{scenario.name}_{mode}.csv')
-            runs[MODES[mode]] = record
+            runs[mode] = record
             summaries[mode] = summarise(record)
     table = format_table(summaries)
     (output_dir / 'summary.md').write_text(
@@ -128,7 +140,7 @@ def run_experiment(scenario_path, output_dir, *, modes=('on', 'off'), plots=True
     (output_dir / 'summary.json').write_text(json.dumps(summaries, indent=2) + '\n',
                                              encoding='utf-8')
     if plots:
-        title = f'{scenario.name}: roll compensation ON vs OFF'
+        title = f"{scenario.name}: {' vs '.join(_label(m) for m in modes)}"
         figures.plot_fig8(runs, output_dir / 'fig8.png', title)
         separation = controller['wheel_separation']
         figures.plot_paths(runs, obstacle_footprints(scenario, separation),
@@ -155,7 +167,8 @@ def main(argv=None):
     parser.add_argument('--output', default=None,
                         help='output folder (default: results/<scenario name>)')
     parser.add_argument('--modes', default='on,off',
-                        help='comma-separated subset of on,off (default: on,off)')
+                        help='comma-separated subset of ' + ','.join(MODES) + ' (default: '
+                             'on,off; steer-only and scaling-only apply one compensation term)')
     parser.add_argument('--duration', type=float, default=None,
                         help="simulated seconds to drive (default: the scenario's duration)")
     parser.add_argument('--no-plots', action='store_true', help='skip the figures')
@@ -165,7 +178,7 @@ def main(argv=None):
     modes = tuple(m.strip().lower() for m in args.modes.split(',') if m.strip())
     unknown = [m for m in modes if m not in MODES]
     if unknown or not modes:
-        parser.error(f'--modes: expected a subset of on,off, got {args.modes!r}')
+        parser.error(f"--modes: expected a subset of {','.join(MODES)}, got {args.modes!r}")
     if args.duration is not None and not args.duration > 0:
         parser.error(f'--duration: must be > 0 s, got {args.duration}')
     try:

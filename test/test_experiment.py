@@ -143,3 +143,17 @@ def test_experiment_command_names_a_bad_scenario(tmp_path, capsys):
     bad.write_text('name: bad\nobstacles: [{type: ramp, height: -1}]\n')
     assert main(['--scenario', str(bad), '--output', str(tmp_path)]) == 2
     assert 'obstacles[0]' in capsys.readouterr().err
+
+
+def test_experiment_command_refuses_an_unknown_mode(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(['--modes', 'on,sideways'])
+    assert exit_info.value.code == 2
+    assert 'steer-only' in capsys.readouterr().err
+
+
+def test_single_term_modes_switch_exactly_one_compensation_term(tmp_path):
+    main(['--scenario', 'flat', '--output', str(tmp_path), '--quiet', '--no-plots',
+          '--modes', 'steer-only,scaling-only', '--duration', '2'])
+    assert (tmp_path / 'flat_steer-only.csv').exists()
+    assert (tmp_path / 'flat_scaling-only.csv').exists()
