@@ -44,6 +44,8 @@ duaxel_controller:
     diagnostics_rate: 2.0       # Hz, /diagnostics (read-only)
     cmd_vel_timeout: 0.5        # s, then brake to zero through the deceleration limits
     sensor_timeout: 0.5         # s, then zero wheel commands at once + ERROR
+    steer_joint_limit: 1.1      # rad, |steer| reading refused above it (joint range 1.0)
+    roll_joint_limit: 0.6       # rad, |front roll| reading refused above it (joint range 0.5)
     use_stamped_vel: false      # cmd_vel as TwistStamped (read-only)
 
     # --- joint names in joint_states (read-only) ---

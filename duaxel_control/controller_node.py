@@ -18,8 +18,10 @@ Safety behaviour, diagnostics and the parameters are documented in ``docs/contro
 
 from dataclasses import fields
 import math
+import re
 import signal
 import sys
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, TwistStamped
@@ -47,6 +49,7 @@ AXES = ('linear.x', 'angular.z')
 _NS = 1_000_000_000
 _OK, _WARN, _ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 _LEVEL_NAMES = {_OK: 'OK', _WARN: 'WARN', _ERROR: 'ERROR'}
+_NUMBER = re.compile(r'[-+]?(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?|nan|inf')
 
 
 def _to_ns(time):
@@ -109,6 +112,10 @@ class DuAxelControllerNode(Node):
         self.commands_published = 0
         self.steps = 0
         self._status = (_WARN, 'waiting for the first control step')
+        self._logged_status = None        # (level, message without numbers) last logged
+        self._status_logged_at = {}       # that signature -> wall time it was last logged
+        self.last_step_duration = None    # wall s of the latest step() (publish included)
+        self._step_duration_max = 0.0     # wall s, largest since the last /diagnostics
 
         self._command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, 10)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -135,13 +142,14 @@ class DuAxelControllerNode(Node):
         twist, reason = finite_twist(linear, angular)
         if reason:
             self._refuse_twist(reason + ' (treated as no new command)', received_ns)
-            return
+            return False
         self._cmd.value, self._cmd.error = twist, None
         self._cmd.received_ns = command_ns
         self._cmd_warning = None
+        return True
 
     def _refuse_twist(self, reason, now_ns):
-        self._cmd_warning = (reason, now_ns)
+        self._cmd_warning = (f'cmd_vel refused: {reason}', now_ns)
         self.get_logger().warning(f'cmd_vel refused: {reason}', throttle_duration_sec=1.0)
 
     def _on_twist(self, msg):
@@ -153,11 +161,13 @@ class DuAxelControllerNode(Node):
         now_ns = self._now_ns()
         self._cmd.count += 1
         stamp = msg.header.stamp
+        ahead = 0.0
         if is_zero_stamp(stamp):
             command_ns = now_ns
         else:
             command_ns = min(stamp_to_ns(stamp), now_ns)
             self._cmd.stamp_ns = stamp_to_ns(stamp)
+            ahead = (stamp_to_ns(stamp) - now_ns) / _NS
             age = (now_ns - command_ns) / _NS
             if age > self._values['cmd_vel_timeout']:
                 self._refuse_twist(
@@ -165,16 +175,28 @@ class DuAxelControllerNode(Node):
                     f"{self._values['cmd_vel_timeout']:g} s — check the clocks of the "
                     'publisher and of this node (use_sim_time?)', now_ns)
                 return
-        self._accept_twist(msg.twist.linear.x, msg.twist.angular.z, now_ns, command_ns)
+        accepted = self._accept_twist(msg.twist.linear.x, msg.twist.angular.z, now_ns,
+                                      command_ns)
+        if accepted and ahead > self._values['cmd_vel_timeout']:
+            # Accepted as "now" (its age counts from receipt), but the clocks disagree.
+            self._cmd_warning = (
+                f'cmd_vel stamped {ahead:.2f} s in the future, taken as received now — check '
+                'the clocks of the publisher and of this node (use_sim_time?)', now_ns)
+            self.get_logger().warning(self._cmd_warning[0], throttle_duration_sec=1.0)
 
     def _on_joint_states(self, msg):
         joints = self._joints
         joints.received_ns = self._now_ns()
         joints.stamp_ns = stamp_to_ns(msg.header.stamp)
         joints.count += 1
+        steer, roll = self._values['steer_joint_limit'], self._values['roll_joint_limit']
         joints.value, joints.error = select_joints(
             msg.name, msg.position, msg.velocity, self._joint_names,
-            velocities_needed=self._joint_names[3:])
+            velocities_needed=self._joint_names[3:],
+            limits=dict(zip(self._joint_names[:3], (steer, steer, roll))))
+        if joints.error and 'plausible range' in joints.error:
+            joints.error += (' (steer_joint_limit / roll_joint_limit: encoder fault, degrees '
+                             'published as radians, or a wrong joint?)')
         if joints.error:
             self.get_logger().error(f'joint_states unusable: {joints.error}',
                                     throttle_duration_sec=1.0)
@@ -244,8 +266,9 @@ class DuAxelControllerNode(Node):
                                    ('imu', self._imu, 'the IMU driver')):
             age = data.age(now_ns)
             if age is None:
-                faults.append(f'no {name} received yet: wheels stopped — check that {source} '
-                              f'publishes {self.resolve_topic_name(name)}')
+                since = ' since the clock jumped back' if data.count else ''
+                faults.append(f'no {name} received yet{since}: wheels stopped — check that '
+                              f'{source} publishes {self.resolve_topic_name(name)}')
             elif age > timeout:
                 faults.append(f'no {name} for {age:.1f} s (sensor_timeout {timeout:g} s): '
                               f'wheels stopped — check {source}')
@@ -262,21 +285,75 @@ class DuAxelControllerNode(Node):
         self._controller.reset()
         self.last_result = None
         self.last_twist = (0.0, 0.0)
-        self._status = (_ERROR, reason)
+        self._set_status(_ERROR, reason)
         self._publish(np.zeros(4))
+
+    def _set_status(self, level, message):
+        """Set the status; log it when its level or its wording (numbers aside) changes.
+
+        A status that flaps is logged at most once per wall second per wording.
+        """
+        self._status = (level, message)
+        signature = (level, _NUMBER.sub('#', message))
+        if signature == self._logged_status:
+            return
+        previous, self._logged_status = self._logged_status, signature
+        if level == _OK and (previous is None or previous[0] == _OK):
+            return
+        wall = time.monotonic()
+        if wall - self._status_logged_at.get(signature, -math.inf) < 1.0:
+            return
+        if len(self._status_logged_at) > 100:          # bounded memory
+            self._status_logged_at.clear()
+        self._status_logged_at[signature] = wall
+        # one call site per severity (rclpy refuses a severity change at one call site)
+        if level == _ERROR:
+            self.get_logger().error(message)
+        elif level == _WARN:
+            self.get_logger().warning(message)
+        else:
+            self.get_logger().info(f'recovered: {message}')
 
     def step(self, now=None):
         """Run one control step at ``now`` (node clock if None; ``Time``, stamp or ns).
 
         Publishes one command and returns the library's ``StepResult`` (``None`` when the
-        step stopped the wheels for a fault; the reason is in the diagnostics).
+        step stopped the wheels for a fault; the reason is in the diagnostics). Its wall
+        duration goes to :attr:`last_step_duration` and the ``step_duration`` diagnostics.
         """
+        start = time.perf_counter()
+        try:
+            return self._control_step(now)
+        finally:
+            self.last_step_duration = time.perf_counter() - start
+            self._step_duration_max = max(self._step_duration_max, self.last_step_duration)
+
+    def _clock_jumped_back(self, now_ns):
+        """A simulation reset: forget the history and every input received "in the future".
+
+        Their receipt times belong to the old timeline; kept, they would look fresh (negative
+        age) until the clock caught up, e.g. a dead teleop's last cmd_vel driving on.
+        """
+        jump = (self._last_step_ns - now_ns) / _NS
+        self._controller.reset()
+        for limiter in self._limiters.values():     # the rover restarted from rest
+            limiter.reset()
+        for data in (self._cmd, self._joints, self._imu):
+            if data.received_ns is not None and data.received_ns > now_ns:
+                data.received_ns, data.value = None, None
+        if self._cmd_warning and self._cmd_warning[1] > now_ns:
+            self._cmd_warning = None
+        self.get_logger().warning(
+            f'clock jumped back by {jump:.3f} s (simulation reset?): controller history reset, '
+            'inputs received before the jump dropped')
+
+    def _control_step(self, now):
         now_ns = self._now_ns() if now is None else _to_ns(now)
         values = self._values
         period = 1.0 / values['control_rate']
         if self._last_step_ns is None or now_ns < self._last_step_ns:
             if self._last_step_ns is not None:     # the clock jumped back (a sim reset)
-                self._controller.reset()
+                self._clock_jumped_back(now_ns)
             dt = period
         else:
             dt = (now_ns - self._last_step_ns) / _NS
@@ -310,6 +387,10 @@ class DuAxelControllerNode(Node):
             self._stop(f'control step failed ({error}): wheels stopped', now_ns)
             return None
         speeds = np.asarray(result.wheel_speeds, dtype=float)
+        if linear == 0.0 and angular == 0.0 and speeds.shape == (4,):
+            # Stopped (or stopping done): hold the wheels still. The steer feedback alone
+            # would keep counter-rotating them towards Psi_hat = 0 (Kp * e / r rad/s).
+            speeds = np.zeros(4)
         if speeds.shape != (4,) or not np.all(np.isfinite(speeds)):
             self.get_logger().error(f'non-finite wheel speeds {speeds} refused',
                                     throttle_duration_sec=1.0)
@@ -318,7 +399,7 @@ class DuAxelControllerNode(Node):
             return None
         self.last_result = result
         self.last_twist = (linear, angular)
-        self._status = self._judge(result, desired, fresh, cmd_age, now_ns)
+        self._set_status(*self._judge(result, desired, fresh, cmd_age, now_ns))
         self._publish(speeds)
         return result
 
@@ -327,7 +408,14 @@ class DuAxelControllerNode(Node):
         warnings = []
         if self._cmd_warning and (now_ns - self._cmd_warning[1]) / _NS <= \
                 values['cmd_vel_timeout']:
-            warnings.append(f'cmd_vel refused: {self._cmd_warning[0]}')
+            warnings.append(self._cmd_warning[0])
+        if fresh:
+            for axis, wanted, unit in (('linear.x', desired[0], 'm/s'),
+                                       ('angular.z', desired[1], 'rad/s')):
+                limit = values[f'{axis}.max_velocity']
+                if abs(wanted) > limit:
+                    warnings.append(f'cmd_vel {axis} {wanted:g} {unit} beyond {axis}.'
+                                    f'max_velocity {limit:g} {unit}: clamped')
         if result.steer_saturated:
             warnings.append(
                 'turn radius below the passive-steering limit: steer held at max_steer_angle '
@@ -406,6 +494,9 @@ class DuAxelControllerNode(Node):
             'wheel_commands': self.last_command.tolist(),
             'commands_published': self.commands_published,
             'step_time_ns': 'n/a' if self._last_step_ns is None else self._last_step_ns,
+            'step_duration': ('n/a' if self.last_step_duration is None
+                              else self.last_step_duration),
+            'step_duration_max': self._step_duration_max,
         })
         for name, data in (('cmd_vel', self._cmd), ('joint_states', self._joints),
                            ('imu', self._imu)):
@@ -429,6 +520,7 @@ class DuAxelControllerNode(Node):
         msg = DiagnosticArray(status=[self.diagnostic_status(now)])
         msg.header.stamp = now.to_msg()
         self._diagnostics_pub.publish(msg)
+        self._step_duration_max = 0.0
 
 
 def main(args=None):

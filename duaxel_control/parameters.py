@@ -260,6 +260,19 @@ PARAMETERS = (
     ParameterSpec('sensor_timeout', 0.5, 'Age of joint_states or imu after which the wheels '
                   'are stopped at once and an ERROR shown, s, > 0 and above one control '
                   'period. Too long drives blind on stale steer angles.', positive, unit='s'),
+    ParameterSpec('steer_joint_limit', 1.1, '|angle| of a steering joint above which a '
+                  'joint_states reading is refused as implausible (stop + ERROR), rad, in '
+                  '(0, pi), above max_steer_angle. Set a little above the joint range '
+                  '(urdf/duaxel.urdf: 1.0 rad): too low stops the rover at the joint stop; '
+                  'too high lets an encoder fault or degrees published as radians drive the '
+                  'feedback.', open_interval(0.0, math.pi, ' rad'), range=(0.0, math.pi),
+                  unit='rad'),
+    ParameterSpec('roll_joint_limit', 0.6, '|angle| of the front roll joint above which a '
+                  'joint_states reading is refused as implausible (stop + ERROR), rad, in '
+                  '(0, pi). Set a little above the joint range (urdf/duaxel.urdf: 0.5 rad): '
+                  'too low stops the rover on big obstacles; too high lets a bad reading '
+                  'steer the roll compensation.', open_interval(0.0, math.pi, ' rad'),
+                  range=(0.0, math.pi), unit='rad'),
     ParameterSpec('rear_steer_joint', 'rear_steer_joint', 'JointState name of the rear '
                   'steering joint (rad, CCW +). Wrong: no joint_states is usable (ERROR).',
                   joint_name, read_only=True),
@@ -307,8 +320,9 @@ def check_values(values):
     ``sensor_timeout`` above one control period), then the library's own
     :class:`~duaxel_control.controller.ControllerConfig` validation.
 
-    >>> check_values({**default_values(), 'front_roll_joint': 'rear_steer_joint'})
-    ["joint names must be distinct: 'rear_steer_joint' is used twice"]
+    >>> print(*check_values({**default_values(), 'front_roll_joint': 'rear_steer_joint'}))
+    joint names must be distinct: 'rear_steer_joint' is used twice (rear_steer_joint, \
+front_roll_joint)
     """
     reasons = []
     for spec in PARAMETERS:
@@ -323,11 +337,17 @@ def check_values(values):
         return reasons
     names = [values['rear_steer_joint'], values['front_steer_joint'],
              values['front_roll_joint'], *values['wheel_joints']]
+    labels = ['rear_steer_joint', 'front_steer_joint', 'front_roll_joint',
+              *(f'wheel_joints[{k}]' for k in range(len(values['wheel_joints'])))]
     for name in dict.fromkeys(names):
         if names.count(name) > 1:
-            reasons.append(f'joint names must be distinct: {name!r} is used {names.count(name)}'
-                           ' times' if names.count(name) > 2 else
-                           f'joint names must be distinct: {name!r} is used twice')
+            where = ', '.join(label for label, n in zip(labels, names) if n == name)
+            times = 'twice' if names.count(name) == 2 else f'{names.count(name)} times'
+            reasons.append(f'joint names must be distinct: {name!r} is used {times} ({where})')
+    if values['max_steer_angle'] >= values['steer_joint_limit']:
+        reasons.append(f"max_steer_angle {values['max_steer_angle']:g} rad must be below "
+                       f"steer_joint_limit {values['steer_joint_limit']:g} rad, or the rover "
+                       'stops whenever it steers to its target limit')
     if values['control_trigger'] == 'timer' and \
             values['sensor_timeout'] <= 1.0 / values['control_rate']:
         reasons.append(f"sensor_timeout {values['sensor_timeout']} s must exceed one control "

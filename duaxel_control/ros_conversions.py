@@ -83,12 +83,13 @@ class JointSelection(NamedTuple):
     velocities: tuple     #: rad/s per wanted joint, or None when the message has none
 
 
-def select_joints(names, positions, velocities, wanted, *, velocities_needed=()):
+def select_joints(names, positions, velocities, wanted, *, velocities_needed=(), limits=None):
     """Positions (and velocities, if sent) of the ``wanted`` joints from JointState fields.
 
     The message may hold other joints, in any order. Velocities are optional in a JointState
     (an empty list); when sent they must match ``names`` in length, and those of the joints in
-    ``velocities_needed`` (a subset of ``wanted``) must be finite.
+    ``velocities_needed`` (a subset of ``wanted``) must be finite. ``limits`` maps a wanted
+    joint's name to the largest plausible |position| (rad); a reading beyond it is refused.
 
     Returns:
         ``(JointSelection, None)`` or ``(None, reason)``.
@@ -101,6 +102,8 @@ def select_joints(names, positions, velocities, wanted, *, velocities_needed=())
     (None, 'joint_states has 2 names but 1 positions')
     >>> select_joints(['a'], [float('nan')], [], ['a'])
     (None, "joint 'a' position is nan")
+    >>> select_joints(['a'], [30.0], [], ['a'], limits={'a': 1.1})[1]
+    "joint 'a' position 30 rad outside the plausible range +-1.1 rad"
     """
     names = list(names)
     if len(positions) != len(names):
@@ -120,6 +123,10 @@ def select_joints(names, positions, velocities, wanted, *, velocities_needed=())
         value = float(positions[k])
         if not math.isfinite(value):
             return None, f'joint {name!r} position is {value}'
+        limit = limits.get(name) if limits else None
+        if limit is not None and abs(value) > limit:
+            return None, (f'joint {name!r} position {value:.4g} rad outside the plausible '
+                          f'range +-{limit:g} rad')
         picked.append(k)
     if not len(velocities):
         return JointSelection(tuple(float(positions[k]) for k in picked), None), None

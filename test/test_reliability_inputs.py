@@ -1,0 +1,685 @@
+"""Bad-input matrix: the running controller and plant nodes fed bad input over real topics.
+
+Every case checks what the issue asks of it: no crash, nothing non-finite on the wire, the wheels
+at zero (or the last safe command within its timeout), a log line on ``/rosout`` and a WARN or
+ERROR status on ``/diagnostics``, and recovery once good input returns. ``docs/reliability.md``
+maps each case to its test; cases already covered by ``test_controller_node.py`` /
+``test_sim_node.py`` are extended here only by what those do not check (log line, the status on
+the wire, recovery).
+
+The controller runs with ``use_sim_time`` on its control timer; the rig publishes the inputs of
+time t, waits until the controller has them, then publishes ``/clock = t`` and waits for the one
+command of that step. The plant runs in lockstep. No wall-clock sleeps: wall time only bounds
+the waits.
+"""
+
+import math
+import os
+from pathlib import Path
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ElementTree
+
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Twist, TwistStamped
+import numpy as np
+import pytest
+from rcl_interfaces.msg import Log
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray, Header
+
+from duaxel_control.control_law import nominal_steer, wheel_commands
+from duaxel_control.controller_node import DuAxelControllerNode, STATUS_NAME
+from duaxel_control.geometry import Geometry
+from duaxel_control.parameters import default_values, ParameterError, PARAMETERS, SPECS
+from duaxel_control.resources import scenario_path
+from duaxel_control.scenario import ScenarioError
+from duaxel_control.sim_node import COMMAND_TOPIC, DuAxelSimNode
+
+ROOT = Path(__file__).resolve().parents[1]
+GEOMETRY = Geometry(1.2, 1.0, 0.25, 0.15)
+JOINTS = ['rear_steer_joint', 'front_steer_joint', 'front_roll_joint', 'rear_left_wheel_joint',
+          'rear_right_wheel_joint', 'front_left_wheel_joint', 'front_right_wheel_joint']
+PERIOD = 0.02                   # 1 / control_rate (50 Hz default)
+FAST_LIMITS = {f'{axis}.{kind}': 1e6 for axis in ('linear.x', 'angular.z')
+               for kind in ('max_acceleration', 'max_deceleration')}
+WALL_TIMEOUT = 10.0
+OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+
+
+@pytest.fixture(scope='module')
+def context():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.shutdown(context=ctx)
+
+
+def quaternion(roll, pitch=0.0):
+    """(x, y, z, w) of Ry(pitch) Rx(roll)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    return (sr * cp, cr * sp, -sr * sp, cr * cp)
+
+
+def stamp(t):
+    sec = math.floor(t + 1e-12)
+    return TimeMsg(sec=sec, nanosec=round((t - sec) * 1e9))
+
+
+def spin_until(executor, condition, what, on_wait=None):
+    deadline = time.monotonic() + WALL_TIMEOUT
+    last_nudge = time.monotonic()
+    while not condition():
+        assert time.monotonic() < deadline, f'timed out waiting for {what}'
+        executor.spin_once(timeout_sec=0.01)
+        if on_wait and time.monotonic() - last_nudge > 0.1:
+            on_wait()
+            last_nudge = time.monotonic()
+
+
+class Rig:
+    """Test node + controller on one executor, stepped in lockstep on /clock.
+
+    Records the wheel commands, ``/diagnostics`` and the ``/rosout`` lines of the controller.
+    """
+
+    def __init__(self, context, t0=0.0, **params):
+        self.executor = SingleThreadedExecutor(context=context)
+        self.node = Node('reliability_rig', context=context)
+        overrides = [Parameter('use_sim_time', value=True)]
+        overrides += [Parameter(name, value=value) for name, value in params.items()]
+        self.controller = DuAxelControllerNode(context=context, parameter_overrides=overrides)
+        stamped = params.get('use_stamped_vel', False)
+        self.clock_pub = self.node.create_publisher(Clock, '/clock', 10)
+        self.cmd_pub = self.node.create_publisher(TwistStamped if stamped else Twist,
+                                                  'cmd_vel', 10)
+        self.joint_pub = self.node.create_publisher(JointState, 'joint_states', 10)
+        self.imu_pub = self.node.create_publisher(Imu, 'imu', 10)
+        self.commands, self.diagnostics, self.logs = [], [], []
+        self.node.create_subscription(Float64MultiArray, 'wheel_velocity_controller/commands',
+                                      lambda m: self.commands.append(np.array(m.data)), 10)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                      self.diagnostics.append, 10)
+        self.node.create_subscription(
+            Log, '/rosout', lambda m: self.logs.append(m) if m.name == 'duaxel_controller'
+            else None, 100)
+        for node in (self.node, self.controller):
+            self.executor.add_node(node)
+        self.t = t0
+        self.steer = [0.0, 0.0]
+        self.front_roll = 0.0
+        self.spin_until(lambda: all(p.get_subscription_count() > 0 for p in (
+            self.cmd_pub, self.joint_pub, self.imu_pub, self.clock_pub)) and
+            self.node.count_publishers('wheel_velocity_controller/commands') > 0 and
+            self.node.count_publishers('/diagnostics') > 0, 'matching')
+        if t0:
+            self.clock_pub.publish(Clock(clock=stamp(t0)))
+            self.spin_until(lambda: self.controller.get_clock().now().nanoseconds
+                            == round(t0 * 1e9), 'the start clock')
+
+    def close(self):
+        self.executor.shutdown()
+        self.controller.destroy_node()
+        self.node.destroy_node()
+
+    def spin_until(self, condition, what='the controller', on_wait=None):
+        spin_until(self.executor, condition, what, on_wait)
+
+    # --- inputs ---
+    def joint_state(self, t):
+        positions = [self.steer[0], self.steer[1], self.front_roll, 0.0, 0.0, 0.0, 0.0]
+        return JointState(name=list(JOINTS), position=positions, velocity=[0.0] * 7,
+                          header=Header(stamp=stamp(t)))
+
+    def imu(self, t, q=None):
+        msg = Imu()
+        msg.header.stamp = stamp(t)
+        msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = \
+            quaternion(0.0) if q is None else q
+        return msg
+
+    def twist(self, linear, angular, t=None):
+        msg = Twist()
+        msg.linear.x, msg.angular.z = float(linear), float(angular)
+        if self.cmd_pub.msg_type is TwistStamped:
+            stamped = TwistStamped(twist=msg)
+            if t is not None:
+                stamped.header.stamp = stamp(t)
+            return stamped
+        return msg
+
+    def publish(self, *, joints=True, imu=True, cmd=None, joint_msg=None, imu_msg=None):
+        """Publish the inputs of time ``self.t + PERIOD``; wait until the controller has them."""
+        t = self.t + PERIOD
+        counts = dict(self.controller.input_counts())
+        if joint_msg is not None or joints:
+            self.joint_pub.publish(joint_msg if joint_msg is not None else self.joint_state(t))
+            counts['joint_states'] += 1
+        if imu_msg is not None or imu:
+            self.imu_pub.publish(imu_msg if imu_msg is not None else self.imu(t))
+            counts['imu'] += 1
+        if cmd is not None:
+            self.cmd_pub.publish(cmd if not isinstance(cmd, tuple) else self.twist(*cmd))
+            counts['cmd_vel'] += 1
+        self.spin_until(lambda: self.controller.input_counts() == counts)
+
+    def tick(self):
+        """Publish /clock = t + PERIOD; wait for the one command of that control step."""
+        self.t += PERIOD
+        published = self.controller.commands_published
+        clock = Clock(clock=stamp(self.t))
+        self.clock_pub.publish(clock)
+        self.spin_until(lambda: self.controller.commands_published > published
+                        and len(self.commands) == self.controller.commands_published,
+                        on_wait=lambda: self.clock_pub.publish(clock))
+        assert self.controller.commands_published == published + 1
+        return self.commands[-1]
+
+    def advance(self, steps=1, **inputs):
+        """``steps`` control steps, publishing the inputs before each; the commands."""
+        commands = []
+        for _ in range(steps):
+            self.publish(**inputs)
+            commands.append(self.tick())
+        return np.array(commands)
+
+    # --- outputs ---
+    def wire_status(self):
+        """The controller's status as it arrives on /diagnostics (published now)."""
+        count = len(self.diagnostics)
+        self.controller.publish_diagnostics()
+        self.spin_until(lambda: len(self.diagnostics) > count, '/diagnostics')
+        (status,) = self.diagnostics[-1].status
+        assert status.name == STATUS_NAME
+        return status
+
+    def wait_for_log(self, words, level):
+        """The first /rosout line of the controller containing ``words``, at ``level``."""
+        def found():
+            return [m for m in self.logs if words in m.msg]
+        self.spin_until(lambda: found(), f'a log line with {words!r}')
+        line = found()[0]
+        assert line.level == level, (line.level, line.msg)
+        return line.msg
+
+
+@pytest.fixture
+def rig_factory(context):
+    rigs = []
+
+    def make(**params):
+        rigs.append(Rig(context, **params))
+        return rigs[-1]
+    yield make
+    for rig in rigs:
+        rig.close()
+
+
+def values_of(status):
+    return {kv.key: kv.value for kv in status.values}
+
+
+def assert_finite(commands):
+    assert np.all(np.isfinite(np.asarray(commands))), commands
+
+
+def reference_2d(linear, angular, steer_measured, kp=0.1, max_steer=0.785):
+    nominal, _ = nominal_steer(linear, angular, GEOMETRY.wheelbase, max_steer)
+    return wheel_commands(linear, angular, nominal, steer_measured, GEOMETRY, kp)
+
+
+# ============================================================================================
+# cmd_vel
+# ============================================================================================
+@pytest.mark.parametrize('bad', [(math.nan, 0.0), (0.0, math.nan), (math.inf, 0.0),
+                                 (0.2, -math.inf), (math.nan, math.inf)],
+                         ids=['nan_linear', 'nan_angular', 'inf_linear', 'minus_inf_angular',
+                              'nan_and_inf'])
+def test_non_finite_cmd_vel_keeps_the_last_safe_command_then_brakes_and_recovers(rig_factory,
+                                                                                 bad):
+    rig = rig_factory(roll_compensation=False, **FAST_LIMITS)
+    good = rig.advance(3, cmd=(0.2, 0.1))[-1]
+    # 30 steps (0.6 s) of refused commands: the last good one holds for cmd_vel_timeout, then
+    # the rover brakes (instantly with these limits).
+    commands = rig.advance(30, cmd=bad)
+    assert_finite(commands)
+    ages = np.arange(1, 31) * PERIOD + PERIOD       # age of the last good cmd_vel at each step
+    held = ages <= 0.5 + 1e-9
+    np.testing.assert_array_equal(commands[held], np.tile(good, (held.sum(), 1)))
+    np.testing.assert_array_equal(commands[~held], np.zeros(((~held).sum(), 4)))
+    status = rig.wire_status()
+    assert status.level == WARN and 'cmd_vel refused' in status.message
+    assert 'non-finite' in status.message
+    assert 'non-finite' in rig.wait_for_log('cmd_vel refused', Log.WARN)
+    # Good input again: driving, status OK.
+    np.testing.assert_array_equal(rig.advance(1, cmd=(0.2, 0.1))[-1], good)
+    assert rig.wire_status().level == OK
+
+
+@pytest.mark.parametrize('absurd, limited', [
+    ((1e9, 0.0), (1.0, 0.0)),
+    ((-1e9, 1e9), (-1.0, 1.0)),
+    ((1e308, -1e308), (1.0, -1.0)),
+    ((-1.7e308, 0.0), (-1.0, 0.0)),
+], ids=['1e9', 'reverse_1e9', '1e308', 'minus_max_float'])
+def test_absurd_cmd_vel_is_clamped_to_the_limits_with_a_warning_and_recovers(rig_factory,
+                                                                             absurd, limited):
+    rig = rig_factory()                              # default limits: 1 m/s, 1 rad/s
+    speeds = []
+    for _ in range(150):                             # 3 s: long enough to reach the limits
+        assert_finite(rig.advance(1, cmd=absurd))
+        speeds.append(rig.controller.last_twist)
+    speeds = np.array(speeds)
+    np.testing.assert_allclose(speeds[-1], limited, atol=1e-12)
+    assert np.all(np.abs(speeds) <= 1.0 + 1e-12)
+    # and it got there through the acceleration limit (0.5 m/s^2: 0.01 m/s per step)
+    assert np.all(np.abs(np.diff(speeds[:, 0])) <= 0.5 * PERIOD + 1e-12)
+    assert np.all(np.abs(rig.commands[-1]) <= 10.0 + 1e-9)        # max_wheel_speed
+    status = rig.wire_status()
+    assert status.level == WARN and 'max_velocity' in status.message
+    assert 'clamped' in rig.wait_for_log('max_velocity', Log.WARN)
+    rig.advance(200, cmd=(0.1, 0.0))
+    assert rig.controller.last_twist == pytest.approx((0.1, 0.0))
+    assert rig.wire_status().level == OK
+    assert 'recovered' in rig.wait_for_log('recovered', Log.INFO)
+
+
+def test_reverse_motion_brakes_through_zero_and_drives_backwards(rig_factory):
+    rig = rig_factory(roll_compensation=False)
+    rig.steer = [-0.02, 0.03]
+    rig.advance(60, cmd=(0.3, 0.2))
+    linear = []
+    for _ in range(120):
+        assert_finite(rig.advance(1, cmd=(-0.3, 0.2)))
+        linear.append(rig.controller.last_twist[0])
+    steps = np.diff([0.3] + linear)
+    # braking at max_deceleration (1 m/s^2), then reversing at max_acceleration (0.5 m/s^2)
+    assert np.all(np.abs(steps) <= 1.0 * PERIOD + 1e-12)
+    assert linear[-1] == pytest.approx(-0.3)
+    assert rig.controller.last_twist == pytest.approx((-0.3, 0.2))
+    np.testing.assert_allclose(rig.commands[-1], reference_2d(-0.3, 0.2, rig.steer),
+                               rtol=1e-9)
+    assert np.mean(rig.commands[-1]) < 0.0           # the wheels turn backwards
+    assert rig.wire_status().level == OK             # valid input: no warning
+
+
+@pytest.mark.parametrize('omega', [0.5, -0.5])
+def test_turn_on_the_spot_is_saturated_explained_and_recovers(rig_factory, omega):
+    rig = rig_factory(**FAST_LIMITS)
+    commands = rig.advance(3, cmd=(0.0, omega))
+    assert_finite(commands)
+    status = rig.wire_status()
+    values = values_of(status)
+    assert status.level == WARN and 'passive-steering limit' in status.message
+    assert values['steer_saturated'] == 'true'
+    # front +, rear - for a CCW turn, held at max_steer_angle
+    assert float(values['steer_nominal_front']) == pytest.approx(math.copysign(0.785, omega))
+    assert float(values['steer_nominal_rear']) == pytest.approx(-math.copysign(0.785, omega))
+    assert 'command a larger turn radius' in rig.wait_for_log('passive-steering', Log.WARN)
+    rig.advance(2, cmd=(0.3, 0.0))
+    assert rig.wire_status().level == OK
+
+
+def test_stamp_far_in_the_past_is_refused_and_stops_the_rover(rig_factory):
+    rig = rig_factory(t0=1000.0, use_stamped_vel=True, **FAST_LIMITS)
+    rig.advance(5, cmd=rig.twist(0.2, 0.0, t=rig.t))
+    assert rig.controller.last_twist == (0.2, 0.0)
+    commands = rig.advance(30, cmd=rig.twist(0.4, 0.0, t=1.0))       # 999 s old
+    assert np.all(commands[-1] == 0.0)               # the good one timed out; the old refused
+    assert rig.controller.last_twist == (0.0, 0.0)
+    status = rig.wire_status()
+    assert status.level == WARN and 'older than cmd_vel_timeout' in status.message
+    assert 'check the clocks' in rig.wait_for_log('older than cmd_vel_timeout', Log.WARN)
+    rig.advance(1, cmd=rig.twist(0.2, 0.0, t=rig.t))
+    assert rig.controller.last_twist == (0.2, 0.0) and rig.wire_status().level == OK
+
+
+def test_stamp_far_in_the_future_counts_from_receipt_with_a_warning(rig_factory):
+    rig = rig_factory(t0=1000.0, use_stamped_vel=True, **FAST_LIMITS)
+    rig.advance(2, cmd=rig.twist(0.2, 0.0, t=rig.t + 1e6))           # 11.6 days ahead
+    assert rig.controller.last_twist == (0.2, 0.0)
+    status = rig.wire_status()
+    assert status.level == WARN and 'in the future' in status.message
+    assert 'check the clocks' in rig.wait_for_log('in the future', Log.WARN)
+    # A future stamp must not keep a command alive: its age counts from receipt.
+    commands = rig.advance(30)
+    assert np.all(commands[-1] == 0.0) and rig.controller.last_twist == (0.0, 0.0)
+    rig.advance(1, cmd=rig.twist(0.2, 0.0, t=rig.t))
+    assert rig.controller.last_twist == (0.2, 0.0) and rig.wire_status().level == OK
+
+
+# ============================================================================================
+# joint_states
+# ============================================================================================
+def _joints(positions=None, names=None, velocities=None):
+    positions = [0.0] * 7 if positions is None else positions
+    return JointState(name=list(JOINTS) if names is None else names, position=positions,
+                      velocity=[0.0] * 7 if velocities is None else velocities)
+
+
+JOINT_FAULTS = {
+    'missing_front_roll': (_joints([0.0] * 6, names=JOINTS[:2] + JOINTS[3:],
+                                   velocities=[0.0] * 6),
+                           "joint 'front_roll_joint' missing"),
+    'no_joints_at_all': (_joints([], names=[], velocities=[]), 'missing from joint_states'),
+    'fewer_positions_than_names': (_joints([0.0] * 3), '7 names but 3 positions'),
+    'more_positions_than_names': (_joints([0.0] * 9), '7 names but 9 positions'),
+    'fewer_velocities_than_names': (_joints(velocities=[0.0] * 3), '7 names but 3 velocities'),
+    'nan_rear_steer': (_joints([math.nan] + [0.0] * 6), "'rear_steer_joint' position is nan"),
+    'inf_front_roll': (_joints([0.0, 0.0, -math.inf] + [0.0] * 4), 'position is -inf'),
+    'steer_beyond_joint_limit': (_joints([0.0, 1.3] + [0.0] * 5),
+                                 "'front_steer_joint' position 1.3 rad outside"),
+    'steer_in_degrees': (_joints([-30.0] + [0.0] * 6), 'outside the plausible range'),
+    'roll_beyond_joint_limit': (_joints([0.0, 0.0, 0.7] + [0.0] * 4),
+                                "'front_roll_joint' position 0.7 rad outside"),
+    'nan_wheel_velocity': (_joints(velocities=[0.0] * 6 + [math.nan]), 'velocity is nan'),
+}
+
+
+@pytest.mark.parametrize('case', list(JOINT_FAULTS))
+def test_unusable_joint_states_stop_the_wheels_log_and_recover(rig_factory, case):
+    msg, words = JOINT_FAULTS[case]
+    rig = rig_factory(**FAST_LIMITS)
+    assert np.all(rig.advance(3, cmd=(0.3, 0.0))[-1] > 0.0)
+    commands = rig.advance(3, joints=False, joint_msg=msg, cmd=(0.3, 0.0))
+    np.testing.assert_array_equal(commands, np.zeros((3, 4)))
+    status = rig.wire_status()
+    assert status.level == ERROR and 'joint_states unusable' in status.message
+    assert words in status.message and 'wheels stopped' in status.message
+    assert values_of(status)['wheel_commands'] == '[0.0, 0.0, 0.0, 0.0]'
+    assert words in rig.wait_for_log('joint_states unusable', Log.ERROR)
+    # Good data again: driving from the next step, status OK, the recovery logged.
+    assert np.all(rig.advance(1, cmd=(0.3, 0.0))[-1] > 0.0)
+    assert rig.wire_status().level == OK
+    rig.wait_for_log('recovered', Log.INFO)
+
+
+JOINT_ODDITIES = {
+    # Other joints (with NaN even), any order: ignored.
+    'extra_joints_with_nan': _joints([math.nan, 0.0] + [0.0] * 7,
+                                     names=['camera_pan', 'arm_lift'] + JOINTS,
+                                     velocities=[math.nan, 1.0] + [0.0] * 7),
+    'shuffled_order': _joints([0.0] * 7, names=JOINTS[::-1]),
+    # Velocities are optional in a JointState: Alg. 2 then uses the last command.
+    'empty_velocity_array': _joints(velocities=[]),
+    # A NaN steer *velocity* is not used by the law.
+    'nan_steer_velocity': _joints(velocities=[math.nan] + [0.0] * 6),
+    # At the joint stop (urdf: 1.0 rad steer, 0.5 rad roll) is still plausible.
+    'at_the_joint_stops': _joints([-1.0, 1.0, 0.5] + [0.0] * 4),
+}
+
+
+@pytest.mark.parametrize('case', list(JOINT_ODDITIES))
+def test_harmless_joint_state_oddities_are_accepted(rig_factory, case):
+    rig = rig_factory(roll_compensation=False, **FAST_LIMITS)
+    msg = JOINT_ODDITIES[case]
+    command = rig.advance(2, joints=False, joint_msg=msg, cmd=(0.3, 0.1))[-1]
+    steer = [msg.position[msg.name.index(n)] for n in JOINTS[:2]]
+    np.testing.assert_allclose(command, reference_2d(0.3, 0.1, steer), rtol=1e-12)
+    status = rig.wire_status()
+    assert status.level in (OK, WARN) and 'unusable' not in status.message
+
+
+def test_joint_limit_defaults_sit_just_above_the_urdf_joint_ranges():
+    # Refusing a reading at the joint stop would stop the rover exactly when it steers hard.
+    limits = {j.get('name'): float(j.find('limit').get('upper'))
+              for j in ElementTree.parse(ROOT / 'urdf' / 'duaxel.urdf').getroot().iter('joint')
+              if j.find('limit') is not None and j.get('type') == 'revolute'}
+    values = default_values()
+    for name in ('rear_steer_joint', 'front_steer_joint'):
+        assert limits[name] < values['steer_joint_limit'] <= limits[name] + 0.2
+    assert limits['front_roll_joint'] < values['roll_joint_limit'] <= \
+        limits['front_roll_joint'] + 0.2
+
+
+# ============================================================================================
+# imu
+# ============================================================================================
+def _imu(q=(0.0, 0.0, 0.0, 1.0), covariance0=0.0):
+    msg = Imu()
+    msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = q
+    msg.orientation_covariance[0] = covariance0
+    return msg
+
+
+IMU_FAULTS = {
+    'zero_quaternion': (_imu((0.0, 0.0, 0.0, 0.0)), 'quaternion is zero'),
+    'non_unit_quaternion': (_imu((0.0, 0.0, 0.0, 2.0)), 'not unit'),
+    'slightly_non_unit': (_imu((0.0, 0.0, 0.0, 1.05)), 'not unit'),
+    'nan_component': (_imu((math.nan, 0.0, 0.0, 1.0)), 'NaN/inf'),
+    'inf_component': (_imu((0.0, 0.0, math.inf, 1.0)), 'NaN/inf'),
+    'covariance_unknown': (_imu(covariance0=-1.0), 'no orientation estimate'),
+    'upside_down_roll': (_imu(quaternion(math.pi)), 'upside down'),
+    'upside_down_pitch': (_imu((0.0, 1.0, 0.0, 0.0)), 'upside down'),
+    'on_its_side': (_imu(quaternion(1.7)), 'upside down'),
+}
+
+
+@pytest.mark.parametrize('case', list(IMU_FAULTS))
+def test_unusable_imu_stops_the_wheels_log_and_recover(rig_factory, case):
+    msg, words = IMU_FAULTS[case]
+    rig = rig_factory(**FAST_LIMITS)
+    assert np.all(rig.advance(3, cmd=(0.3, 0.0))[-1] > 0.0)
+    commands = rig.advance(3, imu=False, imu_msg=msg, cmd=(0.3, 0.0))
+    np.testing.assert_array_equal(commands, np.zeros((3, 4)))
+    status = rig.wire_status()
+    assert status.level == ERROR and 'imu unusable' in status.message
+    assert words in status.message and 'check the IMU driver' in status.message
+    assert words in rig.wait_for_log('imu unusable', Log.ERROR)
+    assert np.all(rig.advance(1, cmd=(0.3, 0.0))[-1] > 0.0)
+    assert rig.wire_status().level == OK
+
+
+@pytest.mark.parametrize('q', [(0.0, 0.0, 0.0, 1.005), (0.0, 0.0, 0.0, -1.0),
+                               (0.0, 0.0, 0.7071068, 0.7071068)],
+                         ids=['near_unit', 'negated', 'yawed_90'])
+def test_harmless_imu_oddities_are_accepted(rig_factory, q):
+    rig = rig_factory(roll_compensation=False, **FAST_LIMITS)
+    command = rig.advance(2, imu=False, imu_msg=_imu(q), cmd=(0.3, 0.0))[-1]
+    np.testing.assert_allclose(command, reference_2d(0.3, 0.0, [0.0, 0.0]), rtol=1e-12)
+    assert rig.wire_status().level == OK
+
+
+# ============================================================================================
+# parameters: every one, invalid, at start-up and at run time
+# ============================================================================================
+_SPECIFIC = {
+    'max_steer_angle': [1.6, 0.0], 'max_terrain_slope': [1.6], 'steer_joint_limit': [4.0, 0.5],
+    'roll_joint_limit': [3.2, 0.0], 'diagnostics_rate': [0.5], 'sensor_timeout': [0.01, 0.0],
+    'control_rate': [0.0], 'newton_max_iterations': [0, -3], 'control_trigger': ['clock'],
+    'rear_steer_joint': ['', ' padded ', 'front_roll_joint'],
+    'front_steer_joint': ['', 'rear_left_wheel_joint'], 'front_roll_joint': [''],
+    'wheel_joints': [['a', 'b', 'c'], ['a', 'a', 'b', 'c'], ['a', 'b', 'c', ''],
+                     ['rear_steer_joint', 'b', 'c', 'd']],
+}
+
+
+def _invalid_values(spec):
+    """Invalid values of one parameter: wrong type, non-finite, out of range, rule-breaking."""
+    default = spec.default
+    if isinstance(default, bool):
+        return ['yes', 1]
+    if isinstance(default, int):
+        return _SPECIFIC.get(spec.name, []) + [2.5, 'ten']
+    if isinstance(default, float):
+        return _SPECIFIC.get(spec.name, []) + [math.nan, math.inf, -1.0, 'fast']
+    if isinstance(default, str):
+        return _SPECIFIC.get(spec.name, []) + [3.0]
+    return _SPECIFIC.get(spec.name, []) + [[]]
+
+
+INVALID = [(spec.name, value) for spec in PARAMETERS for value in _invalid_values(spec)]
+INVALID_IDS = [f'{name}={value!r}' for name, value in INVALID]
+
+
+def test_every_parameter_has_invalid_cases():
+    assert {name for name, _ in INVALID} == set(SPECS)
+
+
+@pytest.mark.parametrize('name, value', INVALID, ids=INVALID_IDS)
+def test_every_invalid_parameter_at_start_up_is_refused_with_a_reason(context, name, value):
+    with pytest.raises(ParameterError) as error:
+        DuAxelControllerNode(context=context, parameter_overrides=[
+            Parameter(name, value=value)])
+    reason = str(error.value)
+    assert 'invalid parameters of duaxel_controller' in reason
+    shown = value if isinstance(value, str) and value.strip() else name
+    assert name in reason or repr(shown) in reason, reason
+
+
+@pytest.mark.parametrize('name, value', INVALID, ids=INVALID_IDS)
+def test_every_invalid_parameter_at_run_time_is_refused_and_the_old_value_kept(rig_factory,
+                                                                                name, value):
+    rig = rig_factory(**FAST_LIMITS)
+    before = rig.advance(2, cmd=(0.3, 0.1))[-1]
+    old = rig.controller.get_parameter(name).value
+    old_values = rig.controller.values
+    result = rig.controller.set_parameters([Parameter(name, value=value)])[0]
+    assert not result.successful and result.reason
+    assert name in result.reason or 'type' in result.reason, result.reason
+    assert rig.controller.get_parameter(name).value == old
+    assert rig.controller.values == old_values
+    np.testing.assert_array_equal(rig.advance(1, cmd=(0.3, 0.1))[-1], before)
+    if not SPECS[name].read_only and 'type' not in result.reason \
+            and 'range' not in result.reason:
+        # refused by the node's own validator (rclpy refuses types, ranges, read-only first)
+        assert name in rig.wait_for_log('parameter change refused', Log.WARN)
+
+
+# ============================================================================================
+# plant
+# ============================================================================================
+@pytest.fixture
+def sim_rig(context):
+    """A fresh lockstep sim (fresh log throttling) and a probe node, matched."""
+    executor = SingleThreadedExecutor(context=context)
+    sim = DuAxelSimNode(context=context, parameter_overrides=[
+        Parameter('lockstep', value=True), Parameter('scenario', value=str(scenario_path('flat')))])
+    probe = Node('reliability_plant_probe', context=context)
+    publisher = probe.create_publisher(Float64MultiArray, COMMAND_TOPIC, 10)
+    logs, joints = [], []
+    probe.create_subscription(Log, '/rosout', lambda m: logs.append(m)
+                              if m.name == 'duaxel_sim' else None, 100)
+    probe.create_subscription(JointState, 'joint_states', joints.append, 10)
+    executor.add_node(sim)
+    executor.add_node(probe)
+    spin_until(executor, lambda: publisher.get_subscription_count() >= 1
+               and sim.count_subscribers('joint_states') >= 1
+               and probe.count_publishers('/rosout') >= 1, 'matching')
+
+    def send(speeds):
+        handled = sim.commands_received + sim.commands_rejected
+        publisher.publish(Float64MultiArray(data=[float(s) for s in speeds]))
+        spin_until(executor, lambda: sim.commands_received + sim.commands_rejected > handled,
+                   'the command')
+
+    def sensors():
+        count = len(joints)
+        sim.publish_sensors()
+        spin_until(executor, lambda: len(joints) > count, 'joint_states')
+        return joints[-1]
+
+    yield sim, send, sensors, logs, executor
+    executor.shutdown()
+    probe.destroy_node()
+    sim.destroy_node()
+
+
+def wheel_speeds(sim):
+    names, _, velocities = sim.plant.joint_state()
+    return np.array([velocities[names.index(n)] for n in sim.plant.wheel_names])
+
+
+@pytest.mark.parametrize('bad, words', [
+    ([1.0, 2.0, 3.0], 'expected 4 wheel speeds, got 3'),
+    ([1.0] * 7, 'expected 4 wheel speeds, got 7'),
+    ([], 'expected 4 wheel speeds, got 0'),
+    ([math.nan, 1.0, 1.0, 1.0], 'non-finite wheel speed'),
+    ([1.0, 1.0, 1.0, -math.inf], 'non-finite wheel speed'),
+], ids=['three', 'seven', 'empty', 'nan', 'minus_inf'])
+def test_plant_refuses_bad_commands_with_a_log_line_and_recovers(sim_rig, bad, words):
+    sim, send, sensors, logs, executor = sim_rig
+    send([2.0] * 4)
+    sim.advance(48)
+    send(bad)
+    assert np.all(sim.plant.wheel_commands == 0.0)          # wheels stopped, not held
+    spin_until(executor, lambda: any(words in m.msg for m in logs), 'the log line')
+    line = next(m for m in logs if words in m.msg)
+    assert line.level == Log.ERROR and 'command rejected' in line.msg
+    assert '[rear_left, rear_right, front_left, front_right]' in line.msg
+    sim.advance(96)
+    assert wheel_speeds(sim) == pytest.approx([0.0] * 4, abs=0.05)
+    msg = sensors()
+    assert np.all(np.isfinite(msg.position)) and np.all(np.isfinite(msg.velocity))
+    send([2.0] * 4)                                          # good commands drive again
+    sim.advance(48)
+    assert np.all(wheel_speeds(sim) > 1.5)
+
+
+def test_plant_stays_finite_under_an_absurd_finite_command(sim_rig):
+    sim, send, sensors, _, _ = sim_rig
+    for _ in range(5):                                       # 1 s at 1e6 rad/s, re-sent
+        send([1e6, -1e6, 1e6, -1e6])
+        sim.advance(48)
+    msg = sensors()
+    assert np.all(np.isfinite(msg.position)) and np.all(np.isfinite(msg.velocity))
+    assert np.all(np.isfinite(sim.plant.base_pose().position))
+    send([0.0] * 4)
+    sim.advance(240)
+    assert np.all(np.isfinite(sensors().velocity))
+
+
+MALFORMED = {
+    'unknown_type': ('obstacles:\n  - {type: wall, x: 1.0, y: 0.0}\n',
+                     "obstacles[0].type: must be one of ramp, box, bump, got 'wall'"),
+    'missing_x': ('obstacles:\n  - {type: box, y: 0.0, length: 1, width: 1, height: 0.1}\n',
+                  'obstacles[0].x: required'),
+    'negative_height_second_entry': (
+        'obstacles:\n  - {type: box, x: 1, y: 0, length: 1, width: 1, height: 0.1}\n'
+        '  - {type: ramp, x: 2, side: right, up_length: 0.5, down_length: 0.5, '
+        'height: -0.1}\n', 'obstacles[1].height: must be a positive number, got -0.1'),
+    'string_width': ('obstacles:\n  - {type: box, x: 1, y: 0, length: 1, width: wide, '
+                     'height: 0.1}\n', 'obstacles[0].width: must be a positive number'),
+    'unknown_key': ('obstacles:\n  - {type: bump, x: 1, side: left, length: 0.6, width: 0.5, '
+                    'height: 0.08, colour: red}\n', 'obstacles[0]: unknown key(s) colour'),
+    'entry_not_a_mapping': ('obstacles:\n  - ramp\n', 'obstacles[0]: must be a mapping'),
+    'obstacles_not_a_list': ('obstacles: {type: ramp}\n', 'obstacles: must be a list'),
+    'not_yaml': ('obstacles: [\n', 'not valid YAML'),
+}
+
+
+@pytest.mark.parametrize('case', list(MALFORMED))
+def test_plant_refuses_a_malformed_scenario_naming_the_field(context, tmp_path, case):
+    text, words = MALFORMED[case]
+    path = tmp_path / f'{case}.yaml'
+    path.write_text(text)
+    with pytest.raises(ScenarioError) as error:
+        DuAxelSimNode(context=context, parameter_overrides=[
+            Parameter('lockstep', value=True), Parameter('scenario', value=str(path))])
+    assert words in str(error.value) and str(path) in str(error.value)
+
+
+def test_plant_refuses_an_unknown_scenario_file(context, tmp_path):
+    missing = tmp_path / 'no_such_course.yaml'
+    with pytest.raises(ScenarioError, match='no_such_course.yaml: scenario file not found'):
+        DuAxelSimNode(context=context, parameter_overrides=[
+            Parameter('lockstep', value=True), Parameter('scenario', value=str(missing))])
+
+
+def test_sim_main_exits_1_naming_the_obstacle_field(tmp_path):
+    path = tmp_path / 'course.yaml'
+    path.write_text(MALFORMED['negative_height_second_entry'][0])
+    process = subprocess.run(
+        [sys.executable, '-m', 'duaxel_control.sim_node', '--ros-args', '-p',
+         f'scenario:={path}'], capture_output=True, text=True, timeout=60, env=dict(os.environ))
+    assert process.returncode == 1
+    assert 'obstacles[1].height: must be a positive number, got -0.1' in process.stderr
+    assert 'Traceback' not in process.stderr
