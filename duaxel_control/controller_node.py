@@ -427,12 +427,19 @@ class DuAxelControllerNode(Node):
         if not result.newton_converged:
             warnings.append(f'steer compensation did not converge in {result.newton_iterations}'
                             ' iterations: using the last good solution')
+        moving = self.last_twist != (0.0, 0.0)
+        if not fresh and cmd_age is not None and moving:
+            # The teleop link died while driving: worth a warning until the rover stands.
+            warnings.append(f'cmd_vel lost: none for {cmd_age:.1f} s (cmd_vel_timeout '
+                            f"{values['cmd_vel_timeout']:g} s): braking to a stop — check "
+                            'the teleop link')
         if warnings:
             return _WARN, '; '.join(warnings)
         if not fresh:
             shown = 'no cmd_vel received yet' if cmd_age is None else \
                 f'no cmd_vel for {cmd_age:.1f} s'
-            return _OK, f"{shown} (cmd_vel_timeout {values['cmd_vel_timeout']:g} s): stopping"
+            return _OK, (f"{shown} (cmd_vel_timeout {values['cmd_vel_timeout']:g} s): "
+                         + ('stopping' if moving else 'standing still'))
         return _OK, 'running'
 
     def _publish(self, speeds):

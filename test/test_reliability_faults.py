@@ -283,8 +283,12 @@ def test_teleop_loss_brakes_to_zero_within_the_timeout_plus_the_deceleration_tim
     assert np.all(np.diff(linear) >= -1.0 * dt - 1e-12)          # braking, not a jump
     assert np.all(np.diff(linear) <= 1e-12)
     assert silent[-1]['speed'] < 0.02
+    braking = [r for r in silent if r['twist'][0] > 0.0 and r['t'] > t_last + 0.5]
+    assert braking and all(r['status'][0] == WARN and 'cmd_vel lost' in r['status'][1]
+                           for r in braking)
+    loop.wait_for_log('duaxel_controller', 'cmd_vel lost', Log.WARN)
     level, message = silent[-1]['status']
-    assert level == OK and 'no cmd_vel for' in message and 'stopping' in message
+    assert level == OK and 'no cmd_vel for' in message and 'standing still' in message
     # the controller keeps publishing (zeros): the plant's own command timeout never fires
     assert all(r['stepped'] for r in silent)
     loop.run(1.0, cmd=(0.3, 0.0))
