@@ -202,13 +202,6 @@ def tilt_rows(roll, pitch, cos, sin):
     return ((cp, sp * sr, sp * cr), (0.0 * cr, cr, -sr), (-sp, cp * sr, cp * cr))
 
 
-def rotate_rows(rows, v):
-    """``R v`` for a rotation given as rows of nested tuples (see :func:`tilt_rows`)."""
-    (a, b, c), (d, e, f), (g, h, i) = rows
-    x, y, z = v
-    return (a * x + b * y + c * z, d * x + e * y + f * z, g * x + h * y + i * z)
-
-
 def body_contact_points(geometry, steer_rear, steer_front, front_roll, cos, sin):
     """Contact points in {EE}, ``p_joint + R_axel [0, +-d/2, -(b + r)]``, as four (x, y, z).
 

@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 
 from duaxel_control.geometry import finite_float, require_finite
-from duaxel_control.kinematics import contact_points_dh, rot_z, rotate_rows, tilt_rows
+from duaxel_control.kinematics import contact_points_dh, rot_z, tilt_rows
 
 #: Default weight regulariser of Eq. 9, m: below this height difference a side counts as flat.
 FLAT_TOLERANCE = 1e-4
@@ -56,26 +56,33 @@ _MATH_OPS = (math.atan2, math.cos, math.sin, _math_sign, abs)
 _NUMPY_OPS = (np.arctan2, np.cos, np.sin, np.sign, np.abs)
 
 
-def _angle_rate(x, y, dx, dy):
-    """Derivative of atan2(y, x) for a change (dx, dy) of the vector (x, y)."""
-    return (x * dy - y * dx) / (x * x + y * y)
-
-
 def _error_terms(geometry, tilt, front_roll, steer, nominal, flat_tolerance, ops):
-    """Eq. 9-10 error e (rear, front) and heading offset, plus the terms the Jacobian reuses."""
+    """Eq. 9-10 error e (rear, front) and heading offset, plus the terms the Jacobian reuses.
+
+    Vectors are written out component by component (``R v`` inline with the rows of ``tilt``):
+    this runs two or three times per control step, and function calls are most of its cost.
+    """
     atan2, cos, sin, _, fabs = ops
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = tilt
     half, h, base = geometry.wheel_separation / 2, geometry.contact_drop, geometry.wheelbase
     cf, sf = cos(front_roll), sin(front_roll)
     cr, sr = cos(steer[0]), sin(steer[0])
     cs, ss = cos(steer[1]), sin(steer[1])
-    # Differences of the closed-form contact points (kinematics.body_contact_points), in {W}.
-    left = rotate_rows(tilt, (base - half * ss + half * sr, half * cs * cf + h * sf - half * cr,
-                              half * cs * sf - h * cf + h))
-    right = rotate_rows(tilt, (base + half * ss - half * sr,
-                               -half * cs * cf + h * sf + half * cr,
-                               -half * cs * sf - h * cf + h))
-    axle_rear = rotate_rows(tilt, (2 * half * sr, -2 * half * cr, 0.0 * cr))
-    axle_front = rotate_rows(tilt, (2 * half * ss, -2 * half * cs * cf, -2 * half * cs * sf))
+    # Rear-to-front vectors of the left and right contact points
+    # (kinematics.body_contact_points), body frame, then rotated into {W}.
+    bx, by, bz = base - half * ss + half * sr, half * cs * cf + h * sf - half * cr, \
+        half * cs * sf - h * cf + h
+    left = (r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz,
+            r20 * bx + r21 * by + r22 * bz)
+    bx, by, bz = base + half * ss - half * sr, -half * cs * cf + h * sf + half * cr, \
+        -half * cs * sf - h * cf + h
+    right = (r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz,
+             r20 * bx + r21 * by + r22 * bz)
+    # Left-to-right vectors of each Axel (x, y in {W}: Eq. 10 needs no z).
+    bx, by = 2 * half * sr, -2 * half * cr
+    axle_rear = (r00 * bx + r01 * by, r10 * bx + r11 * by)
+    bx, by, bz = 2 * half * ss, -2 * half * cs * cf, -2 * half * cs * sf
+    axle_front = (r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz)
 
     # Eq. 9: the left angle weighs by the right side's height difference and vice versa.
     a_left, a_right = atan2(left[1], left[0]), atan2(right[1], right[0])
@@ -92,29 +99,42 @@ def _error_terms(geometry, tilt, front_roll, steer, nominal, flat_tolerance, ops
 
 
 def _jacobian(geometry, tilt, terms, ops):
-    """Analytic ``de/dsteer`` (2x2 nested tuple) from :func:`_error_terms`' terms."""
+    """Analytic ``de/dsteer`` (2x2 nested tuple) from :func:`_error_terms`' terms.
+
+    ``d atan2(y, x) = (x dy - y dx) / (x^2 + y^2)`` for every angle, with the contact points'
+    steer derivatives ``dP_RL/dPsi_r`` and ``dP_FL/dPsi_f`` (the right wheels move opposite).
+    """
     sign = ops[3]
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = tilt
     half = geometry.wheel_separation / 2
     (cr, sr, cs, ss, cf, sf, left, right, axle_rear, axle_front, a_left, a_right,
      weight_left, weight_right, offset) = terms
-    # dP_RL/dPsi_r and dP_FL/dPsi_f; the right wheels move opposite to the left ones.
-    d_rear = rotate_rows(tilt, (-half * cr, -half * sr, 0.0 * cr))
-    d_front = rotate_rows(tilt, (-half * cs, -half * ss * cf, -half * ss * sf))
-    da_left = (_angle_rate(left[0], left[1], -d_rear[0], -d_rear[1]),
-               _angle_rate(left[0], left[1], d_front[0], d_front[1]))
-    da_right = (_angle_rate(right[0], right[1], d_rear[0], d_rear[1]),
-                _angle_rate(right[0], right[1], -d_front[0], -d_front[1]))
+    bx, by = -half * cr, -half * sr
+    rx, ry, rz = r00 * bx + r01 * by, r10 * bx + r11 * by, r20 * bx + r21 * by
+    bx, by, bz = -half * cs, -half * ss * cf, -half * ss * sf
+    fx, fy, fz = (r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz,
+                  r20 * bx + r21 * by + r22 * bz)
+    # Side angles: the left vector moves by (-dP_RL, +dP_FL), the right one by (+dP_RL, -dP_FL).
+    lx, ly = left[0], left[1]
+    left_norm = lx * lx + ly * ly
+    da_left = ((-lx * ry + ly * rx) / left_norm, (lx * fy - ly * fx) / left_norm)
+    qx, qy = right[0], right[1]
+    right_norm = qx * qx + qy * qy
+    da_right = ((qx * ry - qy * rx) / right_norm, (-qx * fy + qy * fx) / right_norm)
     sign_left, sign_right = sign(left[2]), sign(right[2])
-    ddh_left = (-sign_left * d_rear[2], sign_left * d_front[2])
-    ddh_right = (sign_right * d_rear[2], -sign_right * d_front[2])
+    ddh_left = (-sign_left * rz, sign_left * fz)
+    ddh_right = (sign_right * rz, -sign_right * fz)
     left_gap, right_gap = a_left - offset, a_right - offset
     total = weight_left + weight_right
     d_offset = ((ddh_right[0] * left_gap + ddh_left[0] * right_gap
                  + weight_left * da_left[0] + weight_right * da_right[0]) / total,
                 (ddh_right[1] * left_gap + ddh_left[1] * right_gap
                  + weight_left * da_left[1] + weight_right * da_right[1]) / total)
-    dbeta_rear = _angle_rate(-axle_rear[1], axle_rear[0], 2 * d_rear[1], -2 * d_rear[0])
-    dbeta_front = _angle_rate(-axle_front[1], axle_front[0], 2 * d_front[1], -2 * d_front[0])
+    # Axel headings beta = atan2(Bx, -By); B moves by -2 dP_left.
+    ux, uy = -axle_rear[1], axle_rear[0]
+    dbeta_rear = (ux * -2 * rx - uy * 2 * ry) / (ux * ux + uy * uy)
+    ux, uy = -axle_front[1], axle_front[0]
+    dbeta_front = (ux * -2 * fx - uy * 2 * fy) / (ux * ux + uy * uy)
     return ((d_offset[0] - dbeta_rear, d_offset[1]),
             (d_offset[0], d_offset[1] - dbeta_front))
 

@@ -109,14 +109,16 @@ class VelocityScaler:
         if dt <= 0.0:
             return self.scales
         scales = list(self.scales)
-        for k in range(4):
-            if abs(speeds[k]) < self.still_speed or self._reference[k] is None:
-                self._reference[k], self._travel[k], scales[k] = heights[k], 0.0, 1.0
+        reference, travel = self._reference, self._travel
+        roll_per_speed = self.wheel_radius * dt   # m of travel per rad/s of wheel speed
+        for k, (height, speed) in enumerate(zip(heights, speeds)):
+            speed = abs(speed)
+            if speed < self.still_speed or reference[k] is None:
+                reference[k], travel[k], scales[k] = height, 0.0, 1.0
                 continue
-            self._travel[k] += self.wheel_radius * abs(speeds[k]) * dt
-            if self._travel[k] >= self.min_travel:
-                scales[k] = slope_scale(heights[k] - self._reference[k], self._travel[k],
-                                        self.max_slope)
-                self._reference[k], self._travel[k] = heights[k], 0.0
+            travel[k] += roll_per_speed * speed
+            if travel[k] >= self.min_travel:
+                scales[k] = slope_scale(height - reference[k], travel[k], self.max_slope)
+                reference[k], travel[k] = height, 0.0
         self.scales = tuple(scales)
         return self.scales
