@@ -1,6 +1,6 @@
 """Soak run: the closed loop on a long obstacle course for 30 simulated minutes at 50 Hz.
 
-``scripts/run.sh python benchmarks/soak.py [--minutes 30] [--rtf 4] [--scenario PATH]``
+``scripts/run.sh bench soak [--minutes 30] [--rtf 4] [--scenario PATH]``
 
 The two nodes run as separate processes, the way they run on a rover and in a simulation, so
 each one's memory is its own process's (``/proc/<pid>/status``: ``VmRSS`` now, ``VmHWM`` peak):
