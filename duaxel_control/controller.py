@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 from duaxel_control.control_law import nominal_steer, saturate_wheel_speeds, wheel_commands
-from duaxel_control.geometry import finite_float, Geometry
+from duaxel_control.geometry import finite_float, finite_floats, Geometry
 from duaxel_control.kinematics import tilt_rows, tilted_contact_heights
 from duaxel_control.steer_compensation import FLAT_TOLERANCE, newton_steer
 from duaxel_control.velocity_scaling import VelocityScaler
@@ -135,9 +135,9 @@ class DuAxelController:
         nominal, steer_saturated = nominal_steer(linear, angular, g.wheelbase, c.max_steer_angle)
         tilt = tilt_rows(roll, pitch, math.cos, math.sin)
         # Alg. 2 runs every step, so its history is current when the switch is turned on.
-        scales = self._scaler.update(
+        scales = self._scaler.advance(
             tilted_contact_heights(g, tilt, measured[0], measured[1], front_roll),
-            state.wheel_speeds, dt)
+            finite_floats('wheel_speeds', state.wheel_speeds), finite_float('dt', dt))
 
         target, iterations, converged, offset = nominal, 0, True, 0.0
         if c.roll_compensation and c.steer_compensation:

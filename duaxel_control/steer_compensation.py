@@ -56,16 +56,23 @@ _MATH_OPS = (math.atan2, math.cos, math.sin, _math_sign, abs)
 _NUMPY_OPS = (np.arctan2, np.cos, np.sin, np.sign, np.abs)
 
 
-def _error_terms(geometry, tilt, front_roll, steer, nominal, flat_tolerance, ops):
+def _state(geometry, tilt, front_roll, ops):
+    """What stays fixed during one solve: rotation rows, d/2, b + r, L, cos/sin of Phi_f."""
+    cos, sin = ops[1], ops[2]
+    return (tilt, geometry.wheel_separation / 2, geometry.contact_drop, geometry.wheelbase,
+            cos(front_roll), sin(front_roll))
+
+
+def _error_terms(state, steer, nominal, flat_tolerance, ops):
     """Eq. 9-10 error e (rear, front) and heading offset, plus the terms the Jacobian reuses.
 
-    Vectors are written out component by component (``R v`` inline with the rows of ``tilt``):
-    this runs two or three times per control step, and function calls are most of its cost.
+    ``state`` is :func:`_state`'s. Vectors are written out component by component (``R v``
+    inline with the rotation's rows): this runs two or three times per control step, and
+    function calls are most of its cost.
     """
     atan2, cos, sin, _, fabs = ops
+    tilt, half, h, base, cf, sf = state
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = tilt
-    half, h, base = geometry.wheel_separation / 2, geometry.contact_drop, geometry.wheelbase
-    cf, sf = cos(front_roll), sin(front_roll)
     cr, sr = cos(steer[0]), sin(steer[0])
     cs, ss = cos(steer[1]), sin(steer[1])
     # Rear-to-front vectors of the left and right contact points
@@ -98,15 +105,15 @@ def _error_terms(geometry, tilt, front_roll, steer, nominal, flat_tolerance, ops
     return error, offset, terms
 
 
-def _jacobian(geometry, tilt, terms, ops):
+def _jacobian(state, terms, ops):
     """Analytic ``de/dsteer`` (2x2 nested tuple) from :func:`_error_terms`' terms.
 
     ``d atan2(y, x) = (x dy - y dx) / (x^2 + y^2)`` for every angle, with the contact points'
     steer derivatives ``dP_RL/dPsi_r`` and ``dP_FL/dPsi_f`` (the right wheels move opposite).
     """
     sign = ops[3]
+    tilt, half = state[0], state[1]
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = tilt
-    half = geometry.wheel_separation / 2
     (cr, sr, cs, ss, cf, sf, left, right, axle_rear, axle_front, a_left, a_right,
      weight_left, weight_right, offset) = terms
     bx, by = -half * cr, -half * sr
@@ -214,10 +221,11 @@ def steer_error_and_jacobian(geometry, roll, pitch, front_roll, steer, steer_nom
     steer = np.asarray(steer, dtype=float)
     nominal = np.asarray(steer_nominal, dtype=float)
     tilt = tilt_rows(np.asarray(roll, float), np.asarray(pitch, float), np.cos, np.sin)
-    error, offset, terms = _error_terms(
-        geometry, tilt, np.asarray(front_roll, float), (steer[..., 0], steer[..., 1]),
-        (nominal[..., 0], nominal[..., 1]), flat_tolerance, _NUMPY_OPS)
-    jacobian = _jacobian(geometry, tilt, terms, _NUMPY_OPS)
+    state = _state(geometry, tilt, np.asarray(front_roll, float), _NUMPY_OPS)
+    error, offset, terms = _error_terms(state, (steer[..., 0], steer[..., 1]),
+                                        (nominal[..., 0], nominal[..., 1]), flat_tolerance,
+                                        _NUMPY_OPS)
+    jacobian = _jacobian(state, terms, _NUMPY_OPS)
     error = np.stack(np.broadcast_arrays(*error), -1)
     jacobian = np.stack([np.stack(np.broadcast_arrays(*row), -1) for row in jacobian], -2)
     return error, jacobian, np.asarray(offset)
@@ -241,15 +249,16 @@ def newton_steer(geometry, tilt, front_roll, nominal, initial, tolerance, max_it
     """
     steer0, steer1 = initial
     iterations = 0
+    state = _state(geometry, tilt, front_roll, _MATH_OPS)
     while True:
-        error, offset, terms = _error_terms(geometry, tilt, front_roll, (steer0, steer1),
-                                            nominal, flat_tolerance, _MATH_OPS)
+        error, offset, terms = _error_terms(state, (steer0, steer1), nominal, flat_tolerance,
+                                            _MATH_OPS)
         residual = max(abs(error[0]), abs(error[1]))
         if residual < tolerance:
             return (steer0, steer1), iterations, True, offset, residual
         if iterations >= max_iterations:
             return (steer0, steer1), iterations, False, offset, residual
-        det, step0, step1 = _newton_step(error, _jacobian(geometry, tilt, terms, _MATH_OPS))
+        det, step0, step1 = _newton_step(error, _jacobian(state, terms, _MATH_OPS))
         if not abs(det) > _SINGULAR_DETERMINANT:
             return (steer0, steer1), iterations, False, offset, residual
         largest = max(abs(step0), abs(step1))
@@ -324,6 +333,7 @@ def compensated_steer_batch(geometry, roll, pitch, front_roll, steer_nominal, *,
                                (('roll', roll), ('pitch', pitch), ('front_roll', front_roll)))
     nominal = require_finite('steer_nominal', steer_nominal)
     tilt = tilt_rows(roll, pitch, np.cos, np.sin)
+    state = _state(geometry, tilt, front_roll, _NUMPY_OPS)
     steer = [nominal[..., 0].copy(), nominal[..., 1].copy()]
     shape = np.broadcast_shapes(roll.shape, pitch.shape, front_roll.shape, nominal.shape[:-1])
     iterations = np.zeros(shape, dtype=int)
@@ -332,14 +342,13 @@ def compensated_steer_batch(geometry, roll, pitch, front_roll, steer_nominal, *,
     with np.errstate(divide='ignore', invalid='ignore'):
         for _ in range(max_iterations + 1):
             error, offset, terms = _error_terms(
-                geometry, tilt, front_roll, steer, (nominal[..., 0], nominal[..., 1]),
-                flat_tolerance, _NUMPY_OPS)
+                state, steer, (nominal[..., 0], nominal[..., 1]), flat_tolerance, _NUMPY_OPS)
             residual = np.maximum(np.abs(error[0]), np.abs(error[1]))
             active &= ~(residual < tolerance)
             updating = active & (iterations < max_iterations)
             if not updating.any():
                 break
-            det, step0, step1 = _newton_step(error, _jacobian(geometry, tilt, terms, _NUMPY_OPS))
+            det, step0, step1 = _newton_step(error, _jacobian(state, terms, _NUMPY_OPS))
             singular = updating & ~(np.abs(det) > _SINGULAR_DETERMINANT)
             failed |= singular
             active &= ~singular

@@ -103,11 +103,16 @@ class VelocityScaler:
             dt: time since the previous update, s. ``dt <= 0`` (a repeated or backwards clock)
                 changes nothing and returns the previous scales.
         """
-        dt = finite_float('dt', dt)
-        heights = ground_heights(finite_floats('contact_z', contact_z))
-        speeds = finite_floats('wheel_speeds', wheel_speeds)
+        return self.advance(finite_floats('contact_z', contact_z),
+                            finite_floats('wheel_speeds', wheel_speeds), finite_float('dt', dt))
+
+    def advance(self, contact_z, wheel_speeds, dt):
+        """:meth:`update` for inputs already known to be finite floats (the controller's path)."""
         if dt <= 0.0:
             return self.scales
+        lowest = min(contact_z)
+        heights = [z - lowest for z in contact_z]     # ground_heights, inline
+        speeds = wheel_speeds
         scales = list(self.scales)
         reference, travel = self._reference, self._travel
         roll_per_speed = self.wheel_radius * dt   # m of travel per rad/s of wheel speed
