@@ -29,7 +29,8 @@ import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.time import Time
@@ -552,7 +553,9 @@ def main(args=None):
     code = 0
     try:
         node = DuAxelControllerNode()
-        executor = SingleThreadedExecutor()
+        # The events executor does the same work with far less Python per callback: it
+        # is what sustains high control rates on one core (benchmarks/bench_controller.py).
+        executor = EventsExecutor()
         executor.add_node(node)
         # spin_once with a timeout: the signal handler gets to run even when no event arrives
         # (e.g. use_sim_time with /clock stopped).
