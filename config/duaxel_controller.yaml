@@ -47,6 +47,7 @@ duaxel_controller:
     steer_joint_limit: 1.1      # rad, |steer| reading refused above it (joint range 1.0)
     roll_joint_limit: 0.6       # rad, |front roll| reading refused above it (joint range 0.5)
     use_stamped_vel: false      # cmd_vel as TwistStamped (read-only)
+    sensor_qos: reliable        # reliable | best_effort (joint_states, imu; read-only)
 
     # --- joint names in joint_states (read-only) ---
     rear_steer_joint: rear_steer_joint

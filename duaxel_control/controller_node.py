@@ -31,6 +31,7 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.time import Time
@@ -124,8 +125,11 @@ class DuAxelControllerNode(Node):
             self.create_subscription(TwistStamped, 'cmd_vel', self._on_twist_stamped, 10)
         else:
             self.create_subscription(Twist, 'cmd_vel', self._on_twist, 10)
-        self.create_subscription(JointState, 'joint_states', self._on_joint_states, 10)
-        self.create_subscription(Imu, 'imu', self._on_imu, 10)
+        sensors = QoSProfile(depth=10, reliability=(
+            ReliabilityPolicy.BEST_EFFORT if values['sensor_qos'] == 'best_effort'
+            else ReliabilityPolicy.RELIABLE))
+        self.create_subscription(JointState, 'joint_states', self._on_joint_states, sensors)
+        self.create_subscription(Imu, 'imu', self._on_imu, sensors)
         if values['control_trigger'] == 'timer':
             self._control_timer = self.create_timer(1.0 / values['control_rate'], self.step)
         self._diagnostics_timer = self.create_timer(1.0 / values['diagnostics_rate'],

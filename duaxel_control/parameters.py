@@ -287,6 +287,12 @@ PARAMETERS = (
                   'JointState names of the wheels, [rear_left, rear_right, front_left, '
                   'front_right] (the command order). Wrong order: Alg. 2 reads the speed of '
                   'one wheel for another.', wheel_joint_names, read_only=True),
+    ParameterSpec('sensor_qos', 'reliable', "Reliability of the joint_states and imu "
+                  "subscriptions: 'reliable' (the ROS default, as joint_state_broadcaster "
+                  "publishes) or 'best_effort' (matches every publisher, including IMU drivers "
+                  "on the sensor-data QoS). Wrong: a best-effort publisher never connects to a "
+                  "reliable subscription (ERROR 'no imu received yet'). Fixed after start-up.",
+                  one_of('reliable', 'best_effort'), read_only=True),
     ParameterSpec('use_stamped_vel', False, 'Subscribe cmd_vel as TwistStamped (a zero stamp '
                   'means now; a stamp older than cmd_vel_timeout is ignored) instead of '
                   'Twist. Wrong: no cmd_vel is received (type mismatch). Fixed after start-up.',

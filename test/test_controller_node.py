@@ -542,3 +542,20 @@ def test_joint_states_trigger_steps_on_each_arrival(rig_factory):
         rig.spin_until(lambda k=k: len(rig.commands) == k)
     assert rig.controller.commands_published == 3
     np.testing.assert_allclose(rig.commands[-1], np.ones(4))
+
+
+def test_best_effort_sensor_qos_takes_data_from_a_sensor_data_qos_imu(context):
+    from rclpy.qos import qos_profile_sensor_data, ReliabilityPolicy
+    rig = Rig(context, sensor_qos='best_effort')
+    try:
+        best_effort_imu = rig.node.create_publisher(Imu, 'imu', qos_profile_sensor_data)
+        rig.spin_until(lambda: best_effort_imu.get_subscription_count() > 0)
+        (info,) = rig.node.get_subscriptions_info_by_topic('imu')
+        assert info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+        before = rig.controller.input_counts()['imu']
+        message = Imu()
+        message.orientation.w = 1.0
+        rig.spin_until(lambda: rig.controller.input_counts()['imu'] > before,
+                       on_wait=lambda: best_effort_imu.publish(message))
+    finally:
+        rig.close()
