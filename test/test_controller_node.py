@@ -2,27 +2,22 @@
 
 A rig node publishes ``/clock``, ``joint_states``, ``imu`` and ``cmd_vel`` and records the
 wheel commands and ``/diagnostics``. The controller runs with ``use_sim_time`` and its control
-timer: every :meth:`Rig.advance` publishes the sensor data of time ``t``, waits until the
-controller has them, then publishes ``/clock = t`` and waits for the one command that step
-publishes. No wall-clock sleeps; the wall time only bounds the waits.
+timer (``controller_rig.ControllerRig``): each step publishes the sensor data of time ``t``, waits
+until the controller has them, then publishes ``/clock = t`` and waits for the one command that
+step publishes. No wall-clock sleeps; the wall time only bounds the waits.
 """
 
 import math
-import time
 
-from builtin_interfaces.msg import Time as TimeMsg
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import Twist, TwistStamped
+from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64MultiArray
 
+from controller_rig import ControllerRig, JOINTS, PERIOD, rig_factory_fixture, stamp
 from duaxel_control.control_law import nominal_steer, wheel_commands
 from duaxel_control.controller import DuAxelController, RoverState
 from duaxel_control.controller_node import DuAxelControllerNode, STATUS_NAME
@@ -30,12 +25,8 @@ from duaxel_control.geometry import Geometry
 from duaxel_control.parameters import controller_config, default_values, ParameterError
 
 GEOMETRY = Geometry(1.2, 1.0, 0.25, 0.15)
-JOINTS = ['rear_steer_joint', 'front_steer_joint', 'front_roll_joint', 'rear_left_wheel_joint',
-          'rear_right_wheel_joint', 'front_left_wheel_joint', 'front_right_wheel_joint']
-PERIOD = 0.02                   # 1 / control_rate (50 Hz default)
 FAST_LIMITS = {f'{axis}.{kind}': 1e6 for axis in ('linear.x', 'angular.z')
                for kind in ('max_velocity', 'max_acceleration', 'max_deceleration')}
-WALL_TIMEOUT = 10.0
 
 
 @pytest.fixture(scope='module')
@@ -46,71 +37,13 @@ def context():
     rclpy.shutdown(context=ctx)
 
 
-def quaternion(roll, pitch=0.0):
-    """(x, y, z, w) of Ry(pitch) Rx(roll)."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    return (sr * cp, cr * sp, -sr * sp, cr * cp)
-
-
-def stamp(t):
-    sec = math.floor(t + 1e-12)
-    return TimeMsg(sec=sec, nanosec=round((t - sec) * 1e9))
-
-
 def ns(t):
     return round(t * 1e9)
 
 
-class Rig:
-    """Test node + controller on one executor, stepped in lockstep on /clock."""
+class Rig(ControllerRig):
+    """The shared rig, with joint_states as a real robot may send them."""
 
-    def __init__(self, context, **params):
-        self.executor = SingleThreadedExecutor(context=context)
-        self.node = Node('rig', context=context)
-        overrides = [Parameter('use_sim_time', value=True)]
-        overrides += [Parameter(name, value=value) for name, value in params.items()]
-        self.controller = DuAxelControllerNode(context=context, parameter_overrides=overrides)
-        stamped = params.get('use_stamped_vel', False)
-        self.clock_pub = self.node.create_publisher(Clock, '/clock', 10)
-        self.cmd_pub = self.node.create_publisher(TwistStamped if stamped else Twist,
-                                                  'cmd_vel', 10)
-        self.joint_pub = self.node.create_publisher(JointState, 'joint_states', 10)
-        self.imu_pub = self.node.create_publisher(Imu, 'imu', 10)
-        self.commands = []
-        self.diagnostics = []
-        self.node.create_subscription(Float64MultiArray, 'wheel_velocity_controller/commands',
-                                      lambda m: self.commands.append(np.array(m.data)), 10)
-        self.node.create_subscription(DiagnosticArray, '/diagnostics',
-                                      self.diagnostics.append, 10)
-        for node in (self.node, self.controller):
-            self.executor.add_node(node)
-        self.t = 0.0
-        self.steer = [0.0, 0.0]
-        self.front_roll = 0.0
-        self.body_roll = 0.0
-        self.body_pitch = 0.0
-        self.wheel_velocities = None
-        self.spin_until(lambda: all(p.get_subscription_count() > 0 for p in (
-            self.cmd_pub, self.joint_pub, self.imu_pub, self.clock_pub)) and
-            self.node.count_publishers('wheel_velocity_controller/commands') > 0)
-
-    def close(self):
-        self.executor.shutdown()
-        self.controller.destroy_node()
-        self.node.destroy_node()
-
-    def spin_until(self, condition, on_wait=None):
-        deadline = time.monotonic() + WALL_TIMEOUT
-        last_nudge = time.monotonic()
-        while not condition():
-            assert time.monotonic() < deadline, 'timed out waiting for the controller'
-            self.executor.spin_once(timeout_sec=0.01)
-            if on_wait and time.monotonic() - last_nudge > 0.1:   # /clock is best effort
-                on_wait()
-                last_nudge = time.monotonic()
-
-    # --- inputs ---
     def joint_state(self, t):
         msg = JointState()
         msg.header.stamp = stamp(t)
@@ -122,68 +55,8 @@ class Rig:
             msg.velocity = [0.0] + ([0.0, 0.0, 0.0] + list(self.wheel_velocities))[::-1]
         return msg
 
-    def imu(self, t, q=None):
-        msg = Imu()
-        msg.header.stamp = stamp(t)
-        q = quaternion(self.body_roll, self.body_pitch) if q is None else q
-        msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = q
-        return msg
 
-    def twist(self, linear, angular, t=None):
-        msg = Twist()
-        msg.linear.x, msg.angular.z = linear, angular
-        if self.cmd_pub.msg_type is TwistStamped:
-            stamped = TwistStamped(twist=msg)
-            if t is not None:
-                stamped.header.stamp = stamp(t)
-            return stamped
-        return msg
-
-    def publish(self, *, joints=True, imu=True, cmd=None, joint_msg=None, imu_msg=None):
-        """Publish the inputs of time ``self.t + PERIOD`` and wait until the controller has them."""
-        t = self.t + PERIOD
-        counts = dict(self.controller.input_counts())
-        if joints or joint_msg is not None:
-            self.joint_pub.publish(joint_msg if joint_msg is not None else self.joint_state(t))
-            counts['joint_states'] += 1
-        if imu or imu_msg is not None:
-            self.imu_pub.publish(imu_msg if imu_msg is not None else self.imu(t))
-            counts['imu'] += 1
-        if cmd is not None:
-            self.cmd_pub.publish(cmd if not isinstance(cmd, tuple) else self.twist(*cmd))
-            counts['cmd_vel'] += 1
-        self.spin_until(lambda: self.controller.input_counts() == counts)
-
-    def tick(self):
-        """Publish /clock = t + PERIOD; wait for the one command of that control step."""
-        self.t += PERIOD
-        published = self.controller.commands_published
-        clock = Clock(clock=stamp(self.t))
-        self.clock_pub.publish(clock)
-        self.spin_until(lambda: self.controller.commands_published > published
-                        and len(self.commands) == self.controller.commands_published,
-                        on_wait=lambda: self.clock_pub.publish(clock))
-        assert self.controller.commands_published == published + 1
-        return self.commands[-1]
-
-    def advance(self, steps=1, **inputs):
-        """``steps`` control steps, publishing the inputs before each; the last command."""
-        for _ in range(steps):
-            self.publish(**inputs)
-            command = self.tick()
-        return command
-
-
-@pytest.fixture
-def rig_factory(context):
-    rigs = []
-
-    def make(**params):
-        rigs.append(Rig(context, **params))
-        return rigs[-1]
-    yield make
-    for rig in rigs:
-        rig.close()
+rig_factory = rig_factory_fixture(Rig)
 
 
 def reference_2d(linear, angular, steer_measured, kp=0.1, max_steer=0.785):

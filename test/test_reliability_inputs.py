@@ -18,12 +18,9 @@ import os
 from pathlib import Path
 import subprocess
 import sys
-import time
 import xml.etree.ElementTree as ElementTree
 
-from builtin_interfaces.msg import Time as TimeMsg
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import Twist, TwistStamped
+from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Log
@@ -31,12 +28,13 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64MultiArray, Header
+from std_msgs.msg import Float64MultiArray
 
+from controller_rig import (ControllerRig, JOINTS, PERIOD, quaternion, rig_factory_fixture,
+                            spin_until)
 from duaxel_control.control_law import nominal_steer, wheel_commands
-from duaxel_control.controller_node import DuAxelControllerNode, STATUS_NAME
+from duaxel_control.controller_node import DuAxelControllerNode
 from duaxel_control.geometry import Geometry
 from duaxel_control.parameters import default_values, ParameterError, PARAMETERS, SPECS
 from duaxel_control.resources import scenario_path
@@ -45,12 +43,8 @@ from duaxel_control.sim_node import COMMAND_TOPIC, DuAxelSimNode
 
 ROOT = Path(__file__).resolve().parents[1]
 GEOMETRY = Geometry(1.2, 1.0, 0.25, 0.15)
-JOINTS = ['rear_steer_joint', 'front_steer_joint', 'front_roll_joint', 'rear_left_wheel_joint',
-          'rear_right_wheel_joint', 'front_left_wheel_joint', 'front_right_wheel_joint']
-PERIOD = 0.02                   # 1 / control_rate (50 Hz default)
 FAST_LIMITS = {f'{axis}.{kind}': 1e6 for axis in ('linear.x', 'angular.z')
                for kind in ('max_acceleration', 'max_deceleration')}
-WALL_TIMEOUT = 10.0
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
 
@@ -62,165 +56,8 @@ def context():
     rclpy.shutdown(context=ctx)
 
 
-def quaternion(roll, pitch=0.0):
-    """(x, y, z, w) of Ry(pitch) Rx(roll)."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    return (sr * cp, cr * sp, -sr * sp, cr * cp)
-
-
-def stamp(t):
-    sec = math.floor(t + 1e-12)
-    return TimeMsg(sec=sec, nanosec=round((t - sec) * 1e9))
-
-
-def spin_until(executor, condition, what, on_wait=None):
-    deadline = time.monotonic() + WALL_TIMEOUT
-    last_nudge = time.monotonic()
-    while not condition():
-        assert time.monotonic() < deadline, f'timed out waiting for {what}'
-        executor.spin_once(timeout_sec=0.01)
-        if on_wait and time.monotonic() - last_nudge > 0.1:
-            on_wait()
-            last_nudge = time.monotonic()
-
-
-class Rig:
-    """Test node + controller on one executor, stepped in lockstep on /clock.
-
-    Records the wheel commands, ``/diagnostics`` and the ``/rosout`` lines of the controller.
-    """
-
-    def __init__(self, context, t0=0.0, **params):
-        self.executor = SingleThreadedExecutor(context=context)
-        self.node = Node('reliability_rig', context=context)
-        overrides = [Parameter('use_sim_time', value=True)]
-        overrides += [Parameter(name, value=value) for name, value in params.items()]
-        self.controller = DuAxelControllerNode(context=context, parameter_overrides=overrides)
-        stamped = params.get('use_stamped_vel', False)
-        self.clock_pub = self.node.create_publisher(Clock, '/clock', 10)
-        self.cmd_pub = self.node.create_publisher(TwistStamped if stamped else Twist,
-                                                  'cmd_vel', 10)
-        self.joint_pub = self.node.create_publisher(JointState, 'joint_states', 10)
-        self.imu_pub = self.node.create_publisher(Imu, 'imu', 10)
-        self.commands, self.diagnostics, self.logs = [], [], []
-        self.node.create_subscription(Float64MultiArray, 'wheel_velocity_controller/commands',
-                                      lambda m: self.commands.append(np.array(m.data)), 10)
-        self.node.create_subscription(DiagnosticArray, '/diagnostics',
-                                      self.diagnostics.append, 10)
-        self.node.create_subscription(
-            Log, '/rosout', lambda m: self.logs.append(m) if m.name == 'duaxel_controller'
-            else None, 100)
-        for node in (self.node, self.controller):
-            self.executor.add_node(node)
-        self.t = t0
-        self.steer = [0.0, 0.0]
-        self.front_roll = 0.0
-        self.spin_until(lambda: all(p.get_subscription_count() > 0 for p in (
-            self.cmd_pub, self.joint_pub, self.imu_pub, self.clock_pub)) and
-            self.node.count_publishers('wheel_velocity_controller/commands') > 0 and
-            self.node.count_publishers('/diagnostics') > 0, 'matching')
-        if t0:
-            self.clock_pub.publish(Clock(clock=stamp(t0)))
-            self.spin_until(lambda: self.controller.get_clock().now().nanoseconds
-                            == round(t0 * 1e9), 'the start clock')
-
-    def close(self):
-        self.executor.shutdown()
-        self.controller.destroy_node()
-        self.node.destroy_node()
-
-    def spin_until(self, condition, what='the controller', on_wait=None):
-        spin_until(self.executor, condition, what, on_wait)
-
-    # --- inputs ---
-    def joint_state(self, t):
-        positions = [self.steer[0], self.steer[1], self.front_roll, 0.0, 0.0, 0.0, 0.0]
-        return JointState(name=list(JOINTS), position=positions, velocity=[0.0] * 7,
-                          header=Header(stamp=stamp(t)))
-
-    def imu(self, t, q=None):
-        msg = Imu()
-        msg.header.stamp = stamp(t)
-        msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = \
-            quaternion(0.0) if q is None else q
-        return msg
-
-    def twist(self, linear, angular, t=None):
-        msg = Twist()
-        msg.linear.x, msg.angular.z = float(linear), float(angular)
-        if self.cmd_pub.msg_type is TwistStamped:
-            stamped = TwistStamped(twist=msg)
-            if t is not None:
-                stamped.header.stamp = stamp(t)
-            return stamped
-        return msg
-
-    def publish(self, *, joints=True, imu=True, cmd=None, joint_msg=None, imu_msg=None):
-        """Publish the inputs of time ``self.t + PERIOD``; wait until the controller has them."""
-        t = self.t + PERIOD
-        counts = dict(self.controller.input_counts())
-        if joint_msg is not None or joints:
-            self.joint_pub.publish(joint_msg if joint_msg is not None else self.joint_state(t))
-            counts['joint_states'] += 1
-        if imu_msg is not None or imu:
-            self.imu_pub.publish(imu_msg if imu_msg is not None else self.imu(t))
-            counts['imu'] += 1
-        if cmd is not None:
-            self.cmd_pub.publish(cmd if not isinstance(cmd, tuple) else self.twist(*cmd))
-            counts['cmd_vel'] += 1
-        self.spin_until(lambda: self.controller.input_counts() == counts)
-
-    def tick(self):
-        """Publish /clock = t + PERIOD; wait for the one command of that control step."""
-        self.t += PERIOD
-        published = self.controller.commands_published
-        clock = Clock(clock=stamp(self.t))
-        self.clock_pub.publish(clock)
-        self.spin_until(lambda: self.controller.commands_published > published
-                        and len(self.commands) == self.controller.commands_published,
-                        on_wait=lambda: self.clock_pub.publish(clock))
-        assert self.controller.commands_published == published + 1
-        return self.commands[-1]
-
-    def advance(self, steps=1, **inputs):
-        """``steps`` control steps, publishing the inputs before each; the commands."""
-        commands = []
-        for _ in range(steps):
-            self.publish(**inputs)
-            commands.append(self.tick())
-        return np.array(commands)
-
-    # --- outputs ---
-    def wire_status(self):
-        """The controller's status as it arrives on /diagnostics (published now)."""
-        count = len(self.diagnostics)
-        self.controller.publish_diagnostics()
-        self.spin_until(lambda: len(self.diagnostics) > count, '/diagnostics')
-        (status,) = self.diagnostics[-1].status
-        assert status.name == STATUS_NAME
-        return status
-
-    def wait_for_log(self, words, level):
-        """The first /rosout line of the controller containing ``words``, at ``level``."""
-        def found():
-            return [m for m in self.logs if words in m.msg]
-        self.spin_until(lambda: found(), f'a log line with {words!r}')
-        line = found()[0]
-        assert line.level == level, (line.level, line.msg)
-        return line.msg
-
-
-@pytest.fixture
-def rig_factory(context):
-    rigs = []
-
-    def make(**params):
-        rigs.append(Rig(context, **params))
-        return rigs[-1]
-    yield make
-    for rig in rigs:
-        rig.close()
+Rig = ControllerRig
+rig_factory = rig_factory_fixture(Rig)
 
 
 def values_of(status):
@@ -246,10 +83,10 @@ def reference_2d(linear, angular, steer_measured, kp=0.1, max_steer=0.785):
 def test_non_finite_cmd_vel_keeps_the_last_safe_command_then_brakes_and_recovers(rig_factory,
                                                                                  bad):
     rig = rig_factory(roll_compensation=False, **FAST_LIMITS)
-    good = rig.advance(3, cmd=(0.2, 0.1))[-1]
+    good = rig.run(3, cmd=(0.2, 0.1))[-1]
     # 30 steps (0.6 s) of refused commands: the last good one holds for cmd_vel_timeout, then
     # the rover brakes (instantly with these limits).
-    commands = rig.advance(30, cmd=bad)
+    commands = rig.run(30, cmd=bad)
     assert_finite(commands)
     ages = np.arange(1, 31) * PERIOD + PERIOD       # age of the last good cmd_vel at each step
     held = ages <= 0.5 + 1e-9
@@ -260,7 +97,7 @@ def test_non_finite_cmd_vel_keeps_the_last_safe_command_then_brakes_and_recovers
     assert 'non-finite' in status.message
     assert 'non-finite' in rig.wait_for_log('cmd_vel refused', Log.WARN)
     # Good input again: driving, status OK.
-    np.testing.assert_array_equal(rig.advance(1, cmd=(0.2, 0.1))[-1], good)
+    np.testing.assert_array_equal(rig.run(1, cmd=(0.2, 0.1))[-1], good)
     assert rig.wire_status().level == OK
 
 
@@ -275,7 +112,7 @@ def test_absurd_cmd_vel_is_clamped_to_the_limits_with_a_warning_and_recovers(rig
     rig = rig_factory()                              # default limits: 1 m/s, 1 rad/s
     speeds = []
     for _ in range(150):                             # 3 s: long enough to reach the limits
-        assert_finite(rig.advance(1, cmd=absurd))
+        assert_finite(rig.run(1, cmd=absurd))
         speeds.append(rig.controller.last_twist)
     speeds = np.array(speeds)
     np.testing.assert_allclose(speeds[-1], limited, atol=1e-12)
@@ -286,7 +123,7 @@ def test_absurd_cmd_vel_is_clamped_to_the_limits_with_a_warning_and_recovers(rig
     status = rig.wire_status()
     assert status.level == WARN and 'max_velocity' in status.message
     assert 'clamped' in rig.wait_for_log('max_velocity', Log.WARN)
-    rig.advance(200, cmd=(0.1, 0.0))
+    rig.run(200, cmd=(0.1, 0.0))
     assert rig.controller.last_twist == pytest.approx((0.1, 0.0))
     assert rig.wire_status().level == OK
     assert 'recovered' in rig.wait_for_log('recovered', Log.INFO)
@@ -295,10 +132,10 @@ def test_absurd_cmd_vel_is_clamped_to_the_limits_with_a_warning_and_recovers(rig
 def test_reverse_motion_brakes_through_zero_and_drives_backwards(rig_factory):
     rig = rig_factory(roll_compensation=False)
     rig.steer = [-0.02, 0.03]
-    rig.advance(60, cmd=(0.3, 0.2))
+    rig.run(60, cmd=(0.3, 0.2))
     linear = []
     for _ in range(120):
-        assert_finite(rig.advance(1, cmd=(-0.3, 0.2)))
+        assert_finite(rig.run(1, cmd=(-0.3, 0.2)))
         linear.append(rig.controller.last_twist[0])
     steps = np.diff([0.3] + linear)
     # braking at max_deceleration (1 m/s^2), then reversing at max_acceleration (0.5 m/s^2)
@@ -314,7 +151,7 @@ def test_reverse_motion_brakes_through_zero_and_drives_backwards(rig_factory):
 @pytest.mark.parametrize('omega', [0.5, -0.5])
 def test_turn_on_the_spot_is_saturated_explained_and_recovers(rig_factory, omega):
     rig = rig_factory(**FAST_LIMITS)
-    commands = rig.advance(3, cmd=(0.0, omega))
+    commands = rig.run(3, cmd=(0.0, omega))
     assert_finite(commands)
     status = rig.wire_status()
     values = values_of(status)
@@ -324,35 +161,35 @@ def test_turn_on_the_spot_is_saturated_explained_and_recovers(rig_factory, omega
     assert float(values['steer_nominal_front']) == pytest.approx(math.copysign(0.785, omega))
     assert float(values['steer_nominal_rear']) == pytest.approx(-math.copysign(0.785, omega))
     assert 'command a larger turn radius' in rig.wait_for_log('passive-steering', Log.WARN)
-    rig.advance(2, cmd=(0.3, 0.0))
+    rig.run(2, cmd=(0.3, 0.0))
     assert rig.wire_status().level == OK
 
 
 def test_stamp_far_in_the_past_is_refused_and_stops_the_rover(rig_factory):
     rig = rig_factory(t0=1000.0, use_stamped_vel=True, **FAST_LIMITS)
-    rig.advance(5, cmd=rig.twist(0.2, 0.0, t=rig.t))
+    rig.run(5, cmd=rig.twist(0.2, 0.0, t=rig.t))
     assert rig.controller.last_twist == (0.2, 0.0)
-    commands = rig.advance(30, cmd=rig.twist(0.4, 0.0, t=1.0))       # 999 s old
+    commands = rig.run(30, cmd=rig.twist(0.4, 0.0, t=1.0))       # 999 s old
     assert np.all(commands[-1] == 0.0)               # the good one timed out; the old refused
     assert rig.controller.last_twist == (0.0, 0.0)
     status = rig.wire_status()
     assert status.level == WARN and 'older than cmd_vel_timeout' in status.message
     assert 'check the clocks' in rig.wait_for_log('older than cmd_vel_timeout', Log.WARN)
-    rig.advance(1, cmd=rig.twist(0.2, 0.0, t=rig.t))
+    rig.run(1, cmd=rig.twist(0.2, 0.0, t=rig.t))
     assert rig.controller.last_twist == (0.2, 0.0) and rig.wire_status().level == OK
 
 
 def test_stamp_far_in_the_future_counts_from_receipt_with_a_warning(rig_factory):
     rig = rig_factory(t0=1000.0, use_stamped_vel=True, **FAST_LIMITS)
-    rig.advance(2, cmd=rig.twist(0.2, 0.0, t=rig.t + 1e6))           # 11.6 days ahead
+    rig.run(2, cmd=rig.twist(0.2, 0.0, t=rig.t + 1e6))           # 11.6 days ahead
     assert rig.controller.last_twist == (0.2, 0.0)
     status = rig.wire_status()
     assert status.level == WARN and 'in the future' in status.message
     assert 'check the clocks' in rig.wait_for_log('in the future', Log.WARN)
     # A future stamp must not keep a command alive: its age counts from receipt.
-    commands = rig.advance(30)
+    commands = rig.run(30)
     assert np.all(commands[-1] == 0.0) and rig.controller.last_twist == (0.0, 0.0)
-    rig.advance(1, cmd=rig.twist(0.2, 0.0, t=rig.t))
+    rig.run(1, cmd=rig.twist(0.2, 0.0, t=rig.t))
     assert rig.controller.last_twist == (0.2, 0.0) and rig.wire_status().level == OK
 
 
@@ -388,8 +225,8 @@ JOINT_FAULTS = {
 def test_unusable_joint_states_stop_the_wheels_log_and_recover(rig_factory, case):
     msg, words = JOINT_FAULTS[case]
     rig = rig_factory(**FAST_LIMITS)
-    assert np.all(rig.advance(3, cmd=(0.3, 0.0))[-1] > 0.0)
-    commands = rig.advance(3, joints=False, joint_msg=msg, cmd=(0.3, 0.0))
+    assert np.all(rig.run(3, cmd=(0.3, 0.0))[-1] > 0.0)
+    commands = rig.run(3, joints=False, joint_msg=msg, cmd=(0.3, 0.0))
     np.testing.assert_array_equal(commands, np.zeros((3, 4)))
     status = rig.wire_status()
     assert status.level == ERROR and 'joint_states unusable' in status.message
@@ -397,7 +234,7 @@ def test_unusable_joint_states_stop_the_wheels_log_and_recover(rig_factory, case
     assert values_of(status)['wheel_commands'] == '[0.0, 0.0, 0.0, 0.0]'
     assert words in rig.wait_for_log('joint_states unusable', Log.ERROR)
     # Good data again: driving from the next step, status OK, the recovery logged.
-    assert np.all(rig.advance(1, cmd=(0.3, 0.0))[-1] > 0.0)
+    assert np.all(rig.run(1, cmd=(0.3, 0.0))[-1] > 0.0)
     assert rig.wire_status().level == OK
     rig.wait_for_log('recovered', Log.INFO)
 
@@ -421,7 +258,7 @@ JOINT_ODDITIES = {
 def test_harmless_joint_state_oddities_are_accepted(rig_factory, case):
     rig = rig_factory(roll_compensation=False, **FAST_LIMITS)
     msg = JOINT_ODDITIES[case]
-    command = rig.advance(2, joints=False, joint_msg=msg, cmd=(0.3, 0.1))[-1]
+    command = rig.run(2, joints=False, joint_msg=msg, cmd=(0.3, 0.1))[-1]
     steer = [msg.position[msg.name.index(n)] for n in JOINTS[:2]]
     np.testing.assert_allclose(command, reference_2d(0.3, 0.1, steer), rtol=1e-12)
     status = rig.wire_status()
@@ -467,14 +304,14 @@ IMU_FAULTS = {
 def test_unusable_imu_stops_the_wheels_log_and_recover(rig_factory, case):
     msg, words = IMU_FAULTS[case]
     rig = rig_factory(**FAST_LIMITS)
-    assert np.all(rig.advance(3, cmd=(0.3, 0.0))[-1] > 0.0)
-    commands = rig.advance(3, imu=False, imu_msg=msg, cmd=(0.3, 0.0))
+    assert np.all(rig.run(3, cmd=(0.3, 0.0))[-1] > 0.0)
+    commands = rig.run(3, imu=False, imu_msg=msg, cmd=(0.3, 0.0))
     np.testing.assert_array_equal(commands, np.zeros((3, 4)))
     status = rig.wire_status()
     assert status.level == ERROR and 'imu unusable' in status.message
     assert words in status.message and 'check the IMU driver' in status.message
     assert words in rig.wait_for_log('imu unusable', Log.ERROR)
-    assert np.all(rig.advance(1, cmd=(0.3, 0.0))[-1] > 0.0)
+    assert np.all(rig.run(1, cmd=(0.3, 0.0))[-1] > 0.0)
     assert rig.wire_status().level == OK
 
 
@@ -483,7 +320,7 @@ def test_unusable_imu_stops_the_wheels_log_and_recover(rig_factory, case):
                          ids=['near_unit', 'negated', 'yawed_90'])
 def test_harmless_imu_oddities_are_accepted(rig_factory, q):
     rig = rig_factory(roll_compensation=False, **FAST_LIMITS)
-    command = rig.advance(2, imu=False, imu_msg=_imu(q), cmd=(0.3, 0.0))[-1]
+    command = rig.run(2, imu=False, imu_msg=_imu(q), cmd=(0.3, 0.0))[-1]
     np.testing.assert_allclose(command, reference_2d(0.3, 0.0, [0.0, 0.0]), rtol=1e-12)
     assert rig.wire_status().level == OK
 
@@ -539,7 +376,7 @@ def test_every_invalid_parameter_at_start_up_is_refused_with_a_reason(context, n
 def test_every_invalid_parameter_at_run_time_is_refused_and_the_old_value_kept(rig_factory,
                                                                                 name, value):
     rig = rig_factory(**FAST_LIMITS)
-    before = rig.advance(2, cmd=(0.3, 0.1))[-1]
+    before = rig.run(2, cmd=(0.3, 0.1))[-1]
     old = rig.controller.get_parameter(name).value
     old_values = rig.controller.values
     result = rig.controller.set_parameters([Parameter(name, value=value)])[0]
@@ -547,7 +384,7 @@ def test_every_invalid_parameter_at_run_time_is_refused_and_the_old_value_kept(r
     assert name in result.reason or 'type' in result.reason, result.reason
     assert rig.controller.get_parameter(name).value == old
     assert rig.controller.values == old_values
-    np.testing.assert_array_equal(rig.advance(1, cmd=(0.3, 0.1))[-1], before)
+    np.testing.assert_array_equal(rig.run(1, cmd=(0.3, 0.1))[-1], before)
     if not SPECS[name].read_only and 'type' not in result.reason \
             and 'range' not in result.reason:
         # refused by the node's own validator (rclpy refuses types, ranges, read-only first)
