@@ -12,7 +12,6 @@ import math
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
-import rclpy
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
@@ -27,14 +26,6 @@ from duaxel_control.parameters import controller_config, default_values, Paramet
 GEOMETRY = Geometry(1.2, 1.0, 0.25, 0.15)
 FAST_LIMITS = {f'{axis}.{kind}': 1e6 for axis in ('linear.x', 'angular.z')
                for kind in ('max_velocity', 'max_acceleration', 'max_deceleration')}
-
-
-@pytest.fixture(scope='module')
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.shutdown(context=ctx)
 
 
 def ns(t):

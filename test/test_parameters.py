@@ -4,7 +4,6 @@ import math
 from pathlib import Path
 
 import pytest
-import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 import yaml
@@ -14,14 +13,6 @@ from duaxel_control.parameters import (check_values, controller_config, declare_
                                        PARAMETERS, SPECS, validate_change)
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-@pytest.fixture(scope='module')
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.shutdown(context=ctx)
 
 
 def flatten(tree, prefix=''):
