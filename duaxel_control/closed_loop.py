@@ -13,7 +13,9 @@ run is deterministic. One control period ``k`` is:
    received that step's wheel command (the caller then records the period).
 
 The waits have wall-clock guards (a stuck loop raises instead of hanging) but no sleeps: time only
-moves when the plant steps.
+moves when the plant steps. One plant per loop: a restarted plant would send the clock back, and
+rcl re-phases the control timer at such a jump, so this runner's one-step-per-period check would
+fail (``test_reliability_faults.py`` drives restarts with a loop of its own).
 """
 
 import io
