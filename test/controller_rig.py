@@ -193,7 +193,11 @@ class ControllerRig:
 
 
 def rig_factory_fixture(rig_class=ControllerRig):
-    """A pytest fixture ``rig_factory(**params)`` making rigs of ``rig_class``, closed after."""
+    """A pytest fixture ``make(**params)`` building ``rig_class(context, **params)`` objects.
+
+    Bind it to the fixture name you want (``rig_factory = rig_factory_fixture(Rig)``); every
+    object made is closed after the test.
+    """
     @pytest.fixture
     def rig_factory(context):
         rigs = []

@@ -21,6 +21,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu
 
+from controller_rig import rig_factory_fixture
 from duaxel_control.controller_node import DuAxelControllerNode
 from duaxel_control.resources import scenario_path
 from duaxel_control.sim_node import DuAxelSimNode
@@ -195,16 +196,7 @@ class Loop:
         return self.log_lines(node, words, level)[0]
 
 
-@pytest.fixture
-def loop_factory(context):
-    loops = []
-
-    def make(**params):
-        loops.append(Loop(context, **params))
-        return loops[-1]
-    yield make
-    for loop in loops:
-        loop.close()
+loop_factory = rig_factory_fixture(Loop)
 
 
 def age(record, name):
