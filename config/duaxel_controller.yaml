@@ -49,6 +49,8 @@ duaxel_controller:
     sensor_freshness: stamp     # stamp | arrival (age of joint_states/imu by header stamp too)
     fault_hold_time: 0.5        # s, shortest stop after an unusable joint_states/imu
     max_tilt: 0.8               # rad, body tilt beyond which the rover stops (ERROR tipping)
+    tilt_source: fused          # fused (gyro + accelerometer) | orientation (the AHRS's own)
+    tilt_time_constant: 5.0     # s, accelerometer averaging of the fused tilt
     wheel_tracking_tolerance: 1.0   # rad/s, measured vs commanded wheel speed
     wheel_tracking_warn_time: 0.4   # s not following -> WARN naming the wheel
     wheel_tracking_error_time: 0.8  # s not following -> ERROR naming the wheel

@@ -53,12 +53,13 @@ from duaxel_control.parameters import (coerce, controller_config, declare_parame
                                        fixed_after_start, ParameterError, SPECS,
                                        speed_limiter, validate_change)
 from duaxel_control.resources import shipped_or_share_path
-from duaxel_control.ros_conversions import (finite_twist, imu_rates, imu_tilt, select_joints,
-                                            stamp_to_ns)
+from duaxel_control.ros_conversions import (finite_twist, imu_rates, imu_specific_force,
+                                            imu_tilt, select_joints, stamp_to_ns, Tilt)
 from duaxel_control.speed_limiter import limit_twist
 from duaxel_control.supervisor import (ClockWatch, ERROR, JointLayout, OK, reason_values,
                                        result_values, short, shown, StatusLog, summary,
                                        Supervisor, WARN)
+from duaxel_control.tilt_estimator import body_acceleration, TiltEstimator
 
 NODE_NAME = 'duaxel_controller'
 STATUS_NAME = 'duaxel_controller: control'
@@ -110,6 +111,11 @@ class DuAxelControllerNode(Node):
         self._clock_watch = ClockWatch(CLOCK_WARN_AFTER)
         self._last_step_ns = None
         self._gyro = None                 # body rates of the latest usable imu, rad/s
+        # Roll and pitch from gyro + accelerometer (tilt_source 'fused'), fed one imu at a time.
+        self._tilt = TiltEstimator(time_constant=values['tilt_time_constant'])
+        self._tilt_stamp_ns = None        # stamp (or arrival) of the imu last fed to it
+        self._tilt_velocity = None        # odometry body velocity at that imu, m/s
+        self.tilt_source = None           # what the latest tilt came from (TiltEstimate)
         self._result_keys = ()
         self.last_result = None
         self.last_twist = (0.0, 0.0)      # the limited twist of the latest step (m/s, rad/s)
@@ -191,8 +197,40 @@ class DuAxelControllerNode(Node):
     def _on_imu(self, msg):
         value, error = imu_tilt(msg)
         self._gyro = imu_rates(msg) if value is not None else None
+        if value is not None:
+            value = self._body_tilt(msg, value)
         self._log_unusable(self._supervisor.receive_sensor(
             'imu', self._now_ns(), stamp_to_ns(msg.header.stamp), value, error))
+
+    def _body_tilt(self, msg, orientation):
+        """The roll and pitch the controller and odometry use, from this (usable) imu.
+
+        ``tilt_source`` 'orientation': the IMU's own. 'fused': :class:`TiltEstimator` on the
+        gyro (less the odometry's standstill bias) and the accelerometer (less the body's
+        acceleration from the odometry twist); the yaw stays the IMU's (nothing uses it).
+        """
+        if self._values['tilt_source'] != 'fused':
+            self.tilt_source = 'imu'
+            return orientation
+        stamp = stamp_to_ns(msg.header.stamp) or self._now_ns()   # unstamped: arrival
+        previous, self._tilt_stamp_ns = self._tilt_stamp_ns, stamp
+        dt = 0.0 if previous is None else (stamp - previous) / 1e9
+        state = self._odom.state
+        gyro, acceleration = self._gyro, (0.0, 0.0, 0.0)
+        if gyro is not None and state is not None:
+            bias = state.gyro_bias
+            gyro = (gyro[0] - bias[0], gyro[1] - bias[1], gyro[2] - bias[2])
+            acceleration = body_acceleration(state.linear, gyro, self._tilt_velocity, dt)
+        self._tilt_velocity = None if state is None else state.linear
+        estimate = self._tilt.update(dt, (orientation.roll, orientation.pitch), gyro,
+                                     imu_specific_force(msg), acceleration)
+        self.tilt_source = estimate.source
+        return Tilt(estimate.roll, estimate.pitch, orientation.yaw)
+
+    def _reset_tilt(self):
+        self._tilt.reset()
+        self._tilt_stamp_ns = None
+        self._tilt_velocity = None
 
     def _log_unusable(self, text):
         if text:
@@ -281,6 +319,10 @@ class DuAxelControllerNode(Node):
             self._limiters[axis] = limiter
         self._supervisor.configure(candidate)
         self._odom.configure(candidate, config.geometry)
+        if (candidate['tilt_source'], candidate['tilt_time_constant']) != (
+                self._values['tilt_source'], self._values['tilt_time_constant']):
+            self._tilt = TiltEstimator(time_constant=candidate['tilt_time_constant'])
+            self._reset_tilt()
         self._values = candidate
         self.get_logger().info(f'parameters changed: {changed}')
         return SetParametersResult(successful=True)
@@ -339,6 +381,7 @@ class DuAxelControllerNode(Node):
             limiter.reset()
         self._supervisor.clock_jumped_back(now_ns)
         self._odom.reset()
+        self._reset_tilt()
         self.get_logger().warning(
             f'clock jumped back by {(previous - now_ns) / 1e9:.3f} s (simulation reset?): '
             'controller history reset, inputs received before the jump dropped')

@@ -400,6 +400,17 @@ PARAMETERS = (
                   'vertical, from the imu) beyond which the rover stops with ERROR tipping, '
                   'rad, in (0, pi/2]. Too high drives on towards a roll-over.',
                   range=(0.0, math.pi / 2), low_open=True, unit='rad'),
+    ParameterSpec('tilt_source', 'fused', "Where body roll and pitch come from: 'fused' "
+                  '(gyro and accelerometer blended, tilt_estimator: free of the slowly varying '
+                  "bias of an AHRS's orientation, 0.5 deg on a VN-100 class unit) or "
+                  "'orientation' (the imu's own orientation). 'fused' falls back to the "
+                  'orientation while the imu has no accelerometer reading. Wrong: '
+                  "'orientation' with a biased AHRS turns its bias drift into heading error "
+                  'on obstacles and into height drift in odom.', one_of('fused', 'orientation')),
+    ParameterSpec('tilt_time_constant', 5.0, "Time over which the 'fused' tilt averages the "
+                  'accelerometer, s. Too short: vibration and accelerations the odometry does '
+                  'not see tilt it; too long: the gyro bias does (bias x time constant).',
+                  range=(0.1, 100.0), unit='s'),
     ParameterSpec('wheel_tracking_tolerance', 1.0, "Difference between a wheel's measured "
                   'speed (joint_states velocity) and its command beyond which the wheel is '
                   'not following, rad/s. Too low warns while the drives accelerate.',

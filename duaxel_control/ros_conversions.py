@@ -107,6 +107,29 @@ def imu_rates(imu):
     return rates if all(math.isfinite(v) for v in rates) else None
 
 
+def imu_specific_force(imu):
+    """Accelerometer reading ``(x, y, z)`` (m/s^2, body frame) of an ``Imu``, or ``None``.
+
+    ``None`` when the IMU says it has none (``linear_acceleration_covariance[0] = -1``), a
+    component is not finite, or all three are exactly zero (a field nobody filled in: a real
+    accelerometer always reads gravity).
+
+    >>> from types import SimpleNamespace
+    >>> imu_specific_force(SimpleNamespace(
+    ...     linear_acceleration=SimpleNamespace(x=0.0, y=0.0, z=9.8),
+    ...     linear_acceleration_covariance=[0.0] * 9))
+    (0.0, 0.0, 9.8)
+    """
+    covariance = imu.linear_acceleration_covariance
+    if len(covariance) and covariance[0] == -1.0:
+        return None
+    a = imu.linear_acceleration
+    force = (float(a.x), float(a.y), float(a.z))
+    if force == (0.0, 0.0, 0.0) or not all(math.isfinite(v) for v in force):
+        return None
+    return force
+
+
 class JointSelection(NamedTuple):
     """The configured joints picked out of a JointState, in the configured order."""
 

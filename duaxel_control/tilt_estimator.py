@@ -1,0 +1,181 @@
+"""Body roll and pitch from the gyro and the accelerometer (a complementary filter), no ROS.
+
+Why not the IMU's own orientation: an AHRS of the VN-100 class states its roll/pitch to 0.5 deg
+(static accuracy), and that error is a slowly varying bias. Roll compensation reads the body's
+tilt relative to the ground under it, and the odometry integrates height along the pitch, so a
+bias that drifts by a few tenths of a degree while an Axel is on an obstacle shows up as a
+heading error, and 0.5 deg of pitch is 0.9 % of the distance in height. The accelerometer
+measures the direction of gravity to its bias (0.04 mg there: 4e-5 rad), and the gyro follows
+fast motion; blended, each covers the other's weakness:
+
+1. **Predict** with the gyro ``omega = (p, q, r)`` (body frame, bias-corrected), ZYX Euler rates::
+
+       phi_dot   = p + (q sin(phi) + r cos(phi)) tan(theta)
+       theta_dot = q cos(phi) - r sin(phi)
+
+2. **Gravity** from the specific force ``f`` (what an accelerometer reads, body frame) less the
+   body's own acceleration ``a = dv/dt + omega x v`` (``v``: body-frame velocity from the
+   odometry; zero if not known)::
+
+       g_b = f - a = |g| (-sin(theta), sin(phi) cos(theta), cos(phi) cos(theta))
+       phi_a = atan2(g_y, g_z),   theta_a = atan2(-g_x, sqrt(g_y^2 + g_z^2))
+
+3. **Correct** towards ``(phi_a, theta_a)`` with the gain ``dt / time_constant`` (a first-order
+   low-pass of the accelerometer's tilt, high-passed gyro on top), skipped while
+   ``| |g_b| - g | > accel_gate`` (a bump, a wheel dropping off an edge: the accelerometer is
+   not measuring gravity). Until ``time_constant`` seconds of accepted samples have been seen,
+   the gain is ``1 / n`` (the running mean of the first ``n`` samples), so the estimate starts
+   from the first reading instead of creeping up from zero.
+
+What it gives up: the error of the blend is about ``gyro bias x time_constant`` plus the
+accelerometer bias over ``g``; a sustained acceleration the odometry does not see (wheels
+slipping while the body speeds up) tilts it by ``a / g`` at the time constant's pace. Without an
+accelerometer reading the gyro alone carries the tilt; without a gyro, or after a gap longer
+than ``max_gap`` s, it restarts from the accelerometer (or, if none, the IMU orientation). The
+derivation and its error budget are in ``docs/model.md``.
+"""
+
+import math
+from typing import NamedTuple
+
+from duaxel_control.geometry import wrap_angle
+
+#: Standard gravity, m/s^2 (the accelerometer's norm at rest).
+GRAVITY = 9.80665
+
+
+class TiltEstimate(NamedTuple):
+    """Roll and pitch of base_link (ZYX Euler, rad), and where they came from."""
+
+    roll: float
+    pitch: float
+    source: str       #: 'fused', 'gyro' (no accelerometer this step), 'accelerometer', 'imu'
+
+
+def euler_rates(roll, pitch, gyro):
+    """``(phi_dot, theta_dot)`` of ZYX Euler angles from body rates ``gyro = (p, q, r)``, rad/s.
+
+    >>> [round(v, 12) for v in euler_rates(0.0, 0.0, (0.1, 0.2, 0.3))]
+    [0.1, 0.2]
+    """
+    p, q, r = gyro
+    sr, cr = math.sin(roll), math.cos(roll)
+    cp = math.cos(pitch)
+    cp = math.copysign(max(abs(cp), 1e-6), cp)
+    return p + (q * sr + r * cr) * math.sin(pitch) / cp, q * cr - r * sr
+
+
+def gravity_tilt(gravity_body):
+    """``(phi, theta)`` of a body whose frame sees gravity's reaction as ``gravity_body``.
+
+    ``gravity_body`` is the specific force at rest, body frame (``+|g|`` on z when level).
+
+    >>> phi, theta = 0.1, -0.2
+    >>> g = (-math.sin(theta), math.sin(phi) * math.cos(theta), math.cos(phi) * math.cos(theta))
+    >>> [round(v, 12) for v in gravity_tilt(g)]
+    [0.1, -0.2]
+    """
+    gx, gy, gz = gravity_body
+    return math.atan2(gy, gz), math.atan2(-gx, math.sqrt(gy * gy + gz * gz))
+
+
+def body_acceleration(linear, angular, previous_linear, dt):
+    """``a = dv/dt + omega x v`` of the body in its own frame, m/s^2 (zeros without history).
+
+    ``linear``/``previous_linear``: body-frame velocities (m/s) ``dt`` s apart; ``angular``:
+    body rates, rad/s.
+
+    >>> body_acceleration((1.0, 0.0, 0.0), (0.0, 0.0, 0.5), (1.0, 0.0, 0.0), 0.02)
+    (0.0, 0.5, 0.0)
+    """
+    vx, vy, vz = linear
+    wx, wy, wz = angular
+    if previous_linear is None or not dt > 0.0:
+        dvx = dvy = dvz = 0.0
+    else:
+        dvx = (vx - previous_linear[0]) / dt
+        dvy = (vy - previous_linear[1]) / dt
+        dvz = (vz - previous_linear[2]) / dt
+    return (dvx + wy * vz - wz * vy, dvy + wz * vx - wx * vz, dvz + wx * vy - wy * vx)
+
+
+class TiltEstimator:
+    """Complementary filter of the module docstring; one per IMU.
+
+    Args:
+        time_constant: s over which the accelerometer's tilt is averaged (> 0).
+        accel_gate: |norm of gravity estimate - g| above which a sample is not used, m/s^2.
+        max_gap: s between samples beyond which the filter restarts.
+
+    Level and still, the estimate is the accelerometer's tilt, whatever the IMU's orientation
+    (here biased by 0.01 rad in roll) says:
+
+    >>> f = TiltEstimator(time_constant=1.0)
+    >>> for _ in range(100):
+    ...     estimate = f.update(0.02, (0.01, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, GRAVITY))
+    >>> round(estimate.roll, 12), round(estimate.pitch, 12), estimate.source
+    (0.0, 0.0, 'fused')
+    """
+
+    def __init__(self, time_constant=5.0, accel_gate=0.5, max_gap=0.5):
+        for name, value in (('time_constant', time_constant), ('accel_gate', accel_gate),
+                            ('max_gap', max_gap)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
+        self.time_constant = float(time_constant)
+        self.accel_gate = float(accel_gate)
+        self.max_gap = float(max_gap)
+        self.reset()
+
+    def reset(self):
+        """Forget the estimate (it restarts from the next reading)."""
+        self.roll = None
+        self.pitch = None
+        self._samples = 0         # accelerometer samples folded in since the restart
+
+    def update(self, dt, orientation_tilt, gyro, specific_force, acceleration=(0.0, 0.0, 0.0)):
+        """Fold in one IMU sample; return the :class:`TiltEstimate`.
+
+        Args:
+            dt: s since the previous sample (``<= 0`` or ``> max_gap``: restart).
+            orientation_tilt: ``(roll, pitch)`` of the IMU's own orientation, rad; used only
+                when neither the gyro nor the accelerometer can give the tilt.
+            gyro: body rates ``(p, q, r)``, rad/s, bias-corrected; ``None`` if not available.
+            specific_force: accelerometer ``(x, y, z)``, m/s^2; ``None`` if not available.
+            acceleration: the body's own acceleration, body frame, m/s^2
+                (:func:`body_acceleration`).
+        Inputs are assumed finite (the node checks the message).
+        """
+        gap = not (0.0 < dt <= self.max_gap)
+        if gap or gyro is None:
+            self.reset()
+        gravity = None
+        if specific_force is not None:
+            gravity = (specific_force[0] - acceleration[0], specific_force[1] - acceleration[1],
+                       specific_force[2] - acceleration[2])
+            norm = math.sqrt(gravity[0] ** 2 + gravity[1] ** 2 + gravity[2] ** 2)
+            if abs(norm - GRAVITY) > self.accel_gate:
+                gravity = None
+        if self.roll is None:
+            if gravity is None:
+                # Nothing better than the AHRS until a usable accelerometer sample arrives.
+                self.reset()
+                return TiltEstimate(float(orientation_tilt[0]), float(orientation_tilt[1]),
+                                    'imu')
+            self.roll, self.pitch = gravity_tilt(gravity)
+            self._samples = 1
+            return TiltEstimate(self.roll, self.pitch, 'accelerometer' if gyro is None
+                                else 'fused')
+        roll_rate, pitch_rate = euler_rates(self.roll, self.pitch, gyro)
+        roll = self.roll + roll_rate * dt
+        pitch = self.pitch + pitch_rate * dt
+        if gravity is None:
+            self.roll, self.pitch = roll, pitch
+            return TiltEstimate(roll, pitch, 'gyro')
+        roll_a, pitch_a = gravity_tilt(gravity)
+        self._samples += 1
+        gain = max(dt / self.time_constant, 1.0 / self._samples)
+        self.roll = roll + gain * wrap_angle(roll_a - roll)
+        self.pitch = pitch + gain * (pitch_a - pitch)
+        return TiltEstimate(self.roll, self.pitch, 'fused')
+
