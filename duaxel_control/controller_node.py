@@ -20,6 +20,7 @@ Safety behaviour, diagnostics and the parameters are documented in ``docs/contro
 """
 
 from array import array
+from collections import deque
 from dataclasses import fields
 import math
 import signal
@@ -114,7 +115,8 @@ class DuAxelControllerNode(Node):
         # Roll and pitch from gyro + accelerometer (tilt_source 'fused'), fed one imu at a time.
         self._tilt = TiltEstimator(time_constant=values['tilt_time_constant'])
         self._tilt_stamp_ns = None        # stamp (or arrival) of the imu last fed to it
-        self._tilt_velocity = None        # odometry body velocity at that imu, m/s
+        self._pending_force = None        # (stamp ns, accelerometer m/s^2) of that imu
+        self._odom_velocities = deque(maxlen=2)   # (step ns, odometry body velocity m/s)
         self.tilt_source = None           # what the latest tilt came from (TiltEstimate)
         self._result_keys = ()
         self.last_result = None
@@ -206,8 +208,14 @@ class DuAxelControllerNode(Node):
         """The roll and pitch the controller and odometry use, from this (usable) imu.
 
         ``tilt_source`` 'orientation': the IMU's own. 'fused': :class:`TiltEstimator` on the
-        gyro (less the odometry's standstill bias) and the accelerometer (less the body's
-        acceleration from the odometry twist); the yaw stays the IMU's (nothing uses it).
+        gyro (less the odometry's standstill bias) and the accelerometer less the body's own
+        acceleration, the change of the odometry's velocity over its latest step. An
+        accelerometer sample is the mean over the interval before its stamp, so it is paired
+        with the odometry step whose end is nearest its stamp: the previous imu's sample when
+        the odometry has not yet run on this one's joint_states (a control step follows the
+        imu), else this one's. Without odometry (no wheel velocities) the accelerometer is
+        taken as it is; while the odometry has only one step, not at all. The yaw stays the
+        IMU's (nothing uses it).
         """
         if self._values['tilt_source'] != 'fused':
             self.tilt_source = 'imu'
@@ -215,22 +223,31 @@ class DuAxelControllerNode(Node):
         stamp = stamp_to_ns(msg.header.stamp) or self._now_ns()   # unstamped: arrival
         previous, self._tilt_stamp_ns = self._tilt_stamp_ns, stamp
         dt = 0.0 if previous is None else (stamp - previous) / 1e9
-        state = self._odom.state
+        force = imu_specific_force(msg)
+        pending, self._pending_force = self._pending_force, (stamp, force)
         gyro, acceleration = self._gyro, (0.0, 0.0, 0.0)
-        if gyro is not None and state is not None:
-            bias = state.gyro_bias
+        history = self._odom_velocities
+        if gyro is not None and history:
+            bias = self._odom.state.gyro_bias
             gyro = (gyro[0] - bias[0], gyro[1] - bias[1], gyro[2] - bias[2])
-            acceleration = body_acceleration(state.linear, gyro, self._tilt_velocity, dt)
-        self._tilt_velocity = None if state is None else state.linear
-        estimate = self._tilt.update(dt, (orientation.roll, orientation.pitch), gyro,
-                                     imu_specific_force(msg), acceleration)
+        if gyro is not None and len(history) == 2:
+            (start, velocity_start), (end, velocity_end) = history
+            if pending is not None and abs(end - pending[0]) < abs(end - stamp):
+                force = pending[1]
+            acceleration = body_acceleration(velocity_end, gyro, velocity_start,
+                                             (end - start) / 1e9)
+        elif history:
+            force = None      # the odometry is starting: its acceleration is not known yet
+        estimate = self._tilt.update(dt, (orientation.roll, orientation.pitch), gyro, force,
+                                     acceleration)
         self.tilt_source = estimate.source
         return Tilt(estimate.roll, estimate.pitch, orientation.yaw)
 
     def _reset_tilt(self):
         self._tilt.reset()
         self._tilt_stamp_ns = None
-        self._tilt_velocity = None
+        self._pending_force = None
+        self._odom_velocities.clear()
 
     def _log_unusable(self, text):
         if text:
@@ -443,8 +460,10 @@ class DuAxelControllerNode(Node):
         velocities = self._supervisor.joints.value.velocities
         wheel_rates = None if velocities is None else self._layout.wheel_speeds(velocities)
         try:
-            self._odom.update(Time(nanoseconds=now_ns).to_msg(), dt, state, wheel_rates,
-                              self._gyro)
+            odometry = self._odom.update(Time(nanoseconds=now_ns).to_msg(), dt, state,
+                                         wheel_rates, self._gyro)
+            if odometry is not None and dt > 0.0:
+                self._odom_velocities.append((now_ns, odometry.linear))
         except ValueError as error:   # the estimate skips a step; the rover keeps driving
             self.get_logger().warning(f'odometry step skipped: {error}',
                                       throttle_duration_sec=1.0)

@@ -589,3 +589,63 @@ def test_enable_odom_tf_is_refused_where_tf2_msgs_is_missing():
         assert len(reasons) == 1 and 'tf2_msgs is not installed' in reasons[0]
     else:
         assert check_values({**default_values(), 'enable_odom_tf': True}) == []
+
+
+# --- body tilt from the gyro and the accelerometer ------------------------------------------
+def _imu_with_accelerometer(rig, t, roll, pitch, orientation_error=0.0, gyro=(0.0, 0.0, 0.0)):
+    """An Imu whose accelerometer reads gravity at ``roll``/``pitch`` (at rest) and whose own
+    orientation is off by ``orientation_error`` rad in roll (an AHRS bias)."""
+    from controller_rig import quaternion
+    from duaxel_control.tilt_estimator import GRAVITY
+    msg = rig.imu(t, q=quaternion(roll + orientation_error, pitch))
+    a = msg.linear_acceleration
+    a.x = -GRAVITY * math.sin(pitch)
+    a.y = GRAVITY * math.sin(roll) * math.cos(pitch)
+    a.z = GRAVITY * math.cos(roll) * math.cos(pitch)
+    msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = gyro
+    return msg
+
+
+def _drive_with_imu(rig, steps, roll, pitch, orientation_error):
+    for _ in range(steps):
+        rig.publish(imu_msg=_imu_with_accelerometer(rig, rig.t + PERIOD, roll, pitch,
+                                                    orientation_error))
+        rig.tick()
+    return rig.controller.supervisor.imu.value
+
+
+@pytest.mark.parametrize('roll, pitch', [(0.0, 0.0), (0.12, -0.05)])
+def test_fused_tilt_follows_the_accelerometer_not_a_biased_orientation(rig_factory, roll,
+                                                                       pitch):
+    rig = rig_factory()
+    tilt = _drive_with_imu(rig, 10, roll, pitch, orientation_error=0.01)
+    assert rig.controller.tilt_source == 'fused'
+    assert tilt.roll == pytest.approx(roll, abs=1e-9)
+    assert tilt.pitch == pytest.approx(pitch, abs=1e-9)
+
+
+def test_tilt_source_orientation_takes_the_imu_orientation_as_it_is(rig_factory):
+    rig = rig_factory(tilt_source='orientation')
+    tilt = _drive_with_imu(rig, 5, 0.0, 0.0, orientation_error=0.01)
+    assert rig.controller.tilt_source == 'imu'
+    assert tilt.roll == pytest.approx(0.01, abs=1e-9)
+
+
+def test_fused_tilt_without_an_accelerometer_reading_uses_the_orientation(rig_factory):
+    rig = rig_factory()
+    msg = _imu_with_accelerometer(rig, PERIOD, 0.0, 0.0, orientation_error=0.01)
+    msg.linear_acceleration_covariance[0] = -1.0      # the driver says: no accelerometer
+    rig.publish(imu_msg=msg)
+    rig.tick()
+    assert rig.controller.tilt_source == 'imu'
+    assert rig.controller.supervisor.imu.value.roll == pytest.approx(0.01, abs=1e-9)
+
+
+def test_switching_tilt_source_at_run_time_takes_effect_on_the_next_imu(rig_factory):
+    rig = rig_factory()
+    assert _drive_with_imu(rig, 3, 0.0, 0.0, 0.01).roll == pytest.approx(0.0, abs=1e-9)
+    assert rig.controller.set_parameters([Parameter('tilt_source',
+                                                    value='orientation')])[0].successful
+    assert _drive_with_imu(rig, 1, 0.0, 0.0, 0.01).roll == pytest.approx(0.01, abs=1e-9)
+    assert not rig.controller.set_parameters([Parameter('tilt_source',
+                                                        value='magnetometer')])[0].successful

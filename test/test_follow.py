@@ -7,8 +7,6 @@ rough_course --modes follow-on,follow-off --seeds 5``) and the worst seed is run
 thresholds are the goals of the issue, not the measured values.
 """
 
-import math
-
 import numpy as np
 import pytest
 
@@ -22,18 +20,16 @@ from duaxel_control.sim.scenario import load_scenario
 pytestmark = pytest.mark.usefixtures('closed_loop_on_shared_context')
 
 #: The worst of seeds 0-4 in follow-on (largest cross-track RMS, max and final position error).
-#: Measured (realistic sensors; follow-on, then follow-off), seed: cross-track RMS / max /
-#: final position error [cm]; 3D odometry drift / x-y only / planar baseline [% of distance]:
-#:   0: 4.94 / 11.31 / 11.33; 1.67 / 0.42 / 2.73    off: 1.43 / 3.58 / 2.74
-#:   1: 3.86 / 7.81 / 7.19; 0.85 / 0.24 / 2.72      off: 1.69 / 4.51 / 4.99
-#:   2: 3.07 / 7.40 / 7.46; 1.44 / 0.28 / 2.60      off: 2.47 / 4.97 / 5.08
-#:   3: 3.00 / 6.07 / 6.39; 0.25 / 0.21 / 2.64      off: 3.03 / 6.50 / 6.72
-#:   4: 2.98 / 7.36 / 8.70; 0.36 / 0.27 / 2.79      off: 5.51 / 12.39 / 12.85
-#: The final error is mostly the odometry's x-y error at the goal (seed 0: 0.42 % of 28 m,
-#: from the yaw the gyro bias leaves), so seed 0 misses the 10 cm goal by 1.3 cm; and OFF is
-#: not worse than ON here (mean RMS 2.82 cm OFF, 3.57 cm ON: kp = 1 and the pose feedback
-#: absorb what the compensation would correct): neither is asserted as met below.
-WORST_SEED = 0
+#: Measured (realistic sensors, tilt from gyro + accelerometer; follow-on, then follow-off),
+#: seed: cross-track RMS / max / final position error [cm]; 3D odometry drift / x-y only /
+#: planar baseline [% of distance]:
+#:   0: 1.05 / 2.43 / 3.70; 0.08 / 0.07 / 2.63      off: 1.57 / 3.52 / 3.88
+#:   1: 1.18 / 3.58 / 4.14; 0.05 / 0.02 / 2.65      off: 1.55 / 4.22 / 5.08
+#:   2: 1.56 / 3.79 / 4.39; 0.14 / 0.13 / 2.61      off: 4.17 / 8.72 / 9.10
+#:   3: 2.71 / 5.99 / 6.13; 0.22 / 0.22 / 2.61      off: 5.33 / 11.64 / 11.75
+#:   4: 1.89 / 4.23 / 5.81; 0.16 / 0.15 / 2.76      off: 3.50 / 8.34 / 9.09
+#: Means: ON 1.68 / 4.00 / 4.83 cm, OFF 3.22 / 7.29 / 7.78 cm.
+WORST_SEED = 3
 _RUNS = {}
 
 
@@ -64,7 +60,7 @@ def test_the_follower_completes_rough_course_within_the_goals_at_the_worst_seed(
     assert record['x'][-1] > 25.5
     assert summary['cross_track_rms_cm'] <= 5.0
     assert summary['cross_track_max_cm'] <= 15.0
-    assert summary['final_position_error_cm'] <= 12.0   # goal 10 cm: missed, see WORST_SEED
+    assert summary['final_position_error_cm'] <= 10.0
 
 
 def test_the_odometry_drift_goals_hold_on_rough_course():
@@ -73,17 +69,17 @@ def test_the_odometry_drift_goals_hold_on_rough_course():
     assert summary['odom_horizontal_drift_pct'] <= 1.0
     assert summary['planar_odom_drift_pct'] >= 3 * summary['odom_horizontal_drift_pct']
     assert summary['odom_yaw_error_deg'] <= 1.0
-    # In 3D the height adds the IMU's pitch bias (mems_vn100: 0.5 deg 1 sigma, s sin(bias)),
-    # which no wheel or gyro reading observes: bounded here by that bias model, not by 1 %.
-    assert summary['odom_drift_pct'] <= 100 * math.sin(math.radians(1.5)) + 1.0
+    # In 3D the height adds the pitch error times the distance: with the tilt from the
+    # accelerometer (not the AHRS's 0.5-deg-biased orientation) it stays within the goal.
+    assert summary['odom_drift_pct'] <= 1.0
+    assert summary['planar_odom_drift_pct'] >= 3 * summary['odom_drift_pct']
 
 
-def test_following_with_compensation_off_also_completes_but_is_no_better_by_far():
+def test_following_with_compensation_on_beats_following_with_it_off():
     on, off = figures('follow-on'), figures('follow-off')
     assert run('follow-off')['goal_reached']
-    # ON better than OFF is not met on rough_course (see WORST_SEED); both stay on the path.
-    assert off['cross_track_rms_cm'] <= 5.0 and off['cross_track_max_cm'] <= 15.0
-    assert on['cross_track_rms_cm'] <= 5.0 and on['cross_track_max_cm'] <= 15.0
+    for name in ('cross_track_rms_cm', 'cross_track_max_cm', 'final_position_error_cm'):
+        assert on[name] < off[name], name
 
 
 def test_the_top_down_track_starts_standing_and_the_follower_drives_only_after():

@@ -13,7 +13,7 @@ import pytest
 
 from duaxel_control.resources import scenario_path
 from duaxel_control.sim.plant import (JOINT_NAMES, PASSIVE_JOINTS, WHEEL_JOINTS, DuAxelPlant,
-                                      SensorModel)
+                                      quaternion_matrix, SensorModel)
 from duaxel_control.sim.scenario import Sensors, load_scenario, parse_scenario
 from duaxel_control.sim.terrain import autocorrelation, gaussian_heightfield
 
@@ -227,6 +227,24 @@ def test_imu_measures_forward_acceleration_and_yaw_rate_in_the_body_frame(make_p
     assert plant.imu().angular_velocity[2] > 0.05
     steer = plant.joint_positions()
     assert steer['front_steer_joint'] > 0.05 and steer['rear_steer_joint'] < -0.05
+
+
+def test_accelerometer_reads_the_mean_acceleration_since_its_previous_sample(make_plant):
+    """An accelerometer integrates between samples: the reading is the velocity change over the
+    interval, not one physics step's (which aliases the contact solver's impulses)."""
+    plant = make_plant(sensors=IDEAL)
+    plant.imu()
+    before = plant.base_pose().linear_velocity
+    plant.set_wheel_commands([2.0] * 4)
+    plant.step(5)
+    reading = plant.imu()
+    after = plant.base_pose().linear_velocity
+    rotation = quaternion_matrix(plant.base_pose().orientation_xyzw)
+    mean = (after - before) / (5 / plant.physics_rate)
+    expected = rotation.T @ (mean + np.array([0.0, 0.0, 9.81]))
+    assert mean[0] > 0.5                     # it did speed up
+    assert reading.linear_acceleration == pytest.approx(expected, abs=1e-9)
+    assert plant.imu().linear_acceleration == pytest.approx(expected, abs=1e-12)  # same step
 
 
 def test_imu_white_noise_is_seeded_and_has_the_configured_spread(make_plant):

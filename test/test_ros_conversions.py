@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from duaxel_control.kinematics import rotation_zyx
-from duaxel_control.ros_conversions import (finite_twist, imu_tilt, is_zero_stamp,
-                                            quaternion_to_rpy, select_joints, stamp_to_ns)
+from duaxel_control.ros_conversions import (finite_twist, imu_specific_force, imu_tilt,
+                                            is_zero_stamp, quaternion_to_rpy, select_joints,
+                                            stamp_to_ns)
 
 
 def quaternion_of_matrix(m):
@@ -55,6 +56,22 @@ def test_imu_without_orientation_estimate_is_refused():
     assert 'no orientation' in imu_tilt(imu)[1]
     imu.orientation_covariance = [1e-6, 0.0, 0.0, 0.0, 1e-6, 0.0, 0.0, 0.0, 1e-6]
     assert imu_tilt(imu) == ((0.0, 0.0, 0.0), None)
+
+
+def _accelerometer(x, y, z, covariance0=0.0):
+    return SimpleNamespace(linear_acceleration=SimpleNamespace(x=x, y=y, z=z),
+                           linear_acceleration_covariance=[covariance0] + [0.0] * 8)
+
+
+@pytest.mark.parametrize('imu, expected', [
+    (_accelerometer(0.1, -0.2, 9.8), (0.1, -0.2, 9.8)),
+    (_accelerometer(0.1, -0.2, 9.8, covariance0=-1.0), None),   # the driver has none
+    (_accelerometer(0.0, 0.0, 0.0), None),                      # nobody filled it in
+    (_accelerometer(0.0, math.nan, 9.8), None),
+    (_accelerometer(0.0, 0.0, math.inf), None),
+])
+def test_accelerometer_reading_or_none(imu, expected):
+    assert imu_specific_force(imu) == expected
 
 
 WANTED = ['rs', 'fs', 'fr', 'w0', 'w1', 'w2', 'w3']

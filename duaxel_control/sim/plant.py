@@ -347,6 +347,10 @@ class DuAxelPlant:
         self._acceleration_world = np.zeros(3)
         self.step(round(settle_time * self.physics_rate))
         self._steps = 0
+        # The accelerometer reports the mean acceleration since its previous sample.
+        self._imu_velocity = self._prev_velocity.copy()
+        self._imu_steps = 0
+        self._imu_acceleration = self._acceleration_world.copy()
 
     # ------------------------------------------------------------------------------------------
     # world building
@@ -619,14 +623,21 @@ class DuAxelPlant:
     def imu(self):
         """Return the measured :class:`ImuReading` at the base_link origin (sensor model on).
 
-        The true linear acceleration is the finite difference of the base velocity over the
-        last physics step, minus gravity, rotated into the body frame: ``R_WB^T (a - g)``; the
-        errors of :class:`SensorModel` are added (none with the ``ideal`` profile).
+        The true linear acceleration is the mean since the previous call, the base velocity's
+        change over that time (an accelerometer integrates between its samples: one physics
+        step's difference would alias the contact solver's impulses), minus gravity, rotated
+        into the body frame: ``R_WB^T (a - g)``; the errors of :class:`SensorModel` are added
+        (none with the ``ideal`` profile). A second call at the same step repeats the mean.
         """
         pose = self.base_pose()
         rotation = quaternion_matrix(pose.orientation_xyzw)
         angular = rotation.T @ pose.angular_velocity
-        specific_force = rotation.T @ (self._acceleration_world - np.array([0.0, 0.0, -GRAVITY]))
+        elapsed = (self._steps - self._imu_steps) * self.dt
+        if elapsed > 0.0:
+            self._imu_acceleration = (self._prev_velocity - self._imu_velocity) / elapsed
+            self._imu_velocity = self._prev_velocity.copy()
+            self._imu_steps = self._steps
+        specific_force = rotation.T @ (self._imu_acceleration - np.array([0.0, 0.0, -GRAVITY]))
         orientation, angular, specific_force = self.sensor_model.imu(
             self.time, pose.orientation_xyzw, angular, specific_force)
         return ImuReading(orientation, angular, specific_force)
