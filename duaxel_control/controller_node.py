@@ -214,16 +214,23 @@ class DuAxelControllerNode(Node):
         with the odometry step whose end is nearest its stamp: the previous imu's sample when
         the odometry has not yet run on this one's joint_states (a control step follows the
         imu), else this one's. Without odometry (no wheel velocities) the accelerometer is
-        taken as it is; while the odometry has only one step, not at all. The yaw stays the
-        IMU's (nothing uses it).
+        taken as it is; while the odometry has only one step, not at all. An imu without an
+        accelerometer reading gives its orientation (and restarts the filter). The yaw stays
+        the IMU's (nothing uses it).
         """
         if self._values['tilt_source'] != 'fused':
             self.tilt_source = 'imu'
             return orientation
         stamp = stamp_to_ns(msg.header.stamp) or self._now_ns()   # unstamped: arrival
+        force = imu_specific_force(msg)
+        if force is None:
+            # No accelerometer in this imu: its orientation is all there is.
+            self._tilt.reset()
+            self._tilt_stamp_ns = self._pending_force = None
+            self.tilt_source = 'imu'
+            return orientation
         previous, self._tilt_stamp_ns = self._tilt_stamp_ns, stamp
         dt = 0.0 if previous is None else (stamp - previous) / 1e9
-        force = imu_specific_force(msg)
         pending, self._pending_force = self._pending_force, (stamp, force)
         gyro, acceleration = self._gyro, (0.0, 0.0, 0.0)
         history = self._odom_velocities

@@ -593,8 +593,10 @@ def test_enable_odom_tf_is_refused_where_tf2_msgs_is_missing():
 
 # --- body tilt from the gyro and the accelerometer ------------------------------------------
 def _imu_with_accelerometer(rig, t, roll, pitch, orientation_error=0.0, gyro=(0.0, 0.0, 0.0)):
-    """An Imu whose accelerometer reads gravity at ``roll``/``pitch`` (at rest) and whose own
-    orientation is off by ``orientation_error`` rad in roll (an AHRS bias)."""
+    """An Imu at rest at ``roll``/``pitch``, its orientation off by ``orientation_error`` rad.
+
+    The accelerometer reads gravity's reaction; the orientation error is an AHRS's roll bias.
+    """
     from controller_rig import quaternion
     from duaxel_control.tilt_estimator import GRAVITY
     msg = rig.imu(t, q=quaternion(roll + orientation_error, pitch))

@@ -48,26 +48,24 @@ def figures(path, mode, seed):
     return _RUNS[key]
 
 
-# ramp_right, seeds 0-4 (ON): final heading 0.016/0.005/0.063/0.049/0.025 deg (mean 0.032),
-# final lateral 0.07/0.09/0.47/0.46/0.24 cm (mean 0.27); OFF 0.610 deg / 6.43 cm on every seed:
-# 19x (heading) and 24x (lateral) better on the means. Seed 2 is the worst. Its heading misses
-# the 0.05 deg goal: what is left is the IMU bias drifting while the ramp is under the rover
-# (docs/results_notes.md), so the bound here is the measured figure with margin.
-@pytest.mark.parametrize('seed', [2, 3])
+# ramp_right, seeds 0-4 (ON, tilt from gyro + accelerometer): final heading
+# 0.001/0.003/0.003/0.000/0.000 deg (mean 0.002), final lateral 0.031/0.013/0.007/0.020/0.004 cm
+# (mean 0.015); OFF 0.610 deg / 6.43 cm on every seed. Seed 1 has the worst heading, seed 0 the
+# worst lateral offset.
+@pytest.mark.parametrize('seed', [1, 0])
 def test_ramp_right_on_is_far_better_than_off_at_the_worst_seed(seed):
     on = figures(scenario('ramp_right'), 'on', seed)
     off = figures(scenario('ramp_right'), 'off', seed)
     assert on['settled_on_flat_ground'] and off['settled_on_flat_ground']
-    assert on['final_heading_error_deg'] <= 0.08
+    assert on['final_heading_error_deg'] <= 0.05
     assert on['final_lateral_offset_cm'] <= 1.0
     assert 10 * on['final_lateral_offset_cm'] <= off['final_lateral_offset_cm']
-    assert 7 * on['final_heading_error_deg'] <= off['final_heading_error_deg']
+    assert 10 * on['final_heading_error_deg'] <= off['final_heading_error_deg']
 
 
-# flat, seeds 0-4: ON final heading 0.002/0.003/0.000/0.002/0.002 deg and lateral
-# 0.08/0.08/0.09/0.08/0.08 cm, OFF 0.001 deg / 0.09 cm on every seed: seed 1 differs most
-# (0.002 deg, 0.01 cm).
-@pytest.mark.parametrize('seed', [1, 0])
+# flat, seeds 0-4: ON final heading 0.001 deg and lateral 0.086-0.087 cm on every seed, OFF
+# 0.001 deg / 0.086 cm: seed 0 differs most (0.001 cm).
+@pytest.mark.parametrize('seed', [0, 1])
 def test_flat_on_matches_off(seed):
     on = figures(scenario('flat'), 'on', seed)
     off = figures(scenario('flat'), 'off', seed)
@@ -75,15 +73,33 @@ def test_flat_on_matches_off(seed):
     assert abs(on['final_lateral_offset_cm'] - off['final_lateral_offset_cm']) <= 0.5
 
 
-# ramp_right with imu_orientation_noise 0.005 rad (about 6x the VN-100's), seeds 0-4: ON final
-# heading 0.046/0.005/0.039/0.059/0.009 deg and lateral 0.35/0.09/0.29/0.44/0.12 cm, OFF 0.610
-# deg / 6.43 cm on every seed. Seed 3 is the worst.
-@pytest.mark.parametrize('seed', [3, 0])
-def test_ramp_right_with_a_noisy_imu_on_still_beats_off(seed):
-    path = scenario('ramp_right', '_noisy_imu', sensors={'imu_orientation_noise': 0.005})
+# ramp_right with imu_orientation_noise 0.005 rad (about 6x the VN-100's), seeds 0-4, ON final
+# heading / lateral: with the default fused tilt (the orientation is not used) as on the plain
+# ramp, 0.001/0.003/0.003/0.000/0.000 deg and 0.031/0.013/0.007/0.020/0.004 cm; with
+# tilt_source orientation ORIENTATION_FIGURES; OFF 0.610 deg / 6.43 cm on every seed.
+@pytest.mark.parametrize('tilt_source, seed', [('fused', 1), ('orientation', ORIENTATION_WORST)])
+def test_ramp_right_with_a_noisy_imu_on_still_beats_off(tilt_source, seed):
+    path = scenario('ramp_right', f'_noisy_imu_{tilt_source}',
+                    sensors={'imu_orientation_noise': 0.005},
+                    controller={'kp': 0.1, 'tilt_source': tilt_source})
     on, off = figures(path, 'on', seed), figures(path, 'off', seed)
     assert on['final_heading_error_deg'] < off['final_heading_error_deg']
     assert on['final_lateral_offset_cm'] < off['final_lateral_offset_cm']
+
+
+# ramp_right with a 10x noisier accelerometer (0.069 m/s^2 per sample) and a 10x larger gyro bias
+# (4.8e-4 rad/s, 100 deg/h), seeds 0-4, ON final heading 0.009/0.008/0.001/0.018/0.020 deg and
+# lateral 0.12/0.08/0.01/0.20/0.04 cm; OFF 0.610 deg / 6.43 cm. Seed 4 has the worst heading,
+# seed 3 the worst lateral offset.
+@pytest.mark.parametrize('seed', [4, 3])
+def test_ramp_right_with_a_worse_accelerometer_and_gyro_still_meets_the_goals(seed):
+    path = scenario('ramp_right', '_worse_imu', sensors={
+        'imu_linear_acceleration_noise': 0.069, 'gyro_bias': 4.8e-4})
+    on, off = figures(path, 'on', seed), figures(path, 'off', seed)
+    assert on['final_heading_error_deg'] <= 0.05
+    assert on['final_lateral_offset_cm'] <= 1.0
+    assert 10 * on['final_heading_error_deg'] <= off['final_heading_error_deg']
+    assert 10 * on['final_lateral_offset_cm'] <= off['final_lateral_offset_cm']
 
 
 def _circle_radius(x, y):
