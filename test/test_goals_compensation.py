@@ -76,8 +76,9 @@ def test_flat_on_matches_off(seed):
 # ramp_right with imu_orientation_noise 0.005 rad (about 6x the VN-100's), seeds 0-4, ON final
 # heading / lateral: with the default fused tilt (the orientation is not used) as on the plain
 # ramp, 0.001/0.003/0.003/0.000/0.000 deg and 0.031/0.013/0.007/0.020/0.004 cm; with
-# tilt_source orientation ORIENTATION_FIGURES; OFF 0.610 deg / 6.43 cm on every seed.
-@pytest.mark.parametrize('tilt_source, seed', [('fused', 1), ('orientation', ORIENTATION_WORST)])
+# tilt_source orientation 0.046/0.005/0.039/0.059/0.009 deg and 0.35/0.09/0.29/0.44/0.12 cm
+# (worst: seed 3); OFF 0.610 deg / 6.43 cm on every seed.
+@pytest.mark.parametrize('tilt_source, seed', [('fused', 1), ('orientation', 3)])
 def test_ramp_right_with_a_noisy_imu_on_still_beats_off(tilt_source, seed):
     path = scenario('ramp_right', f'_noisy_imu_{tilt_source}',
                     sensors={'imu_orientation_noise': 0.005},

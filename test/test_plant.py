@@ -230,8 +230,10 @@ def test_imu_measures_forward_acceleration_and_yaw_rate_in_the_body_frame(make_p
 
 
 def test_accelerometer_reads_the_mean_acceleration_since_its_previous_sample(make_plant):
-    """An accelerometer integrates between samples: the reading is the velocity change over the
-    interval, not one physics step's (which aliases the contact solver's impulses)."""
+    """An accelerometer integrates between samples: the velocity change over the interval.
+
+    One physics step's difference would alias the contact solver's impulses.
+    """
     plant = make_plant(sensors=IDEAL)
     plant.imu()
     before = plant.base_pose().linear_velocity
