@@ -79,9 +79,14 @@ class OdometryConfig:
     joint_rate_noise: float = 0.05      #: steer/roll joint rates by differencing, rad/s
     tilt_noise: float = 0.005           #: IMU roll/pitch, rad (pose covariance and process)
     #: all |wheel rates| below this (rad/s) and the joints still = standing: the gyro reads
-    #: its bias, which is averaged over ``gyro_bias_time`` (s; ``inf`` disables the average)
+    #: its bias, which is averaged over ``gyro_bias_time`` (s; ``inf`` disables the average).
+    #: The window trades the white noise left in the average (variance ``N^2 / (4 T)``, ``N``
+    #: the rate noise density) against the bias's drift within it (``sigma_b^2 T / tau``, a
+    #: Gauss-Markov bias of correlation time ``tau``): least at ``T = N sqrt(tau) / (2
+    #: sigma_b)``, 11 s for a VN-100 class gyro (6.1e-5 rad/s/sqrt(Hz), 4.8e-5 rad/s, 300 s).
+    #: A 10 s start-up standstill leaves 1.4e-5 rad/s (1 s: 3.1e-5; docs/results_notes.md)
     standstill_wheel_rate: float = 0.02
-    gyro_bias_time: float = 1.0
+    gyro_bias_time: float = 10.0
     #: per-wheel terrain slope from Alg. 2 (``velocity_scaling.VelocityScaler``, with the
     #: controller's ``max_terrain_slope``, ``slope_min_travel`` and ``slope_window``)
     #: corrects each wheel's rolling target to ``r omega cos(slope)``

@@ -25,8 +25,15 @@ steering adds:
   below ``min_speed`` while driving.
 - **A goal point behind the rover** (facing away from the path) gets the tightest turn towards
   its side; pure pursuit's ``2 y_g / |g|^2`` would turn ever more gently the farther it is.
-- **The end.** Within ``goal_tolerance`` of the last waypoint the command is zero and the
-  status ``goal_reached``; having passed the end farther away, it stops too and says so.
+- **The end.** The braking profile brings the rover to ``min_speed`` at the goal, so it stops
+  *at* the goal: the status is ``goal_reached`` (command zero) once the rover is within
+  ``goal_tolerance`` of the last waypoint and its projection has reached the end of the path
+  (a single waypoint: once within ``goal_tolerance``). Stopping on entering the tolerance
+  circle instead left the rover short of the goal by the radius less the distance it rolled
+  while braking (3.7 cm of 5 cm on rough_course, from 0.15 m/s). Having passed the end farther
+  away than ``goal_tolerance``, it stops too and says so (``ended``). Past the end the goal
+  point lies on the last segment's line extended, so the last centimetres are driven
+  straight instead of steering hard at a waypoint a few centimetres away.
 
 Bad input is a value, not an exception: :func:`check_path` and :meth:`PathFollower.step`
 return a reason, and the command is then zero.
@@ -260,10 +267,18 @@ class PathFollower:
         return best[1]
 
     def _point_at(self, along):
-        """The path point at arc length ``along`` (clamped to the last waypoint)."""
+        """The path point at arc length ``along``; past the end, on the last segment's line.
+
+        Extending the last segment keeps the goal point a lookahead ahead while the rover
+        brakes into the goal: pursuing the last waypoint itself would, as it comes within a
+        few centimetres, turn the least lateral offset into the tightest turn (``2 y_g /
+        |g|^2``), and the rover would stop with its Axels steered.
+        """
         path, starts = self._path, self._starts
         if along >= starts[-1]:
-            return path[-1]
+            (ax, ay), (bx, by) = path[-2], path[-1]
+            beyond = (along - starts[-1]) / self._lengths[-1]
+            return (bx + beyond * (bx - ax), by + beyond * (by - ay))
         i = self._segment
         while i < len(path) - 2 and starts[i + 1] <= along:
             i += 1
@@ -300,7 +315,8 @@ class PathFollower:
         else:
             projection = self._project(x, y)
         progress = 1.0 if total == 0.0 else min(1.0, projection.along / total)
-        if to_goal <= c.goal_tolerance or self._finished == 'goal_reached':
+        at_end = len(path) == 1 or projection.along >= total
+        if (to_goal <= c.goal_tolerance and at_end) or self._finished == 'goal_reached':
             self._finished = 'goal_reached'
             return stopped('goal_reached', f'goal reached: {to_goal:.3f} m from the last '
                            f'waypoint (goal_tolerance {c.goal_tolerance:g} m)', 1.0,
@@ -329,7 +345,8 @@ class PathFollower:
         speed = c.cruise_speed
         if curvature:
             speed = min(speed, math.sqrt(c.max_lateral_acceleration / abs(curvature)))
-        speed = min(speed, math.sqrt(2 * c.approach_deceleration * max(remaining, to_goal)))
+        # Braking to stop at the goal: along the path, the distance left to its end.
+        speed = min(speed, math.sqrt(2 * c.approach_deceleration * remaining))
         speed = max(c.min_speed, speed)
         return FollowerCommand(speed, speed * curvature, 'following',
                                f'following: {remaining:.2f} m to go, cross-track '

@@ -69,8 +69,9 @@ PARAMETERS = (
     ParameterSpec('settling_lookahead', 0.5, 'Share of the steer settling distance '
                   'V d / (2 kp) added to the lookahead, in [0, 2]. Too small: the rover weaves '
                   'with a slow steer; too large: it cuts corners.', None, range=(0.0, 2.0)),
-    ParameterSpec('goal_tolerance', 0.05, 'Distance to the last waypoint at which the goal '
-                  'counts as reached and the rover stops, m, > 0.', positive,
+    ParameterSpec('goal_tolerance', 0.05, 'Distance to the last waypoint within which the '
+                  'goal counts as reached, m, > 0: the rover brakes to stop at the end of the '
+                  'path and reports goal_reached if it is that close.', positive,
                   range=(0.0, 10.0), unit='m'),
     ParameterSpec('min_speed', 0.05, 'Slowest driving speed (curvature and goal slow-downs '
                   'stop here), m/s, in (0, cruise_speed].', positive, range=(0.0, 5.0),

@@ -22,18 +22,20 @@ from duaxel_control.sim.scenario import load_scenario
 pytestmark = pytest.mark.usefixtures('closed_loop_on_shared_context')
 
 #: The worst of seeds 0-4 in follow-on (largest cross-track RMS, max and final position error).
-#: Measured (realistic sensors; follow-on, then follow-off), seed: cross-track RMS / max /
-#: final position error [cm]; 3D odometry drift / x-y only / planar baseline [% of distance]:
-#:   0: 4.94 / 11.31 / 11.33; 1.67 / 0.42 / 2.73    off: 1.43 / 3.58 / 2.74
-#:   1: 3.86 / 7.81 / 7.19; 0.85 / 0.24 / 2.72      off: 1.69 / 4.51 / 4.99
-#:   2: 3.07 / 7.40 / 7.46; 1.44 / 0.28 / 2.60      off: 2.47 / 4.97 / 5.08
-#:   3: 3.00 / 6.07 / 6.39; 0.25 / 0.21 / 2.64      off: 3.03 / 6.50 / 6.72
-#:   4: 2.98 / 7.36 / 8.70; 0.36 / 0.27 / 2.79      off: 5.51 / 12.39 / 12.85
-#: The final error is mostly the odometry's x-y error at the goal (seed 0: 0.42 % of 28 m,
-#: from the yaw the gyro bias leaves), so seed 0 misses the 10 cm goal by 1.3 cm; and OFF is
-#: not worse than ON here (mean RMS 2.82 cm OFF, 3.57 cm ON: kp = 1 and the pose feedback
-#: absorb what the compensation would correct): neither is asserted as met below.
-WORST_SEED = 0
+#: Measured (realistic sensors, the 10 s start-up gyro calibration, the follower braking to stop
+#: at the goal; follow-on, then follow-off), seed: cross-track RMS / max / final position error
+#: [cm]; 3D odometry drift / x-y only / planar baseline [% of distance]:
+#:   0: 1.31 / 3.58 / 2.03; 1.58 / 0.07 / 2.63      off: 0.83 / 2.71 / 2.07
+#:   1: 1.17 / 3.00 / 2.31; 0.78 / 0.08 / 2.68      off: 1.03 / 2.78 / 1.42
+#:   2: 1.38 / 3.85 / 2.08; 1.38 / 0.07 / 2.61      off: 1.97 / 4.49 / 4.49
+#:   3: 4.99 / 10.98 / 10.98; 0.42 / 0.39 / 2.63    off: 1.38 / 3.59 / 3.42
+#:   4: 0.96 / 2.98 / 0.48; 0.16 / 0.02 / 2.62      off: 0.91 / 2.72 / 1.62
+#: The final error is the odometry's x-y error at the goal; at seed 3 it is mostly the heading
+#: the odometry loses integrating the gyro's 50 Hz samples of the plant's instantaneous body
+#: rate over contact impacts (0.27 deg with noiseless sensors, docs/results_notes.md), so seed 3
+#: misses the 10 cm goal by 1 cm; and ON is better than OFF at seed 2 only (mean RMS 1.96 cm
+#: ON, 1.22 cm OFF): neither is asserted as met below.
+WORST_SEED = 3
 _RUNS = {}
 
 
@@ -95,8 +97,9 @@ def test_the_top_down_track_starts_standing_and_the_follower_drives_only_after()
 
 
 def test_follow_runs_are_deterministic():
-    first = run_scenario(course(), 'follow-on', seed=3, duration=6.0)
-    second = run_scenario(course(), 'follow-on', seed=3, duration=6.0)
+    duration = FOLLOW_STANDSTILL + 4.0
+    first = run_scenario(course(), 'follow-on', seed=3, duration=duration)
+    second = run_scenario(course(), 'follow-on', seed=3, duration=duration)
     for column in ('x', 'y', 'yaw', 'odom_x', 'odom_y', 'planar_odom_x', 'cmd_rear_left'):
         assert first[column] == second[column], column
     assert first['x'][-1] > 0.5                 # it did drive after the standstill

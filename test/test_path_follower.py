@@ -123,6 +123,35 @@ def test_passing_the_end_beside_the_goal_stops_and_says_so():
     assert follower.step((2.0, 0.0, 0.0)).status == 'following'
 
 
+def test_the_rover_brakes_to_stop_at_the_goal_not_on_entering_the_tolerance():
+    follower = PathFollower(CONFIG)
+    follower.set_path([(0.0, 0.0), (4.0, 0.0)])
+    # Within goal_tolerance but short of the end: it goes on, on the braking profile.
+    short = 0.8 * CONFIG.goal_tolerance
+    inside = follower.step((4.0 - short, 0.0, 0.0))
+    assert inside.status == 'following'
+    assert inside.linear == pytest.approx(
+        max(CONFIG.min_speed, math.sqrt(2 * CONFIG.approach_deceleration * short)))
+    follower.set_path([(0.0, 0.0), (4.0, 0.0)])
+    commands, poses = simulate(follower, (0.0, 0.0, 0.0), 5000)
+    assert commands[-1].status == 'goal_reached'
+    # At rest at the goal: its last step is at most min_speed DT past it.
+    assert 0.0 <= poses[-1][0] - 4.0 <= CONFIG.min_speed * DT + 1e-9
+    assert commands[-2].linear == pytest.approx(CONFIG.min_speed)
+    # Close to the goal the goal point stays a lookahead ahead, on the last segment's line
+    # extended: 1 cm off the line, 2 cm short of the end, the turn is gentle (pursuing the
+    # waypoint itself would be 2 y / |g|^2 = 40 1/m, the passive limit).
+    follower.set_path([(0.0, 0.0), (4.0, 0.0)])
+    close = follower.step((3.98, -0.01, 0.0))
+    lookahead = CONFIG.lookahead_distance(CONFIG.cruise_speed)
+    assert close.goal_point == pytest.approx((3.98 + lookahead, 0.0))
+    assert 0.0 < close.curvature < 2 * 0.01 / lookahead ** 2 * 1.01
+    # Beside the goal within the tolerance, at the end of the path: reached, not ended.
+    follower.set_path([(0.0, 0.0), (4.0, 0.0)])
+    beside = follower.step((4.0, 0.6 * CONFIG.goal_tolerance, 0.0))
+    assert beside.status == 'goal_reached' and beside.linear == 0.0
+
+
 def test_a_single_waypoint_is_a_goal_to_drive_to():
     follower = PathFollower(CONFIG)
     follower.set_path([(4.0, 0.0)])

@@ -39,7 +39,7 @@ import sys
 from tqdm import tqdm
 
 from duaxel_control.geometry import Geometry
-from duaxel_control.odometry import PlanarOdometry
+from duaxel_control.odometry import OdometryConfig, PlanarOdometry
 from duaxel_control.resources import share_path
 from duaxel_control.ros_conversions import imu_rates, imu_tilt, quaternion_to_rpy, select_joints
 from duaxel_control.sim.closed_loop import (ClosedLoop, COLUMNS, control_rate_of, controller_values,
@@ -76,8 +76,11 @@ RUN_ATTEMPTS = 2
 #: rosbag2 metadata version written (the one ROS 2 Jazzy's rosbag2 writes and reads).
 BAG_VERSION = 8
 #: Follow modes: seconds of standstill (zero cmd_vel) before the follower drives, so that the
-#: controller's odometry learns the gyro bias (it does only at standstill, docs/odometry.md).
-FOLLOW_STANDSTILL = 2.0
+#: controller's odometry learns the gyro bias (it does only at standstill, docs/odometry.md):
+#: one full averaging window, a start-up gyro calibration as a rover does it. With 2 s (100
+#: samples) the bias estimate kept 3e-5 rad/s of the gyro's white noise, 0.25 deg of heading
+#: over rough_course's 140 s and the largest share of its final position error.
+FOLLOW_STANDSTILL = OdometryConfig().gyro_bias_time
 #: Follow modes: seconds the follower goes on commanding (zero) after the goal, so the run ends
 #: with the rover at rest where it stopped.
 FOLLOW_SETTLE = 1.0
