@@ -13,7 +13,7 @@ import pytest
 
 from duaxel_control.resources import scenario_path
 from duaxel_control.sim.plant import (JOINT_NAMES, PASSIVE_JOINTS, WHEEL_JOINTS, DuAxelPlant,
-                                      quaternion_matrix, SensorModel)
+                                      quaternion_matrix, rotation_between, SensorModel)
 from duaxel_control.sim.scenario import Sensors, load_scenario, parse_scenario
 from duaxel_control.sim.terrain import autocorrelation, gaussian_heightfield
 
@@ -247,6 +247,20 @@ def test_accelerometer_reads_the_mean_acceleration_since_its_previous_sample(mak
     assert mean[0] > 0.5                     # it did speed up
     assert reading.linear_acceleration == pytest.approx(expected, abs=1e-9)
     assert plant.imu().linear_acceleration == pytest.approx(expected, abs=1e-12)  # same step
+
+
+def test_gyro_reads_the_mean_body_rate_since_its_previous_sample(make_plant):
+    """The rotation between two samples over their interval, as a delta-angle output."""
+    plant = make_plant(sensors=IDEAL)
+    plant.set_wheel_commands([2.5, 1.5, 1.5, 2.5])            # turn left
+    plant.step(RATE // 2)
+    plant.imu()
+    before = plant.base_pose().orientation_xyzw
+    plant.step(5)
+    after = plant.base_pose().orientation_xyzw
+    expected = rotation_between(before, after) / (5 / plant.physics_rate)
+    assert expected[2] > 0.05
+    assert plant.imu().angular_velocity == pytest.approx(expected, abs=1e-12)
 
 
 def test_imu_white_noise_is_seeded_and_has_the_configured_spread(make_plant):

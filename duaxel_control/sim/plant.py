@@ -343,14 +343,16 @@ class DuAxelPlant:
                                     deterministicOverlappingPairs=1, physicsClientId=cid)
         self._build_terrain()
         self._spawn_robot(urdf)
-        self._prev_velocity = np.zeros(3)
-        self._acceleration_world = np.zeros(3)
         self.step(round(settle_time * self.physics_rate))
         self._steps = 0
-        # The accelerometer reports the mean acceleration since its previous sample.
-        self._imu_velocity = self._prev_velocity.copy()
+        # The IMU reports means since its previous sample: the acceleration (velocity change)
+        # and the body rate (rotation, a delta-angle output).
+        pose = self.base_pose()
+        self._imu_velocity = pose.linear_velocity
+        self._imu_orientation = pose.orientation_xyzw
         self._imu_steps = 0
-        self._imu_acceleration = self._acceleration_world.copy()
+        self._imu_acceleration = np.zeros(3)      # at rest after settling
+        self._imu_rate = quaternion_matrix(pose.orientation_xyzw).T @ pose.angular_velocity
 
     # ------------------------------------------------------------------------------------------
     # world building
@@ -573,9 +575,6 @@ class DuAxelPlant:
         cid = self._cid
         for _ in range(int(n)):
             p.stepSimulation(physicsClientId=cid)
-            velocity = np.array(p.getBaseVelocity(self.robot_id, physicsClientId=cid)[0])
-            self._acceleration_world = (velocity - self._prev_velocity) * self.physics_rate
-            self._prev_velocity = velocity
             self._steps += 1
 
     # ------------------------------------------------------------------------------------------
@@ -623,20 +622,25 @@ class DuAxelPlant:
     def imu(self):
         """Return the measured :class:`ImuReading` at the base_link origin (sensor model on).
 
-        The true linear acceleration is the mean since the previous call, the base velocity's
-        change over that time (an accelerometer integrates between its samples: one physics
-        step's difference would alias the contact solver's impulses), minus gravity, rotated
-        into the body frame: ``R_WB^T (a - g)``; the errors of :class:`SensorModel` are added
-        (none with the ``ideal`` profile). A second call at the same step repeats the mean.
+        The true rates are the means since the previous call, as an IMU's decimation filter
+        or delta-angle/delta-velocity output gives them (one physics step's values would alias
+        the contact solver's impulses): the body rate is the rotation from the previous
+        sample's orientation to this one's (body frame) over the time between, the linear
+        acceleration the base velocity's change over that time, minus gravity, rotated into
+        the body frame: ``R_WB^T (a - g)``. The errors of :class:`SensorModel` are added (none
+        with the ``ideal`` profile). A second call at the same step repeats the means.
         """
         pose = self.base_pose()
         rotation = quaternion_matrix(pose.orientation_xyzw)
-        angular = rotation.T @ pose.angular_velocity
         elapsed = (self._steps - self._imu_steps) * self.dt
         if elapsed > 0.0:
-            self._imu_acceleration = (self._prev_velocity - self._imu_velocity) / elapsed
-            self._imu_velocity = self._prev_velocity.copy()
+            self._imu_acceleration = (pose.linear_velocity - self._imu_velocity) / elapsed
+            self._imu_rate = rotation_between(self._imu_orientation,
+                                              pose.orientation_xyzw) / elapsed
+            self._imu_velocity = pose.linear_velocity
+            self._imu_orientation = pose.orientation_xyzw
             self._imu_steps = self._steps
+        angular = self._imu_rate
         specific_force = rotation.T @ (self._imu_acceleration - np.array([0.0, 0.0, -GRAVITY]))
         orientation, angular, specific_force = self.sensor_model.imu(
             self.time, pose.orientation_xyzw, angular, specific_force)
@@ -709,6 +713,32 @@ def quaternion_matrix(q_xyzw):
         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
     ])
+
+
+def rotation_between(q_from, q_to):
+    """Rotation vector ``log(q_from^-1 q_to)`` between unit quaternions ``[x, y, z, w]``, rad.
+
+    Axis times angle, in the ``q_from`` body frame.
+
+    >>> half = 0.1 / 2
+    >>> [round(v, 12) for v in rotation_between([0, 0, 0, 1], [0, 0, math.sin(half),
+    ...                                                        math.cos(half)])]
+    [0.0, 0.0, 0.1]
+    """
+    x1, y1, z1, w1 = (float(v) for v in q_from)
+    x2, y2, z2, w2 = (float(v) for v in q_to)
+    # q_from conjugate times q_to
+    x = w1 * x2 - x1 * w2 - y1 * z2 + z1 * y2
+    y = w1 * y2 + x1 * z2 - y1 * w2 - z1 * x2
+    z = w1 * z2 - x1 * y2 + y1 * x2 - z1 * w2
+    w = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2
+    if w < 0.0:                      # the shorter way round
+        x, y, z, w = -x, -y, -z, -w
+    norm = math.sqrt(x * x + y * y + z * z)
+    if norm < 1e-15:
+        return np.array([2.0 * x, 2.0 * y, 2.0 * z])
+    angle = 2.0 * math.atan2(norm, w)
+    return np.array([x, y, z]) * (angle / norm)
 
 
 def _perturb_quaternion(q_xyzw, rotation_vector):
