@@ -1,0 +1,160 @@
+"""Body roll and pitch from the gyro and the accelerometer (tilt_estimator), no ROS."""
+
+import math
+
+from hypothesis import given, settings, strategies as st
+import numpy as np
+import pytest
+
+from duaxel_control.kinematics import rotation_zyx
+from duaxel_control.tilt_estimator import (body_acceleration, euler_rates, GRAVITY,
+                                           gravity_tilt, TiltEstimator)
+
+DT = 0.02
+
+
+def at_rest(roll, pitch):
+    """The specific force an accelerometer at rest reads at ``roll``/``pitch`` (body frame)."""
+    return tuple(rotation_zyx(roll, pitch, 0.3).T @ np.array([0.0, 0.0, GRAVITY]))
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(st.floats(-0.6, 0.6), st.floats(-0.6, 0.6))
+def test_any_static_tilt_is_recovered_from_the_accelerometer_alone(roll, pitch):
+    got = gravity_tilt(at_rest(roll, pitch))
+    assert got == pytest.approx((roll, pitch), abs=1e-12)
+
+
+def test_level_and_still_the_estimate_ignores_a_biased_orientation():
+    tilt = TiltEstimator()
+    for _ in range(50):
+        estimate = tilt.update(DT, (0.01, -0.02), (0.0, 0.0, 0.0), at_rest(0.0, 0.0))
+    assert (estimate.roll, estimate.pitch) == pytest.approx((0.0, 0.0), abs=1e-12)
+    assert estimate.source == 'fused'
+
+
+def test_a_static_tilt_is_recovered_at_once_and_held():
+    tilt = TiltEstimator()
+    first = tilt.update(0.0, (0.0, 0.0), (0.0, 0.0, 0.0), at_rest(0.2, -0.1))
+    assert (first.roll, first.pitch) == pytest.approx((0.2, -0.1), abs=1e-9)
+    for _ in range(500):
+        estimate = tilt.update(DT, (0.0, 0.0), (0.0, 0.0, 0.0), at_rest(0.2, -0.1))
+    assert (estimate.roll, estimate.pitch) == pytest.approx((0.2, -0.1), abs=1e-9)
+
+
+def test_a_roll_rate_is_followed_by_the_gyro_without_lag():
+    """Rolling at 0.5 rad/s, the accelerometer agreeing: the estimate is the true roll."""
+    tilt = TiltEstimator(time_constant=5.0)
+    tilt.update(0.0, (0.0, 0.0), (0.0, 0.0, 0.0), at_rest(0.0, 0.0))
+    for k in range(1, 41):
+        estimate = tilt.update(DT, (0.0, 0.0), (0.5, 0.0, 0.0), at_rest(0.5 * k * DT, 0.0))
+    assert estimate.roll == pytest.approx(0.4, abs=1e-9)
+
+
+def test_the_gyro_carries_the_tilt_when_the_accelerometer_disagrees_with_it():
+    """A tilt the accelerometer does not see moves the estimate only at the time constant."""
+    tilt = TiltEstimator(time_constant=5.0)
+    for _ in range(int(5.0 / DT)):                       # past the running-mean start
+        tilt.update(DT, (0.0, 0.0), (0.0, 0.0, 0.0), at_rest(0.0, 0.0))
+    for _ in range(10):                                  # 0.2 s of a wrong accelerometer
+        estimate = tilt.update(DT, (0.0, 0.0), (0.0, 0.0, 0.0), at_rest(0.1, 0.0))
+    assert estimate.roll == pytest.approx(0.1 * (1 - (1 - DT / 5.0) ** 10), rel=1e-9)
+
+
+def test_a_sample_far_from_one_g_is_not_used():
+    tilt = TiltEstimator(accel_gate=0.5)
+    tilt.update(0.0, (0.0, 0.0), (0.0, 0.0, 0.0), at_rest(0.0, 0.0))
+    bump = (3.0, 0.0, GRAVITY + 2.0)                     # a wheel dropping off an edge
+    estimate = tilt.update(DT, (0.0, 0.0), (0.1, 0.0, 0.0), bump)
+    assert estimate.source == 'gyro'
+    assert estimate.roll == pytest.approx(0.1 * DT, abs=1e-12)
+    assert estimate.pitch == pytest.approx(0.0, abs=1e-12)
+
+
+def test_the_body_acceleration_is_taken_out_of_the_accelerometer():
+    """Braking at 2 m/s^2 on level ground: without the correction the tilt would be 0.2 rad."""
+    tilt = TiltEstimator()
+    braking = (-2.0, 0.0, 0.0)
+    force = tuple(np.array(at_rest(0.0, 0.0)) + braking)
+    for _ in range(20):
+        estimate = tilt.update(DT, (0.0, 0.0), (0.0, 0.0, 0.0), force, braking)
+    assert (estimate.roll, estimate.pitch) == pytest.approx((0.0, 0.0), abs=1e-12)
+    uncorrected = TiltEstimator().update(0.0, (0.0, 0.0), (0.0, 0.0, 0.0), force)
+    assert uncorrected.pitch == pytest.approx(math.atan2(2.0, GRAVITY), abs=1e-12)
+
+
+@pytest.mark.parametrize('dt', [0.0, -0.02, 0.6])
+def test_a_gap_or_a_clock_going_back_restarts_from_the_accelerometer(dt):
+    tilt = TiltEstimator(max_gap=0.5)
+    tilt.update(0.0, (0.0, 0.0), (0.0, 0.0, 0.0), at_rest(0.0, 0.0))
+    estimate = tilt.update(dt, (0.0, 0.0), (0.0, 0.0, 0.0), at_rest(0.3, 0.1))
+    assert (estimate.roll, estimate.pitch) == pytest.approx((0.3, 0.1), abs=1e-12)
+
+
+def test_without_a_gyro_each_sample_is_the_accelerometers_own():
+    tilt = TiltEstimator()
+    tilt.update(DT, (0.0, 0.0), None, at_rest(0.1, 0.0))
+    estimate = tilt.update(DT, (0.0, 0.0), None, at_rest(0.2, 0.0))
+    assert estimate.source == 'accelerometer'
+    assert estimate.roll == pytest.approx(0.2, abs=1e-12)
+
+
+def test_with_nothing_but_the_orientation_it_is_passed_through():
+    tilt = TiltEstimator()
+    estimate = tilt.update(DT, (0.05, -0.01), (0.0, 0.0, 0.0), None)
+    assert estimate == (0.05, -0.01, 'imu')
+
+
+def test_body_acceleration_adds_the_centripetal_term():
+    # 0.5 m/s forward turning at 1 rad/s: 0.5 m/s^2 towards the centre (+y), plus dv/dt.
+    a = body_acceleration((0.5, 0.0, 0.0), (0.0, 0.0, 1.0), (0.4, 0.0, 0.0), 0.1)
+    assert a == pytest.approx((1.0, 0.5, 0.0), abs=1e-12)
+    assert body_acceleration((0.5, 0.0, 0.0), (0.0, 0.0, 0.0), None, 0.1) == (0.0, 0.0, 0.0)
+
+
+def test_euler_rates_match_a_finite_difference_of_the_rotation():
+    roll, pitch, yaw = 0.3, -0.2, 0.5
+    body_rates = np.array([0.1, -0.2, 0.3])
+    h = 1e-6
+    rotation = rotation_zyx(roll, pitch, yaw)
+    # R(t + h) = R(t) exp([omega] h): read the Euler angles back.
+    wx, wy, wz = body_rates * h
+    skew = np.array([[0.0, -wz, wy], [wz, 0.0, -wx], [-wy, wx, 0.0]])
+    later = rotation @ (np.eye(3) + skew + skew @ skew / 2)
+    roll_later = math.atan2(later[2, 1], later[2, 2])
+    pitch_later = -math.asin(later[2, 0])
+    rates = euler_rates(roll, pitch, tuple(body_rates))
+    assert rates == pytest.approx(((roll_later - roll) / h, (pitch_later - pitch) / h), rel=1e-4)
+
+
+def test_with_a_vn100_class_imu_the_error_stays_within_its_budget():
+    """White accelerometer and gyro noise and a gyro bias (mems_vn100), rolling back and forth.
+
+    The gyro reads the mean rate over each interval (a delta-angle output, as the plant's).
+    Budget: gyro bias x time constant (4.8e-5 x 5 = 2.4e-4 rad) + the white noise left (the
+    accelerometer's averaged over 2 tau f samples, 7e-4 / sqrt(500) = 3e-5 rad, and the gyro's
+    random walk over tau, 3.1e-4 DT sqrt(tau / (2 DT)) = 7e-5 rad), well below the AHRS's
+    8.7e-3 rad.
+    """
+    rng = np.random.default_rng(4)
+    tilt = TiltEstimator(time_constant=5.0)
+    bias = np.array([4.8e-5, -4.8e-5, 4.8e-5])
+    errors = []
+    for k in range(int(60.0 / DT)):
+        t = k * DT
+        roll = 0.1 * math.sin(0.5 * t)
+        rate = (roll - 0.1 * math.sin(0.5 * (t - DT))) / DT
+        gyro = tuple(np.array([rate, 0.0, 0.0]) + bias + rng.normal(0.0, 3.1e-4, 3))
+        force = tuple(np.array(at_rest(roll, 0.02)) + rng.normal(0.0, 6.9e-3, 3))
+        estimate = tilt.update(DT if k else 0.0, (0.0, 0.0), gyro, force)
+        if t > 20.0:
+            errors.append((estimate.roll - roll, estimate.pitch - 0.02))
+    errors = np.abs(np.array(errors))
+    assert errors.max() < 2.4e-4 + 4 * (3e-5 + 7e-5)     # bias x tau + 4 sigma of noise
+    assert errors.max() < 8.7e-3 / 10
+
+
+def test_bad_settings_are_refused():
+    for kwargs in ({'time_constant': 0.0}, {'accel_gate': -1.0}, {'max_gap': math.inf}):
+        with pytest.raises(ValueError, match='must be a finite number > 0'):
+            TiltEstimator(**kwargs)
