@@ -7,8 +7,6 @@ rough_course --modes follow-on,follow-off --seeds 5``) and the worst seed is run
 thresholds are the goals of the issue, not the measured values.
 """
 
-import math
-
 import numpy as np
 import pytest
 
@@ -22,20 +20,20 @@ from duaxel_control.sim.scenario import load_scenario
 pytestmark = pytest.mark.usefixtures('closed_loop_on_shared_context')
 
 #: The worst of seeds 0-4 in follow-on (largest cross-track RMS, max and final position error).
-#: Measured (realistic sensors, the 10 s start-up gyro calibration, the follower braking to stop
-#: at the goal; follow-on, then follow-off), seed: cross-track RMS / max / final position error
-#: [cm]; 3D odometry drift / x-y only / planar baseline [% of distance]:
-#:   0: 1.31 / 3.58 / 2.03; 1.58 / 0.07 / 2.63      off: 0.83 / 2.71 / 2.07
-#:   1: 1.17 / 3.00 / 2.31; 0.78 / 0.08 / 2.68      off: 1.03 / 2.78 / 1.42
-#:   2: 1.38 / 3.85 / 2.08; 1.38 / 0.07 / 2.61      off: 1.97 / 4.49 / 4.49
-#:   3: 4.99 / 10.98 / 10.98; 0.42 / 0.39 / 2.63    off: 1.38 / 3.59 / 3.42
-#:   4: 0.96 / 2.98 / 0.48; 0.16 / 0.02 / 2.62      off: 0.91 / 2.72 / 1.62
-#: The final error is the odometry's x-y error at the goal; at seed 3 it is mostly the heading
-#: the odometry loses integrating the gyro's 50 Hz samples of the plant's instantaneous body
-#: rate over contact impacts (0.27 deg with noiseless sensors, docs/results_notes.md), so seed 3
-#: misses the 10 cm goal by 1 cm; and ON is better than OFF at seed 2 only (mean RMS 1.96 cm
-#: ON, 1.22 cm OFF): neither is asserted as met below.
-WORST_SEED = 3
+#: Measured (realistic sensors, roll and pitch from the gyro and accelerometer, the 10 s start-up
+#: gyro calibration, the follower braking to stop at the goal; follow-on, then follow-off),
+#: seed: cross-track RMS / max / final position error [cm]; 3D odometry drift / x-y only /
+#: planar baseline [% of distance]:
+#:   0: 1.62 / 3.75 / 3.28; 0.13 / 0.12 / 2.62      off: 1.45 / 3.25 / 3.15
+#:   1: 0.89 / 2.23 / 1.50; 0.06 / 0.05 / 2.60      off: 0.97 / 2.74 / 2.16
+#:   2: 2.48 / 5.59 / 5.53; 0.20 / 0.20 / 2.61      off: 2.33 / 5.40 / 5.40
+#:   3: 1.62 / 4.01 / 2.96; 0.11 / 0.10 / 2.62      off: 1.45 / 3.47 / 2.81
+#:   4: 1.74 / 4.12 / 3.82; 0.14 / 0.14 / 2.64      off: 1.49 / 3.46 / 3.46
+#: Means ON 1.67 / 3.94 / 3.42 cm, OFF 1.54 / 3.66 / 3.39 cm. The rover follows its odometry
+#: closely, so these are the odometry's errors (its yaw error, 0.10-0.25 deg, from the gyro bias
+#: drifting after the start-up calibration); ON and OFF differ by less than the seed spread and
+#: ON is not better than OFF here (docs/results_notes.md), which is not asserted below.
+WORST_SEED = 2
 _RUNS = {}
 
 
@@ -66,7 +64,7 @@ def test_the_follower_completes_rough_course_within_the_goals_at_the_worst_seed(
     assert record['x'][-1] > 25.5
     assert summary['cross_track_rms_cm'] <= 5.0
     assert summary['cross_track_max_cm'] <= 15.0
-    assert summary['final_position_error_cm'] <= 12.0   # goal 10 cm: missed, see WORST_SEED
+    assert summary['final_position_error_cm'] <= 10.0
 
 
 def test_the_odometry_drift_goals_hold_on_rough_course():
@@ -75,15 +73,17 @@ def test_the_odometry_drift_goals_hold_on_rough_course():
     assert summary['odom_horizontal_drift_pct'] <= 1.0
     assert summary['planar_odom_drift_pct'] >= 3 * summary['odom_horizontal_drift_pct']
     assert summary['odom_yaw_error_deg'] <= 1.0
-    # In 3D the height adds the IMU's pitch bias (mems_vn100: 0.5 deg 1 sigma, s sin(bias)),
-    # which no wheel or gyro reading observes: bounded here by that bias model, not by 1 %.
-    assert summary['odom_drift_pct'] <= 100 * math.sin(math.radians(1.5)) + 1.0
+    # In 3D the height adds the pitch error times the distance: with the tilt from the gyro and
+    # accelerometer (not the AHRS's 0.5-deg-biased orientation) it stays within the goal.
+    assert summary['odom_drift_pct'] <= 1.0
+    assert summary['planar_odom_drift_pct'] >= 3 * summary['odom_drift_pct']
 
 
 def test_following_with_compensation_off_also_completes_but_is_no_better_by_far():
     on, off = figures('follow-on'), figures('follow-off')
     assert run('follow-off')['goal_reached']
-    # ON better than OFF is not met on rough_course (see WORST_SEED); both stay on the path.
+    # ON better than OFF is not met on rough_course (see WORST_SEED); both stay on the path
+    # and within the goals.
     assert off['cross_track_rms_cm'] <= 5.0 and off['cross_track_max_cm'] <= 15.0
     assert on['cross_track_rms_cm'] <= 5.0 and on['cross_track_max_cm'] <= 15.0
 
