@@ -49,7 +49,7 @@ def figures(path, mode, seed):
 
 
 # ramp_right, seeds 0-4 (ON, tilt from gyro + accelerometer): final heading
-# 0.001/0.003/0.003/0.000/0.000 deg (mean 0.002), final lateral 0.031/0.013/0.007/0.020/0.004 cm
+# 0.001/0.004/0.003/0.001/0.001 deg (mean 0.002), final lateral 0.031/0.015/0.009/0.019/0.002 cm
 # (mean 0.015); OFF 0.610 deg / 6.43 cm on every seed. Seed 1 has the worst heading, seed 0 the
 # worst lateral offset.
 @pytest.mark.parametrize('seed', [1, 0])
@@ -75,7 +75,7 @@ def test_flat_on_matches_off(seed):
 
 # ramp_right with imu_orientation_noise 0.005 rad (about 6x the VN-100's), seeds 0-4, ON final
 # heading / lateral: with the default fused tilt (the orientation is not used) as on the plain
-# ramp, 0.001/0.003/0.003/0.000/0.000 deg and 0.031/0.013/0.007/0.020/0.004 cm; with
+# ramp, 0.001/0.004/0.003/0.001/0.001 deg and 0.031/0.015/0.009/0.019/0.002 cm; with
 # tilt_source orientation 0.046/0.005/0.039/0.059/0.009 deg and 0.35/0.09/0.29/0.44/0.12 cm
 # (worst: seed 3); OFF 0.610 deg / 6.43 cm on every seed.
 @pytest.mark.parametrize('tilt_source, seed', [('fused', 1), ('orientation', 3)])
@@ -89,9 +89,9 @@ def test_ramp_right_with_a_noisy_imu_on_still_beats_off(tilt_source, seed):
 
 
 # ramp_right with a 10x noisier accelerometer (0.069 m/s^2 per sample) and a 10x larger gyro bias
-# (4.8e-4 rad/s, 100 deg/h), seeds 0-4, ON final heading 0.009/0.008/0.001/0.018/0.020 deg and
-# lateral 0.12/0.08/0.01/0.20/0.04 cm; OFF 0.610 deg / 6.43 cm. Seed 4 has the worst heading,
-# seed 3 the worst lateral offset.
+# (4.8e-4 rad/s, 100 deg/h), seeds 0-4, ON final heading 0.009/0.008/0.000/0.018/0.018 deg and
+# lateral 0.13/0.08/0.01/0.20/0.04 cm; OFF 0.610 deg / 6.43 cm. Seeds 3 and 4 have the worst
+# heading, seed 3 the worst lateral offset.
 @pytest.mark.parametrize('seed', [4, 3])
 def test_ramp_right_with_a_worse_accelerometer_and_gyro_still_meets_the_goals(seed):
     path = scenario('ramp_right', '_worse_imu', sensors={
