@@ -177,6 +177,16 @@ def test_summary_adds_path_following_figures_for_a_waypoint_path():
     assert 'cross_track_rms_cm' not in summarise(run)
 
 
+def test_path_following_figures_leave_out_the_standstill_before_the_follower_drove():
+    run = record(x=[0.0, 0.0, 0.0, 2.0, 4.0], y=[0.0, 0.0, 0.0, 0.03, 0.0])
+    standing = summarise(dict(run), waypoints=[[0.0, 0.0], [4.0, 0.0]])
+    run['follow_start'] = 2
+    driving = summarise(run, waypoints=[[0.0, 0.0], [4.0, 0.0]])
+    assert standing['cross_track_rms_cm'] == pytest.approx(3.0 / math.sqrt(5))
+    assert driving['cross_track_rms_cm'] == pytest.approx(3.0 / math.sqrt(3))
+    assert driving['cross_track_max_cm'] == pytest.approx(3.0)
+
+
 def test_aggregate_gives_mean_worst_and_every_seed():
     seeds = [{'final_heading_error_deg': 0.1, 'final_lateral_offset_cm': 2.0,
               'settled_on_flat_ground': True},

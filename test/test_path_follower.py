@@ -280,17 +280,18 @@ POLYLINE = [(0.0, 0.0), (3.0, 0.0), (6.0, 1.5), (9.0, 1.5), (12.0, 0.0)]
 
 def test_the_simulated_rover_follows_a_polyline_on_its_own_odometry():
     # Four 27 deg corners, 13.4 m, realistic sensors, the shipped Kp 1 (tau 0.5 s). Measured:
-    # RMS 0.93 cm, max 3.75 cm, stopped 4.1 cm from the goal.
+    # RMS 0.93 cm, max 3.75 cm, stopped 1.4 cm from the goal (4.1 cm when it stopped on
+    # entering the 5 cm goal tolerance).
     errors, command, truth = closed_loop_cross_track(1.0, POLYLINE)
     assert command.status == 'goal_reached'
     rms = math.sqrt(sum(e * e for e in errors) / len(errors))
     assert rms < 0.015 and max(errors) < 0.05
-    assert math.dist(truth[:2], POLYLINE[-1]) < 0.06
+    assert math.dist(truth[:2], POLYLINE[-1]) < 0.03
 
 
 def test_the_papers_sluggish_gain_tracks_worse_and_says_so_at_the_end():
     # Kp 0.1 (tau 5 s), the paper's gain: the steer lags every corner. Measured: RMS 10.9 cm,
-    # max 23.5 cm, and the rover passes the end 12.7 cm off: 'ended', not 'goal_reached'. The
+    # max 23.5 cm, and the rover passes the end 15.5 cm off: 'ended', not 'goal_reached'. The
     # follower says so instead of circling back (no turn tighter than the passive limit).
     errors, command, truth = closed_loop_cross_track(0.1, POLYLINE)
     fast, _, _ = closed_loop_cross_track(1.0, POLYLINE)

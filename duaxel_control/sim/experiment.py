@@ -161,7 +161,8 @@ def run_scenario(scenario_path, mode='on', *, controller=None, physics_rate=240.
     ``bag`` (the bag's path or ``None``), the odometries' columns
     (:data:`~duaxel_control.sim.metrics.ODOMETRY_COLUMNS`: the controller's 3D odometry and
     the planar baseline on the same recorded inputs, in the world frame) and, in the follow
-    modes, ``goal_reached`` (bool).
+    modes, ``goal_reached`` (bool) and ``follow_start`` (the index of the first sample the
+    follower drove, after the standstill; the path-following figures start there).
     """
     scenario = load_scenario(scenario_path)
     values = controller_values(scenario, mode, controller)
@@ -222,6 +223,7 @@ def _follow(loop, drive, record, progress, stamps):
     standing = round(FOLLOW_STANDSTILL * loop.control_rate)
     settle = round(FOLLOW_SETTLE * loop.control_rate)
     reached_at = None
+    record['follow_start'] = min(standing, periods)
     for k in range(periods):
         stamp = loop.run_period(0.0, 0.0) if k < standing else loop.run_period(follow=True)
         _keep(loop, stamp, record, progress, stamps)

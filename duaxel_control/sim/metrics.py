@@ -219,7 +219,9 @@ def summarise(record, waypoints=None):
     ``front_axel_heading_error`` (rad, m) and ``all_on_ground`` (bool). Final values are taken
     at the last sample, which must have all four wheels on flat ground (else they are NaN).
     With ``waypoints`` (the planned path's ``(M, 2)`` vertices) the path-following figures of
-    :func:`path_following_metrics` are added; odometry figures (:func:`odometry_metrics`) are
+    :func:`path_following_metrics` are added, over the samples from ``record['follow_start']``
+    on (the first sample the follower drove; default 0): the standstill before it, however
+    long, says nothing about the following. Odometry figures (:func:`odometry_metrics`) are
     added when the record has the odometry's columns.
     """
     settled = bool(record['all_on_ground'][-1])
@@ -234,7 +236,9 @@ def summarise(record, waypoints=None):
         'settled_on_flat_ground': settled,
     }
     if waypoints is not None:
-        summary.update(path_following_metrics(waypoints, record['x'], record['y']))
+        start = int(record.get('follow_start', 0))
+        summary.update(path_following_metrics(waypoints, record['x'][start:],
+                                              record['y'][start:]))
     summary.update(odometry_metrics(record))
     return summary
 
