@@ -78,8 +78,8 @@ BAG_VERSION = 8
 #: Follow modes: seconds of standstill (zero cmd_vel) before the follower drives, so that the
 #: controller's odometry learns the gyro bias (it does only at standstill, docs/odometry.md):
 #: one full averaging window, a start-up gyro calibration as a rover does it. With 2 s (100
-#: samples) the bias estimate kept 3e-5 rad/s of the gyro's white noise, 0.25 deg of heading
-#: over rough_course's 140 s and the largest share of its final position error.
+#: samples) the bias estimate kept 3e-5 rad/s (1 sigma) of the gyro's white noise: 0.25 deg of
+#: heading over rough_course's 140 s, 6 cm sideways at its end (docs/results_notes.md).
 FOLLOW_STANDSTILL = OdometryConfig().gyro_bias_time
 #: Follow modes: seconds the follower goes on commanding (zero) after the goal, so the run ends
 #: with the rover at rest where it stopped.
