@@ -12,6 +12,8 @@ import math
 import numpy as np
 import pytest
 
+from duaxel_control.geometry import Geometry
+from duaxel_control.odometry import Odometry3D, OdometryConfig
 from duaxel_control.sim.closed_loop import (ClosedLoop, controller_values, follower_values,
                                             SHARED_WITH_CONTROLLER)
 from duaxel_control.sim.experiment import (FOLLOW_STANDSTILL, run_scenario, waypoints_of)
@@ -99,6 +101,21 @@ def test_the_top_down_track_starts_standing_and_the_follower_drives_only_after()
     standing = t <= FOLLOW_STANDSTILL
     assert np.ptp(x[standing]) < 0.005          # zero cmd_vel while the gyro bias is learnt
     assert x[t > FOLLOW_STANDSTILL + 5.0][0] > 0.5
+
+
+def test_the_start_up_standstill_is_one_full_gyro_bias_window():
+    # The follow modes stand still for one window of the odometry's bias average, so the
+    # start-up estimate is the plain mean of every standstill sample (a shorter window would
+    # forget the first ones): N / sqrt(2 T) = 1.4e-5 rad/s of a VN-100's white noise at 10 s.
+    assert FOLLOW_STANDSTILL == OdometryConfig().gyro_bias_time
+    rng = np.random.default_rng(7)
+    samples = 4.8e-5 + 3.1e-4 * rng.standard_normal((round(FOLLOW_STANDSTILL * 50), 3))
+    odometry = Odometry3D(Geometry(1.2, 1.0, 0.25, 0.15))
+    for gyro in samples:
+        state = odometry.update(0.02, (0.0,) * 4, 0.0, 0.0, 0.0, 0.0, 0.0, tuple(gyro))
+    assert state.standing
+    # The first sample has no joint history to tell a standstill: the mean of the others.
+    assert state.gyro_bias == pytest.approx(tuple(samples[1:].mean(axis=0)), rel=1e-9)
 
 
 def test_follow_runs_are_deterministic():
