@@ -78,8 +78,8 @@ BAG_VERSION = 8
 #: Follow modes: seconds of standstill (zero cmd_vel) before the follower drives, so that the
 #: controller's odometry learns the gyro bias (it does only at standstill, docs/odometry.md):
 #: one full averaging window, a start-up gyro calibration as a rover does it. With 2 s (100
-#: samples) the bias estimate kept 3e-5 rad/s of the gyro's white noise, 0.25 deg of heading
-#: over rough_course's 140 s and the largest share of its final position error.
+#: samples) the bias estimate kept 3e-5 rad/s (1 sigma) of the gyro's white noise: 0.25 deg of
+#: heading over rough_course's 140 s, 6 cm sideways at its end (docs/results_notes.md).
 FOLLOW_STANDSTILL = OdometryConfig().gyro_bias_time
 #: Follow modes: seconds the follower goes on commanding (zero) after the goal, so the run ends
 #: with the rover at rest where it stopped.
@@ -161,7 +161,8 @@ def run_scenario(scenario_path, mode='on', *, controller=None, physics_rate=240.
     ``bag`` (the bag's path or ``None``), the odometries' columns
     (:data:`~duaxel_control.sim.metrics.ODOMETRY_COLUMNS`: the controller's 3D odometry and
     the planar baseline on the same recorded inputs, in the world frame) and, in the follow
-    modes, ``goal_reached`` (bool).
+    modes, ``goal_reached`` (bool) and ``follow_start`` (the index of the first sample the
+    follower drove, after the standstill; the path-following figures start there).
     """
     scenario = load_scenario(scenario_path)
     values = controller_values(scenario, mode, controller)
@@ -222,6 +223,7 @@ def _follow(loop, drive, record, progress, stamps):
     standing = round(FOLLOW_STANDSTILL * loop.control_rate)
     settle = round(FOLLOW_SETTLE * loop.control_rate)
     reached_at = None
+    record['follow_start'] = min(standing, periods)
     for k in range(periods):
         stamp = loop.run_period(0.0, 0.0) if k < standing else loop.run_period(follow=True)
         _keep(loop, stamp, record, progress, stamps)
