@@ -54,6 +54,12 @@ import numpy as np
 from duaxel_control.geometry import finite_float, finite_floats, Geometry, wrap_angle
 from duaxel_control.velocity_scaling import VelocityScaler
 
+try:   # numpy's own inverse kernel (LAPACK gesv), without np.linalg.inv's per-call wrapper
+    from numpy.linalg import _umath_linalg
+    _LAPACK_INVERSE = _umath_linalg.inv
+except (ImportError, AttributeError):   # pragma: no cover - another numpy layout
+    _LAPACK_INVERSE = None
+
 # Entries of the 6 x 14 propagation Jacobian written each step (the rest are constant):
 # row x: d/dyaw, d/dv, d/droll, d/dpitch; row y: the same; row z: d/dv, tilt; row yaw: d/domega.
 _JACOBIAN_INDEX = np.array([5, 6, 7, 8, 12, 13,
@@ -62,6 +68,29 @@ _JACOBIAN_INDEX = np.array([5, 6, 7, 8, 12, 13,
                             70 + 10, 70 + 11])
 #: Below this |heading change| per step the arc is integrated as a straight chord, rad.
 _ARC_EPSILON = 1e-6
+
+
+def _flat_indices(cells):
+    """Row-major indices into a 10-column ``[A | y]`` of ``(row, column)`` pairs."""
+    return np.array([10 * row + column for row, column in cells], dtype=np.intp)
+
+
+# Entries of [A | y] (see _system) that change from step to step, in the order Odometry3D
+# writes them; every other entry is a constant 0, 1 or +-L/2 written once.
+_SYSTEM_CELLS = (
+    # rear: rolling mean, rolling difference, lateral, normal Omega_x (normal u_z is constant)
+    (0, 0), (0, 1), (0, 3), (0, 4), (0, 5), (0, 9), (1, 9),
+    (2, 0), (2, 1), (2, 3), (2, 4), (2, 5), (4, 3), (4, 4),
+    # front: rolling mean, rolling difference, lateral, normal u_z, normal Omega_x
+    (5, 0), (5, 1), (5, 2), (5, 3), (5, 4), (5, 5), (5, 8), (5, 9),
+    (6, 4), (6, 5), (6, 9),
+    (7, 0), (7, 1), (7, 2), (7, 3), (7, 4), (7, 5), (7, 8),
+    (8, 1), (8, 2), (8, 4), (8, 5),
+    (9, 3), (9, 4), (9, 5), (9, 8),
+    # gyro targets, then the joint-rate targets
+    (10, 9), (11, 9), (12, 9), (13, 9), (14, 9), (15, 9))
+_SYSTEM_INDEX = _flat_indices(_SYSTEM_CELLS)            # 16 rows: with the joint-rate rows
+_SYSTEM_INDEX_FIRST = _flat_indices(_SYSTEM_CELLS[:-3])  # 13 rows: before a joint history
 
 
 @dataclass(frozen=True)
@@ -194,6 +223,34 @@ def _system(geometry, wheel_rates, trig):
     return rear + front
 
 
+def _system_entries(lengths, wheel_rates, trig):
+    """The entries of :func:`_system` at ``_SYSTEM_CELLS[:40]`` (the same expressions), a list.
+
+    ``lengths = (h, -h, L/2, -L/2, r, d)``. :class:`Odometry3D` writes them into an ``[A | y]``
+    kept from step to step, whose other entries do not change.
+    """
+    h, neg_h, half_base, neg_half_base, r, d = lengths
+    rl, rr, fl, fr = wheel_rates
+    c, s, cf, sf, cr, sr = trig
+    mx0, mx1, mx2 = cf, cr * sf, sr * sf
+    my0, my1, my2 = -sf, cr * cf, sr * cf
+    return [
+        # rear (p = -L/2)
+        c, s, h * s, neg_h * c, neg_half_base * s, r * (rl + rr) / 2,
+        r * (rr - rl) / d,
+        -s, c, h * c, h * s, neg_half_base * c,
+        c, s,
+        # front (p = L/2)
+        mx0, mx1, mx2, neg_h * my0, neg_half_base * mx2 - h * my1, half_base * mx1 - h * my2,
+        h * sf, r * (fl + fr) / 2,
+        -sr, cr, r * (fr - fl) / d,
+        my0, my1, my2, h * mx0, neg_half_base * my2 + h * mx1, half_base * my1 + h * mx2,
+        h * cf,
+        -sr, cr, neg_half_base * cr, neg_half_base * sr,
+        mx0, mx1, mx2, cf,
+    ]
+
+
 def constraint_system(geometry, wheel_rates, steer_rear, steer_front, front_roll):
     """The 10 reduced contact-constraint rows of step 1 beside their targets: ``[A | y]``.
 
@@ -265,8 +322,10 @@ def _checked(dt, wheel_rates, steer_rear, steer_front, front_roll, body_roll, bo
                          f'front_right] rad/s, got {len(wheel_rates)}')
     if len(gyro) != 3:
         raise ValueError(f'gyro must be 3 body rates (x, y, z) rad/s, got {len(gyro)}')
-    wheel_rates = tuple(map(float, wheel_rates))
-    gyro = tuple(map(float, gyro))
+    rl, rr, fl, fr = wheel_rates
+    wheel_rates = (float(rl), float(rr), float(fl), float(fr))
+    gx, gy, gz = gyro
+    gyro = (float(gx), float(gy), float(gz))
     scalars = (float(dt), float(steer_rear), float(steer_front), float(front_roll),
                float(body_roll), float(body_pitch))
     if not math.isfinite(sum(scalars) + sum(wheel_rates) + sum(gyro)):
@@ -277,7 +336,8 @@ def _checked(dt, wheel_rates, steer_rear, steer_front, front_roll, body_roll, bo
         finite_floats('gyro', gyro)
     if scalars[0] < 0:
         raise ValueError(f'dt must be >= 0 s, got {scalars[0]}')
-    return _Inputs(scalars[0], wheel_rates, *scalars[1:], gyro)
+    return _Inputs(scalars[0], wheel_rates, scalars[1], scalars[2], scalars[3],
+                   scalars[4], scalars[5], gyro)
 
 
 class _PoseKeeper:
@@ -354,6 +414,28 @@ class Odometry3D(_PoseKeeper):
         self._weights = np.concatenate([contact, [gyro_w] * 3, [joint_w] * 3])[:, None]
         self._weights_first = np.concatenate([contact, [gyro_w] * 3])[:, None]
         self._scales = _residual_scales(geometry)
+        h, half_base = geometry.contact_drop, geometry.wheelbase / 2
+        self._lengths = (h, -h, half_base, -half_base, geometry.wheel_radius,
+                         geometry.wheel_separation)
+        # [A | y] of step 1-2, kept: the constant entries are written here, the others
+        # (_SYSTEM_CELLS) every step. With the joint-rate rows (16) and without (13).
+        prior = [0.0] * 60
+        for row in range(6):
+            prior[10 * row + 3 + row] = 1.0
+        self._system = np.array(_system(geometry, (0.0,) * 4, _trig(0.0, 0.0, 0.0))
+                                + prior).reshape(16, 10)
+        self._system_first = self._system[:13].copy()
+        self._system_flat = self._system.reshape(-1)
+        self._system_first_flat = self._system_first.reshape(-1)
+        # The 9x9 inverse without np.linalg.inv's wrapper (the same LAPACK kernel, so the same
+        # numbers), where the weights cannot make A'WA overflow or lose its rank (A's entries
+        # are bounded by the geometry); a failed inverse (NaN) falls back to np.linalg.inv,
+        # which raises its LinAlgError.
+        usable = float(np.max(self._weights)) < 1e100 and float(np.min(self._weights)) > 1e-100
+        self._inverse = (_LAPACK_INVERSE if usable and _LAPACK_INVERSE is not None
+                         else np.linalg.inv)
+        base, half = geometry.wheelbase / 2, geometry.wheel_separation / 2
+        self._slope_lengths = (half, h, base, -base)
         self._slopes = VelocityScaler(geometry.wheel_radius,
                                       max_slope=self._config.max_terrain_slope,
                                       min_travel=self._config.slope_min_travel,
@@ -370,6 +452,7 @@ class Odometry3D(_PoseKeeper):
         self._jacobian = np.zeros((6, 14))
         self._jacobian[3, 12] = self._jacobian[4, 13] = self._jacobian[5, 5] = 1.0
         self._jacobian[0, 0] = self._jacobian[1, 1] = self._jacobian[2, 2] = 1.0
+        self._jacobian_flat = self._jacobian.reshape(-1)
         self.reset(pose)
 
     @property
@@ -444,23 +527,21 @@ class Odometry3D(_PoseKeeper):
             # along it, r omega cos(slope) along its Axel (step 1's rolling targets).
             cosines = self._slope_cosines(trig, inputs.body_roll, inputs.body_pitch, rates, dt)
             rates = (rl * cosines[0], rr * cosines[1], fl * cosines[2], fr * cosines[3])
-        rows = _system(self._geometry, rates, trig)
-        if previous is not None and dt > 0.0:
-            rows += [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, g[0],
-                     0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, g[1],
-                     0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, g[2],
-                     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, (joints[0] - previous[0]) / dt,
-                     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, (joints[1] - previous[1]) / dt,
-                     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, (joints[2] - previous[2]) / dt]
-            weights = self._weights
+        entries = _system_entries(self._lengths, rates, trig)
+        entries += g                            # the gyro rows' targets
+        if previous is not None and dt > 0.0:   # the joint-rate rows' targets
+            entries += [(joints[0] - previous[0]) / dt, (joints[1] - previous[1]) / dt,
+                        (joints[2] - previous[2]) / dt]
+            system, weights = self._system, self._weights
+            self._system_flat[_SYSTEM_INDEX] = entries
         else:                                   # no joint history yet: no joint-rate rows
-            rows += [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, g[0],
-                     0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, g[1],
-                     0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, g[2]]
-            weights = self._weights_first
-        system = np.array(rows).reshape(-1, 10)          # [A | y], prior rows included
+            system, weights = self._system_first, self._weights_first
+            self._system_first_flat[_SYSTEM_INDEX_FIRST] = entries
+        # system: [A | y], prior rows included
         normal = system.T @ (system * weights)           # [[A'WA, A'Wy], [y'WA, y'Wy]]
-        covariance = np.linalg.inv(normal[:9, :9])
+        covariance = self._inverse(normal[:9, :9])
+        if covariance[0, 0] != covariance[0, 0]:         # NaN: the kernel found it singular
+            covariance = np.linalg.inv(normal[:9, :9])
         solution = covariance @ normal[:9, 9]
         augmented = self._augmented
         augmented[:9] = solution
@@ -480,24 +561,22 @@ class Odometry3D(_PoseKeeper):
         if dt <= 0.0:
             return self._cosines
         c, s, cf, sf, cr, sr = trig
-        g = self._geometry
-        half, h, base = g.wheel_separation / 2, g.contact_drop, g.wheelbase / 2
+        half, h, base, neg_base = self._slope_lengths
         # Third row of Ry(pitch) Rx(roll) times the body contact points (kinematics).
         t0 = -math.sin(pitch)
         cp = math.cos(pitch)
         t1, t2 = cp * math.sin(roll), cp * math.cos(roll)
         rear_x, rear_y = half * s, half * c
         front_x, front_y, front_z = half * sf, half * cf * cr, half * cf * sr
-        heights = (t0 * (-base - rear_x) + t1 * rear_y - t2 * h,
-                   t0 * (-base + rear_x) - t1 * rear_y - t2 * h,
+        heights = (t0 * (neg_base - rear_x) + t1 * rear_y - t2 * h,
+                   t0 * (neg_base + rear_x) - t1 * rear_y - t2 * h,
                    t0 * (base - front_x) + t1 * (front_y + h * sr) + t2 * (front_z - h * cr),
                    t0 * (base + front_x) + t1 * (h * sr - front_y) + t2 * (-front_z - h * cr))
         # The controller's own Alg. 2 estimator (a height-vs-travel fit that noise cannot
         # bias): cos(slope) = 1 / s_comp.
         scales = self._slopes.advance(heights, rates, dt)
-        cosines = self._cosines
-        for k in range(4):
-            cosines[k] = 1.0 / scales[k]
+        cosines = self._cosines = [1.0 / scales[0], 1.0 / scales[1], 1.0 / scales[2],
+                                   1.0 / scales[3]]
         return cosines
 
     def _integrate(self, dt, roll, pitch, linear, angular, twist_covariance, residual):
@@ -514,7 +593,8 @@ class Odometry3D(_PoseKeeper):
         e_y, e_z = sr / cos_p, cr / cos_p
         yaw_rate = wy * e_y + wz * e_z
         dyaw = yaw_rate * dt
-        k = _chord_factor(dyaw) * dt
+        half = dyaw / 2                   # _chord_factor(dyaw), inline
+        k = (1.0 if abs(half) < _ARC_EPSILON else math.sin(half) / half) * dt
         # Mid-step rotation R = Rz(psi) Ry(theta) Rx(phi).
         r_m, p_m, y_m = (roll0 + roll) / 2, (pitch0 + pitch) / 2, yaw0 + dyaw / 2
         c1, s1 = math.cos(r_m), math.sin(r_m)
@@ -532,26 +612,23 @@ class Odometry3D(_PoseKeeper):
         # d(dp)/d(roll) = R (e_x x v) k, e_x x v = (0, -vz, vy);
         # d(dp)/d(pitch) = Rz (dRy/dtheta) Rx v k = Rz (bz, 0, -bx) k (half of each tilt is
         # the previous sample's; both errors are counted as one white error on the mid value).
-        droll = (k * (r02 * vy - r01 * vz), k * (r12 * vy - r11 * vz),
-                 k * (r22 * vy - r21 * vz))
-        dpitch = (k * c3 * bz, k * s3 * bz, -k * bx)
-        self._pose = [x + dx, y + dy, z + dz, roll, pitch, wrap_angle(yaw0 + dyaw)]
+        pose = self._pose = [x + dx, y + dy, z + dz, roll, pitch, wrap_angle(yaw0 + dyaw)]
         self._distance += dt * math.sqrt(vx * vx + vy * vy + vz * vz)
 
         # J = [F (6x6) | G_v (3) | G_omega (3) | G_tilt (2)], rows (x, y, z, roll, pitch, yaw).
         jacobian = self._jacobian
-        jacobian.flat[_JACOBIAN_INDEX] = (
-            -dy, k * r00, k * r01, k * r02, droll[0], dpitch[0],
-            dx, k * r10, k * r11, k * r12, droll[1], dpitch[1],
-            k * r20, k * r21, k * r22, droll[2], dpitch[2],
-            dt * e_y, dt * e_z)
+        self._jacobian_flat[_JACOBIAN_INDEX] = [
+            -dy, k * r00, k * r01, k * r02, k * (r02 * vy - r01 * vz), k * c3 * bz,
+            dx, k * r10, k * r11, k * r12, k * (r12 * vy - r11 * vz), k * s3 * bz,
+            k * r20, k * r21, k * r22, k * (r22 * vy - r21 * vz), -k * bx,
+            dt * e_y, dt * e_z]
         blocks = self._blocks
         blocks[:6, :6] = self._covariance
         blocks[6:12, 6:12] = twist_covariance
         covariance = jacobian @ blocks @ jacobian.T
         self._covariance = covariance
-        self._last = OdometryState(self._pose[0], self._pose[1], self._pose[2], roll, pitch,
-                                   self._pose[5], linear, angular, covariance,
+        self._last = OdometryState(pose[0], pose[1], pose[2], roll, pitch,
+                                   pose[5], linear, angular, covariance,
                                    twist_covariance, residual, self._distance,
                                    self._gyro_bias, self._standing)
         return self._last

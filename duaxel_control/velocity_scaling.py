@@ -183,7 +183,12 @@ class VelocityScaler:
         """:meth:`update` for inputs already known to be finite floats (the controller's path)."""
         if dt <= 0.0:
             return self.scales
-        heights = ground_heights(contact_z)
+        # ground_heights(contact_z), inline (this runs twice per control step: the
+        # controller's and the odometry's).
+        a, b, c, d = contact_z
+        low = sorted((a, b, c, d))
+        ground = 0.5 * (low[0] + low[1])
+        heights = (a - ground, b - ground, c - ground, d - ground)
         scales = [1.0, 1.0, 1.0, 1.0]
         windows = self._windows
         roll_per_speed = self.wheel_radius * dt   # m of travel per rad/s of wheel speed
@@ -193,14 +198,17 @@ class VelocityScaler:
             speed = wheel_speeds[k]
             if -still < speed < still:
                 continue
-            direction = 1 if speed > 0.0 else -1
-            travel = roll_per_speed * (speed if speed > 0.0 else -speed)
+            if speed > 0.0:
+                direction, travel = 1, roll_per_speed * speed
+            else:
+                direction, travel = -1, roll_per_speed * -speed
             z = heights[k]
             state = windows[k]
             if state is None or state[0] != direction or not travel <= window:
                 windows[k] = [direction, 0.0, 0.0, z, 1, 0.0, 0.0, 0.0, 0.0, 0.0,
                               deque([(0.0, z)])]
                 continue
+            # The window's list is updated in place (below) rather than rebuilt.
             _, s, s0, z0, n, sx, sxx, sy, syy, sxy, samples = state
             s += travel
             samples.append((s, z))
@@ -211,7 +219,8 @@ class VelocityScaler:
             syy += y * y
             sxy += x * y
             n += 1
-            while n > 3 and (s - samples[0][0] > window or n > max_samples):
+            oldest = samples[0][0]
+            while n > 3 and (s - oldest > window or n > max_samples):
                 old_s, old_z = samples.popleft()
                 x, y = old_s - s0, old_z - z0
                 sx -= x
@@ -220,6 +229,7 @@ class VelocityScaler:
                 syy -= y * y
                 sxy -= x * y
                 n -= 1
+                oldest = samples[0][0]
             if s - s0 > 8.0 * window:
                 # Move the origin to the oldest sample and re-sum: the sums stay small and
                 # the rounding of the running additions and removals does not pile up.
@@ -232,9 +242,19 @@ class VelocityScaler:
                     sy += y
                     syy += y * y
                     sxy += x * y
-            windows[k] = [direction, s, s0, z0, n, sx, sxx, sy, syy, sxy, samples]
-            if n >= 3 and s - samples[0][0] >= min_span:
-                sine2 = _fit_sine_squared(n, sx, sxx, sy, syy, sxy)
+            state[1:10] = s, s0, z0, n, sx, sxx, sy, syy, sxy
+            if n >= 3 and s - oldest >= min_span:
+                # _fit_sine_squared(n, sx, sxx, sy, syy, sxy), inline: the same operations.
+                sxx -= sx * sx / n
+                if not sxx > 1e-18:
+                    continue
+                sxy -= sx * sy / n
+                syy -= sy * sy / n
+                m = sxy / sxx
+                residual = syy - m * sxy
+                if residual < 0.0:
+                    residual = 0.0
+                sine2 = m * m - residual / ((n - 2) * sxx)
                 if sine2 > 0.0:
                     scales[k] = (1.0 / math.sqrt(1.0 - sine2) if sine2 < max_sine2
                                  else max_scale)
