@@ -431,12 +431,18 @@ class DuAxelControllerNode(Node):
         else:
             self.get_logger().info(line[1])
 
+    _command_msg = None   # the command message, kept: _publish rewrites its data
+
     def _publish(self, speeds):
         speeds = [float(v) for v in speeds]
         if not all(math.isfinite(v) for v in speeds):       # never reaches the wire
             self.get_logger().error(f'refusing to publish non-finite command {speeds}')
             speeds = [0.0, 0.0, 0.0, 0.0]
-        self._command_pub.publish(Float64MultiArray(data=speeds))
+        msg = self._command_msg
+        if msg is None:
+            msg = self._command_msg = Float64MultiArray()
+        msg.data = speeds
+        self._command_pub.publish(msg)
         self.last_command = np.array(speeds)
         self.commands_published += 1
 

@@ -33,6 +33,10 @@ class OdometryPublisher:
             tf_type = tf_message_type()   # the parameter check refused true without it
             self._tf_pub = node.create_publisher(tf_type, '/tf', 10)
         self.state = None
+        # The message is kept: each step writes the stamp, pose and twist; the frame ids and
+        # covariances only when their parameters change (it is serialised on publish).
+        self._msg = Odometry()
+        self._fixed = None                # the parameter values _msg carries
 
     def configure(self, values, geometry):
         """New parameter values; a geometry change rebuilds the estimator at the same pose."""
@@ -69,10 +73,16 @@ class OdometryPublisher:
 
     def _publish(self, stamp, state):
         values = self._values
-        msg = Odometry()
+        msg = self._msg
+        fixed = (values['odom_frame_id'], values['base_frame_id'],
+                 tuple(values['pose_covariance_diagonal']),
+                 tuple(values['twist_covariance_diagonal']))
+        if fixed != self._fixed:
+            msg.header.frame_id, msg.child_frame_id = fixed[0], fixed[1]
+            msg.pose.covariance = _diagonal(fixed[2])
+            msg.twist.covariance = _diagonal(fixed[3])
+            self._fixed = fixed
         msg.header.stamp = stamp
-        msg.header.frame_id = values['odom_frame_id']
-        msg.child_frame_id = values['base_frame_id']
         pose = msg.pose.pose
         pose.position.x, pose.position.y, pose.position.z = state.x, state.y, state.z
         qx, qy, qz, qw = state.orientation
@@ -81,8 +91,6 @@ class OdometryPublisher:
         twist = msg.twist.twist
         twist.linear.x, twist.linear.y, twist.linear.z = state.linear
         twist.angular.x, twist.angular.y, twist.angular.z = state.angular
-        msg.pose.covariance = _diagonal(values['pose_covariance_diagonal'])
-        msg.twist.covariance = _diagonal(values['twist_covariance_diagonal'])
         self._pub.publish(msg)
         if self._tf_pub is not None:
             self._publish_tf(msg)

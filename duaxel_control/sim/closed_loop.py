@@ -357,14 +357,15 @@ class ClosedLoop:
         """
         if follow and self.follower is None:
             raise ValueError('run_period(follow=True) needs a loop built with follower=')
-        sim, ctl = self.sim, self.controller
-        self.sim.advance(self.steps_per_period)
+        sim, ctl, record = self.sim, self.controller, self.record
+        sim.advance(self.steps_per_period)
         self._period += 1
         stamp = sim.sim_time_ns()
         before = ctl.input_counts()['cmd_vel']
-        cmd_topic, command_topic = self._cmd_pub.topic_name, self._command_topic
-        recorded = {topic: self._received(topic)
-                    for topic in (cmd_topic, '/clock', command_topic)}
+        if record:
+            cmd_topic, command_topic = self._cmd_pub.topic_name, self._command_topic
+            recorded = {topic: self._received(topic)
+                        for topic in (cmd_topic, '/clock', command_topic)}
         if follow:
             self.follower.step()
         else:
@@ -372,19 +373,21 @@ class ClosedLoop:
             twist.linear.x, twist.angular.z = float(linear), float(angular)
             self._cmd_pub.publish(twist)
         sim.publish_sensors()
-        self._spin_until(lambda: (ctl.latest_input_stamps()['joint_states'] == stamp
-                                  and ctl.latest_input_stamps()['imu'] == stamp
-                                  and ctl.input_counts()['cmd_vel'] > before
-                                  and (not self.record or (
-                                      stamp in self.joint_states and stamp in self.imu
-                                      and self._received(cmd_topic) > recorded[cmd_topic]))),
-                         'the controller to receive cmd_vel, joint_states and imu')
+
+        def inputs_seen():
+            stamps = ctl.latest_input_stamps()
+            return (stamps['joint_states'] == stamp and stamps['imu'] == stamp
+                    and ctl.input_counts()['cmd_vel'] > before
+                    and (not record or (
+                        stamp in self.joint_states and stamp in self.imu
+                        and self._received(cmd_topic) > recorded[cmd_topic])))
+        self._spin_until(inputs_seen, 'the controller to receive cmd_vel, joint_states and imu')
         received = sim.commands_received + sim.commands_rejected
         steps = ctl.steps
         odom_before = ctl._odom.state    # replaced when the step publishes odom
         sim.publish_clock()
         self._spin_until(lambda: (sim.commands_received + sim.commands_rejected > received
-                                  and (not self.record or (
+                                  and (not record or (
                                       self._received('/clock') > recorded['/clock']
                                       and self._received(command_topic)
                                       > recorded[command_topic]))),
@@ -393,8 +396,8 @@ class ClosedLoop:
             raise LoopStalled(f'expected one control step per period, got {ctl.steps - steps}')
         published = ctl._odom.state is not odom_before
         follower = self.follower
-        if published and (self.record or follower is not None):
-            self._spin_until(lambda: ((not self.record or stamp in self.odom) and (
+        if published and (record or follower is not None):
+            self._spin_until(lambda: ((not record or stamp in self.odom) and (
                 follower is None or (follower.latest_odom_stamp_ns == stamp
                                      and follower.get_clock().now().nanoseconds >= stamp))),
                              'the odom of this control step')

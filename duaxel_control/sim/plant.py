@@ -56,6 +56,7 @@ WHEEL_JOINTS = (
 PASSIVE_JOINTS = ('rear_steer_joint', 'front_roll_joint', 'front_steer_joint')
 
 GRAVITY = 9.81  # m/s^2
+_GRAVITY_WORLD = np.array([0.0, 0.0, -GRAVITY])
 
 
 def urdf_geometry(path=None):
@@ -155,7 +156,8 @@ class SensorModel:
         """Start the bias states from their stationary distribution N(0, 1) at time 0."""
         streams = np.random.SeedSequence(int(seed)).spawn(len(self._STREAMS))
         self._rng = {name: np.random.default_rng(s) for name, s in zip(self._STREAMS, streams)}
-        self._bias = {name: self._rng[name].standard_normal(3)
+        # Unit-variance bias states, as plain floats (per axis): three components each.
+        self._bias = {name: self._rng[name].standard_normal(3).tolist()
                       for name in ('orientation_bias', 'gyro_bias', 'accel_bias')}
         self._bias_time = 0.0
         self._masks = {}
@@ -179,20 +181,23 @@ class SensorModel:
             return
         decay = math.exp(-dt / self._sensors.bias_correlation_time)
         spread = math.sqrt(max(0.0, 1.0 - decay * decay))
-        for name, state in self._bias.items():
-            self._bias[name] = state * decay + spread * self._rng[name].standard_normal(3)
+        for name, (x, y, z) in self._bias.items():
+            nx, ny, nz = self._rng[name].standard_normal(3).tolist()
+            self._bias[name] = [x * decay + spread * nx, y * decay + spread * ny,
+                                z * decay + spread * nz]
         self._bias_time = time
 
     def biases(self, time):
         """``{'orientation', 'gyro', 'accel'}`` bias vectors (rad, rad/s, m/s^2) at ``time``."""
         self._advance_biases(time)
         s = self._sensors
-        return {'orientation': s.imu_orientation_bias * self._bias['orientation_bias'],
-                'gyro': s.gyro_bias * self._bias['gyro_bias'],
-                'accel': s.accelerometer_bias * self._bias['accel_bias']}
+        return {'orientation': s.imu_orientation_bias * np.array(self._bias['orientation_bias']),
+                'gyro': s.gyro_bias * np.array(self._bias['gyro_bias']),
+                'accel': s.accelerometer_bias * np.array(self._bias['accel_bias'])}
 
     def _white(self, name, sigma):
-        return self._rng[name].normal(0.0, sigma, 3) if sigma > 0 else np.zeros(3)
+        """Three white samples of ``sigma`` from the stream ``name`` (zeros for 0), floats."""
+        return self._rng[name].normal(0.0, sigma, 3).tolist() if sigma > 0 else [0.0] * 3
 
     def imu(self, time, orientation_xyzw, angular_velocity, specific_force):
         """The measured ``(orientation, angular velocity, specific force)`` at ``time`` (s).
@@ -203,14 +208,23 @@ class SensorModel:
         s = self._sensors
         if self._ideal:
             return np.asarray(orientation_xyzw, dtype=float), angular_velocity, specific_force
-        bias = self.biases(time)
-        error = bias['orientation'] + self._white('orientation', s.imu_orientation_noise)
-        orientation = _perturb_quaternion(orientation_xyzw, error) if np.any(error) else \
+        self._advance_biases(time)
+        # The vector sums, bias (sigma_bias * state) + white, per component in floats: the
+        # same IEEE operations in the same order as with arrays, for a fraction of the calls.
+        state = self._bias
+        scale, (bx, by, bz) = s.imu_orientation_bias, state['orientation_bias']
+        wx, wy, wz = self._white('orientation', s.imu_orientation_noise)
+        error = (scale * bx + wx, scale * by + wy, scale * bz + wz)
+        orientation = _perturb_quaternion(orientation_xyzw, error) if any(error) else \
             np.asarray(orientation_xyzw, dtype=float)
-        angular = angular_velocity + bias['gyro'] + self._white(
-            'gyro', s.imu_angular_velocity_noise)
-        force = specific_force + bias['accel'] + self._white(
-            'accel', s.imu_linear_acceleration_noise)
+        scale, (bx, by, bz) = s.gyro_bias, state['gyro_bias']
+        wx, wy, wz = self._white('gyro', s.imu_angular_velocity_noise)
+        x, y, z = (float(v) for v in angular_velocity)
+        angular = np.array([x + scale * bx + wx, y + scale * by + wy, z + scale * bz + wz])
+        scale, (bx, by, bz) = s.accelerometer_bias, state['accel_bias']
+        wx, wy, wz = self._white('accel', s.imu_linear_acceleration_noise)
+        x, y, z = (float(v) for v in specific_force)
+        force = np.array([x + scale * bx + wx, y + scale * by + wy, z + scale * bz + wz])
         return orientation, angular, force
 
     def joints(self, names, positions, velocities):
@@ -227,15 +241,27 @@ class SensorModel:
         if self._ideal:
             return positions, velocities
         key = tuple(names)
-        if key not in self._masks:
-            self._masks[key] = (np.array([n in ENCODED_PASSIVE_JOINTS for n in names]),
-                                np.array([n in WHEEL_JOINTS for n in names]))
-        passive, wheel = self._masks[key]
-        positions[passive] = _quantise(positions[passive], s.joint_position_resolution)
-        positions[wheel] = _quantise(positions[wheel], s.wheel_position_resolution)
+        masks = self._masks.get(key)
+        if masks is None:   # the positions of the passive and of the wheel joints in names
+            passive = [n in ENCODED_PASSIVE_JOINTS for n in names]
+            wheel = [n in WHEEL_JOINTS for n in names]
+            masks = self._masks[key] = (np.flatnonzero(passive), np.flatnonzero(wheel),
+                                        all(p or w for p, w in zip(passive, wheel)), {})
+        passive, wheel, every_joint_encoded, steps = masks
+        joint_step, wheel_step = s.joint_position_resolution, s.wheel_position_resolution
+        if every_joint_encoded and joint_step > 0 and wheel_step > 0:
+            # _quantise on all of them at once: each joint's own resolution, elementwise.
+            resolution = steps.get((joint_step, wheel_step))
+            if resolution is None:
+                resolution = steps[(joint_step, wheel_step)] = np.empty(len(key))
+                resolution[passive], resolution[wheel] = joint_step, wheel_step
+            positions = np.round(positions / resolution) * resolution
+        else:
+            positions[passive] = _quantise(positions[passive], joint_step)
+            positions[wheel] = _quantise(positions[wheel], wheel_step)
         if s.wheel_speed_noise > 0:
             velocities[wheel] += self._rng['wheel_speed'].normal(
-                0.0, s.wheel_speed_noise, int(wheel.sum()))
+                0.0, s.wheel_speed_noise, len(wheel))
         return positions, velocities
 
 
@@ -552,7 +578,7 @@ class DuAxelPlant:
         if values.shape != (4,):
             raise ValueError(f'wheel commands: expected 4 values (rad/s, [rear_left, rear_right, '
                              f'front_left, front_right]), got {values.size}')
-        if not np.all(np.isfinite(values)):
+        if not np.isfinite(values).all():
             raise ValueError(f'wheel commands: every value must be finite, got {values.tolist()}')
         self._commands = values.copy()
         self._apply_wheel_commands()
@@ -566,13 +592,21 @@ class DuAxelPlant:
 
     def step(self, n=1):
         """Advance the physics by ``n`` fixed steps of ``1 / physics_rate`` s."""
-        cid = self._cid
-        for _ in range(int(n)):
+        cid, robot = self._cid, self.robot_id
+        n = int(n)
+        if n <= 0:
+            return
+        for _ in range(n - 1):
             p.stepSimulation(physicsClientId=cid)
-            velocity = np.array(p.getBaseVelocity(self.robot_id, physicsClientId=cid)[0])
-            self._acceleration_world = (velocity - self._prev_velocity) * self.physics_rate
-            self._prev_velocity = velocity
-            self._steps += 1
+        # The IMU's acceleration is the velocity difference over the last step: the base
+        # velocity is read before and after it only (a query, the physics is untouched).
+        if n > 1:
+            self._prev_velocity = np.array(p.getBaseVelocity(robot, physicsClientId=cid)[0])
+        p.stepSimulation(physicsClientId=cid)
+        velocity = np.array(p.getBaseVelocity(robot, physicsClientId=cid)[0])
+        self._acceleration_world = (velocity - self._prev_velocity) * self.physics_rate
+        self._prev_velocity = velocity
+        self._steps += n
 
     # ------------------------------------------------------------------------------------------
     # state and sensors
@@ -616,17 +650,19 @@ class DuAxelPlant:
         return BasePose(np.array(position), np.array(orientation), np.array(linear),
                         np.array(angular))
 
-    def imu(self):
+    def imu(self, pose=None):
         """Return the measured :class:`ImuReading` at the base_link origin (sensor model on).
 
         The true linear acceleration is the finite difference of the base velocity over the
         last physics step, minus gravity, rotated into the body frame: ``R_WB^T (a - g)``; the
-        errors of :class:`SensorModel` are added (none with the ``ideal`` profile).
+        errors of :class:`SensorModel` are added (none with the ``ideal`` profile). ``pose``:
+        this step's :meth:`base_pose`, if the caller has it already (queried otherwise).
         """
-        pose = self.base_pose()
+        if pose is None:
+            pose = self.base_pose()
         rotation = quaternion_matrix(pose.orientation_xyzw)
         angular = rotation.T @ pose.angular_velocity
-        specific_force = rotation.T @ (self._acceleration_world - np.array([0.0, 0.0, -GRAVITY]))
+        specific_force = rotation.T @ (self._acceleration_world - _GRAVITY_WORLD)
         orientation, angular, specific_force = self.sensor_model.imu(
             self.time, pose.orientation_xyzw, angular, specific_force)
         return ImuReading(orientation, angular, specific_force)
@@ -692,12 +728,12 @@ def quaternion_matrix(q_xyzw):
            [ 1.,  0.,  0.],
            [ 0.,  0.,  1.]])
     """
-    x, y, z, w = q_xyzw
+    x, y, z, w = (float(v) for v in q_xyzw)
     return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+        1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+        2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+        2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
+    ]).reshape(3, 3)
 
 
 def _perturb_quaternion(q_xyzw, rotation_vector):

@@ -283,6 +283,7 @@ class DuAxelSimNode(Node):
         self._clock_pub = self.create_publisher(Clock, '/clock', 10)
         self._command_sub = self.create_subscription(
             Float64MultiArray, COMMAND_TOPIC, self._on_command, 10)
+        self._build_messages()
 
         self._timer = None
         if not self.lockstep:
@@ -341,7 +342,7 @@ class DuAxelSimNode(Node):
 
     def _on_command(self, msg):
         data = np.asarray(msg.data, dtype=float)
-        if data.shape != (4,) or not np.all(np.isfinite(data)):
+        if data.shape != (4,) or not np.isfinite(data).all():
             self.commands_rejected += 1
             problem = (f'expected 4 wheel speeds, got {data.size}' if data.shape != (4,)
                        else f'non-finite wheel speed in {data.tolist()}')
@@ -400,9 +401,45 @@ class DuAxelSimNode(Node):
             return (steps * 1_000_000_000 + rate // 2) // rate
         return round(steps * 1e9 / rate)
 
+    def _build_messages(self):
+        """The outgoing messages, kept: each sample writes only the fields that change.
+
+        One ``builtin_interfaces/Time`` is every header's stamp; the frame ids, joint names
+        and the ground truth's covariances never change; the IMU covariances change with the
+        sensor model (:meth:`_imu_covariances`). A message is serialised when published, so
+        the next sample can rewrite it.
+        """
+        self._stamp = TimeMsg()
+        self._clock_msg = Clock()
+        self._joint_msg = JointState()
+        self._joint_msg.header.stamp = self._stamp
+        self._joint_msg.name = self.plant.joint_names
+        self._imu_msg = Imu()
+        self._imu_msg.header.stamp = self._stamp
+        self._imu_msg.header.frame_id = 'base_link'
+        self._imu_sensors = None      # the Sensors whose covariances _imu_msg carries
+        truth = self._truth_msg = Odometry()
+        truth.header.stamp = self._stamp
+        truth.header.frame_id = 'odom'
+        truth.child_frame_id = 'base_link'
+        truth.pose.covariance = np.diag([MIN_VARIANCE] * 6).ravel().tolist()
+        truth.twist.covariance = np.diag([MIN_VARIANCE] * 6).ravel().tolist()
+
+    def _imu_covariances(self, imu, sensors):
+        """The model's covariances on ``imu``: white variance + bias variance, per axis."""
+        imu.orientation_covariance = diagonal_covariance(sensors.imu_orientation_noise,
+                                                         sensors.imu_orientation_bias)
+        imu.angular_velocity_covariance = diagonal_covariance(
+            sensors.imu_angular_velocity_noise, sensors.gyro_bias)
+        imu.linear_acceleration_covariance = diagonal_covariance(
+            sensors.imu_linear_acceleration_noise, sensors.accelerometer_bias)
+        self._imu_sensors = sensors
+
     def publish_clock(self):
         """Publish ``/clock`` with the current simulated time."""
-        self._clock_pub.publish(Clock(clock=sim_time_msg(self.sim_time_ns())))
+        clock = self._clock_msg.clock
+        clock.sec, clock.nanosec = divmod(self.sim_time_ns(), NS_PER_S)
+        self._clock_pub.publish(self._clock_msg)
 
     def publish_sensors(self):
         """Publish ``joint_states``, ``imu`` and ``ground_truth/odom``, stamped now (sim time).
@@ -410,41 +447,37 @@ class DuAxelSimNode(Node):
         ``joint_states`` and ``imu`` are the measured values (sensor model on); the IMU
         covariances are the model's: white variance + bias variance, per axis.
         """
-        stamp = sim_time_msg(self.sim_time_ns())
-        names, positions, velocities = self.plant.measured_joint_state()
-        joints = JointState()
-        joints.header.stamp = stamp
+        stamp = self._stamp
+        stamp.sec, stamp.nanosec = divmod(self.sim_time_ns(), NS_PER_S)
+        plant = self.plant
+        names, positions, velocities = plant.measured_joint_state()
+        joints = self._joint_msg
         joints.name = names
         joints.position = positions.tolist()
         joints.velocity = velocities.tolist()
         self._joint_pub.publish(joints)
 
-        reading = self.plant.imu()
-        sensors = self.plant.sensors
-        imu = Imu()
-        imu.header.stamp = stamp
-        imu.header.frame_id = 'base_link'
+        pose = plant.base_pose()       # once for both the IMU and the ground truth
+        reading = plant.imu(pose)
+        sensors = plant.sensors
+        imu = self._imu_msg
+        if sensors is not self._imu_sensors:
+            self._imu_covariances(imu, sensors)
         q = reading.orientation_xyzw
         imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = map(float, q)
-        imu.orientation_covariance = diagonal_covariance(sensors.imu_orientation_noise,
-                                                         sensors.imu_orientation_bias)
         w = reading.angular_velocity
         imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = map(float, w)
-        imu.angular_velocity_covariance = diagonal_covariance(
-            sensors.imu_angular_velocity_noise, sensors.gyro_bias)
         a = reading.linear_acceleration
         imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = \
             map(float, a)
-        imu.linear_acceleration_covariance = diagonal_covariance(
-            sensors.imu_linear_acceleration_noise, sensors.accelerometer_bias)
         self._imu_pub.publish(imu)
 
-        pose = self.plant.base_pose()
+        # The ground truth is a pure query (no noise stream advances), and with the volatile
+        # QoS a message nobody is matched to reaches no one: skip it then.
+        if self._odom_pub.get_subscription_count() == 0:
+            return
         rotation = quaternion_matrix(pose.orientation_xyzw)
-        odom = Odometry()
-        odom.header.stamp = stamp
-        odom.header.frame_id = 'odom'
-        odom.child_frame_id = 'base_link'
+        odom = self._truth_msg
         position = odom.pose.pose.position
         position.x, position.y, position.z = map(float, pose.position)
         orientation = odom.pose.pose.orientation
@@ -455,8 +488,6 @@ class DuAxelSimNode(Node):
         twist = odom.twist.twist
         twist.linear.x, twist.linear.y, twist.linear.z = map(float, linear)
         twist.angular.x, twist.angular.y, twist.angular.z = map(float, angular)
-        odom.pose.covariance = np.diag([MIN_VARIANCE] * 6).ravel().tolist()
-        odom.twist.covariance = np.diag([MIN_VARIANCE] * 6).ravel().tolist()
         self._odom_pub.publish(odom)
 
     # ------------------------------------------------------------------------------------------
