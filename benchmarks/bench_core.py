@@ -7,7 +7,11 @@ explicit heading rotation and a central finite-difference Jacobian. Both solve t
 the same tolerance, with the same warm start. Figures are printed as ratios to the baseline; the
 last line is one JSON object.
 
-Run: ``scripts/run.sh bench core [--states N] [--batch N]``.
+The 3D odometry's update (:class:`~duaxel_control.odometry.Odometry3D`, Alg. 2 slope correction
+on) is timed the same way on ``bench_odometry``'s drive, against that script's naive numpy
+``lstsq`` version of the same estimator, whose trajectory it must match.
+
+Run: ``scripts/run.sh bench core [--states N] [--batch N] [--odometry-steps N]``.
 """
 
 import argparse
@@ -24,6 +28,9 @@ from duaxel_control.geometry import Geometry
 from duaxel_control.kinematics import contact_points, contact_points_dh
 from duaxel_control.steer_compensation import compensated_steer_batch, steer_error_literal
 from duaxel_control.velocity_scaling import VelocityScaler
+
+from bench_odometry import agreement, inputs as odometry_inputs, median_time, NaiveOdometry
+from duaxel_control.odometry import Odometry3D, OdometryConfig
 
 GEOMETRY = Geometry(wheelbase=1.2, wheel_separation=1.0, wheel_radius=0.25, axle_drop=0.15)
 TOLERANCE = 1e-10
@@ -131,10 +138,22 @@ def baseline_batch(roll, pitch, front_roll, nominal, steer):
     return finite_difference_newton(roll, pitch, front_roll, nominal, nominal)
 
 
+def odometry_figures(steps, repeat=5):
+    """Median update of Odometry3D and of the naive baseline (us), and their agreement."""
+    samples = odometry_inputs(steps)
+    config = OdometryConfig()
+    check = agreement(Odometry3D(GEOMETRY, config), NaiveOdometry(GEOMETRY, config), samples)
+    ours = median_time(Odometry3D(GEOMETRY, config).update, samples, repeat) * 1e6
+    naive = median_time(NaiveOdometry(GEOMETRY, config).update, samples, 1) * 1e6
+    return ours, naive, check
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--states', type=int, default=20000, help='single-step samples')
     parser.add_argument('--batch', type=int, default=100000, help='states in one batch')
+    parser.add_argument('--odometry-steps', type=int, default=2000,
+                        help='odometry updates per pass')
     args = parser.parse_args()
 
     states = trajectory(args.states)
@@ -143,6 +162,9 @@ def main():
     base_median, base_p99 = time_steps(BaselineController().step, states[:max(2000, 1)])
     ours_rate = batch_rate(ours_batch, args.batch)
     base_rate = batch_rate(baseline_batch, args.batch)
+
+    odometry_median, naive_odometry_median, (pose_agreement, _, _) = odometry_figures(
+        args.odometry_steps)
 
     # The same answer, or the comparison means nothing.
     check = batch_inputs(2000)
@@ -156,16 +178,23 @@ def main():
         'batch_states_per_s': round(ours_rate), 'baseline_batch_states_per_s': round(base_rate),
         'batch_speedup': round(ours_rate / base_rate, 2),
         'max_steer_difference_rad': float(agree),
+        'odometry_update_median_us': round(odometry_median, 2),
+        'naive_odometry_update_median_us': round(naive_odometry_median, 2),
+        'odometry_speedup': round(naive_odometry_median / odometry_median, 2),
+        'odometry_pose_agreement': pose_agreement,
         'goals_met': bool(ours_median <= 50 and base_median / ours_median >= 5
-                          and ours_rate >= 1e5),
+                          and ours_rate >= 1e5 and odometry_median <= 30),
     }
     print(f'single controller step   ours {ours_median:8.1f} us median {ours_p99:8.1f} us p99')
     print(f'                     baseline {base_median:8.1f} us median {base_p99:8.1f} us p99'
           f'   -> {base_median / ours_median:.1f}x faster')
     print(f'batch (contact points + Alg. 1)   ours {ours_rate:12,.0f} states/s, baseline '
           f'{base_rate:12,.0f} states/s -> {ours_rate / base_rate:.1f}x')
-    print(f'solutions agree to {agree:.1e} rad; goals (<= 50 us, >= 5x, >= 1e5 states/s) '
-          f'{"met" if figures["goals_met"] else "NOT met"}')
+    print(f'3D odometry update       ours {odometry_median:8.1f} us median, naive lstsq '
+          f'{naive_odometry_median:8.1f} us -> {naive_odometry_median / odometry_median:.1f}x '
+          f'(trajectories agree to {pose_agreement:.1e} m/rad)')
+    print(f'solutions agree to {agree:.1e} rad; goals (step <= 50 us, >= 5x, >= 1e5 states/s, '
+          f'odometry <= 30 us) {"met" if figures["goals_met"] else "NOT met"}')
     print(json.dumps(figures))
 
 

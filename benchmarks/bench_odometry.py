@@ -129,15 +129,8 @@ def median_time(update, samples, repeat):
     return float(np.median(times))
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--steps', type=int, default=2000, help='updates per pass')
-    parser.add_argument('--repeat', type=int, default=5, help='passes per implementation')
-    args = parser.parse_args()
-    samples = inputs(args.steps)
-    config = OdometryConfig()
-
-    fast, naive = Odometry3D(GEOMETRY, config), NaiveOdometry(GEOMETRY, config)
+def agreement(fast, naive, samples):
+    """Largest pose (m/rad), relative covariance and residual (m/s) differences over a drive."""
     pose_error = covariance_error = residual_error = 0.0
     for sample in samples:
         state = fast.update(*sample)
@@ -147,6 +140,19 @@ def main():
         covariance_error = max(covariance_error, float(np.max(np.abs(
             state.pose_covariance - covariance)) / max(np.max(np.abs(covariance)), 1e-300)))
         residual_error = max(residual_error, abs(state.residual - residual))
+    return pose_error, covariance_error, residual_error
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--steps', type=int, default=2000, help='updates per pass')
+    parser.add_argument('--repeat', type=int, default=5, help='passes per implementation')
+    args = parser.parse_args()
+    samples = inputs(args.steps)
+    config = OdometryConfig()
+
+    pose_error, covariance_error, residual_error = agreement(
+        Odometry3D(GEOMETRY, config), NaiveOdometry(GEOMETRY, config), samples)
     print(f'agreement over {args.steps} steps: pose {pose_error:.2e} m/rad, covariance '
           f'{covariance_error:.2e} (relative), residual {residual_error:.2e} m/s')
 

@@ -194,16 +194,13 @@ class VelocityScaler:
         roll_per_speed = self.wheel_radius * dt   # m of travel per rad/s of wheel speed
         window, still, min_span = self.window, self.still_speed, self._min_span
         max_samples, max_sine2, max_scale = self.max_samples, self._max_sine2, self._max_scale
-        for k in range(4):
-            speed = wheel_speeds[k]
+        for k, speed, z, state in zip(range(4), wheel_speeds, heights, windows):
             if -still < speed < still:
                 continue
             if speed > 0.0:
                 direction, travel = 1, roll_per_speed * speed
             else:
                 direction, travel = -1, roll_per_speed * -speed
-            z = heights[k]
-            state = windows[k]
             if state is None or state[0] != direction or not travel <= window:
                 windows[k] = [direction, 0.0, 0.0, z, 1, 0.0, 0.0, 0.0, 0.0, 0.0,
                               deque([(0.0, z)])]
