@@ -17,6 +17,7 @@ Run: ``scripts/run.sh bench core [--states N] [--batch N] [--odometry-steps N]``
 import argparse
 import json
 import math
+import os
 import time
 
 import numpy as np
@@ -184,6 +185,8 @@ def main():
         'odometry_pose_agreement': pose_agreement,
         'goals_met': bool(ours_median <= 50 and base_median / ours_median >= 5
                           and ours_rate >= 1e5 and odometry_median <= 30),
+        # runnable processes over the last minute: the times need it on a shared machine
+        'load_average_1min': os.getloadavg()[0],
     }
     print(f'single controller step   ours {ours_median:8.1f} us median {ours_p99:8.1f} us p99')
     print(f'                     baseline {base_median:8.1f} us median {base_p99:8.1f} us p99'
@@ -194,7 +197,8 @@ def main():
           f'{naive_odometry_median:8.1f} us -> {naive_odometry_median / odometry_median:.1f}x '
           f'(trajectories agree to {pose_agreement:.1e} m/rad)')
     print(f'solutions agree to {agree:.1e} rad; goals (step <= 50 us, >= 5x, >= 1e5 states/s, '
-          f'odometry <= 30 us) {"met" if figures["goals_met"] else "NOT met"}')
+          f'odometry <= 30 us) {"met" if figures["goals_met"] else "NOT met"} (load average '
+          f'{figures["load_average_1min"]:.2f})')
     print(json.dumps(figures))
 
 

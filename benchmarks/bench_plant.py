@@ -23,6 +23,7 @@ The last line printed is one JSON object with the figures.
 import argparse
 import json
 import math
+import os
 import time
 
 import pybullet as p
@@ -122,7 +123,9 @@ def run_closed_loop(scenario='ramp_right', sim_seconds=60.0, physics_rate=240.0,
     ``follow``: with ``duaxel_path_follower`` on the scenario's waypoints (mode ``follow-on``,
     the experiment's standstill first). Keys: ``closed_loop_rtf``, ``closed_loop_wall_s``,
     ``closed_loop_setup_s``, ``control_periods``, ``control_rate``,
-    ``period_wall_ms_median``/``_p99``, and with ``follow`` ``follower_status`` (its last).
+    ``period_wall_ms_median``/``_p99``, ``period_cpu_ms_mean`` (the process's CPU time per
+    period: on a shared machine the wall figures also count the time others had the CPU), and
+    with ``follow`` ``follower_status`` (its last).
     """
     import numpy as np
     import rclpy  # noqa: F401  (the ROS part only when asked for)
@@ -143,6 +146,7 @@ def run_closed_loop(scenario='ramp_right', sim_seconds=60.0, physics_rate=240.0,
         periods = round(sim_seconds * loop.control_rate)
         standing = round(FOLLOW_STANDSTILL * loop.control_rate) if follow else 0
         samples = np.empty(periods)
+        cpu_start = time.process_time()
         start = time.perf_counter()
         for k in range(periods):
             tick = time.perf_counter()
@@ -153,6 +157,7 @@ def run_closed_loop(scenario='ramp_right', sim_seconds=60.0, physics_rate=240.0,
                 loop.run_period(follow=True)
             samples[k] = time.perf_counter() - tick
         wall = time.perf_counter() - start
+        cpu = time.process_time() - cpu_start
     finally:
         loop.executor.shutdown()
         loop.close()
@@ -166,6 +171,7 @@ def run_closed_loop(scenario='ramp_right', sim_seconds=60.0, physics_rate=240.0,
         'control_rate': loop.control_rate,
         'period_wall_ms_median': float(np.median(samples) * 1e3),
         'period_wall_ms_p99': float(np.percentile(samples, 99) * 1e3),
+        'period_cpu_ms_mean': cpu / periods * 1e3,
     }
 
 
@@ -173,7 +179,8 @@ def run_follow(scenario='rough_course', sim_seconds=60.0, physics_rate=240.0):
     """Plant alone, plant + controller, plant + controller + follower on one waypoint course.
 
     Keys: ``follow_scenario``, ``follow_plant_rtf``, ``follow_controller_rtf``, ``follow_rtf``,
-    ``follow_wall_s``, ``follow_period_wall_ms_median``/``_p99``, ``follow_status``,
+    ``follow_wall_s``, ``follow_period_wall_ms_median``/``_p99``, ``follow_period_cpu_ms_mean``,
+    ``follow_status``,
     ``follow_vs_plant_alone`` (plant RTF / follower-loop RTF) and ``follow_vs_controller_loop``.
     """
     plant = run_plant_alone(scenario, sim_seconds, physics_rate)
@@ -187,6 +194,7 @@ def run_follow(scenario='rough_course', sim_seconds=60.0, physics_rate=240.0):
         'follow_wall_s': follow['closed_loop_wall_s'],
         'follow_period_wall_ms_median': follow['period_wall_ms_median'],
         'follow_period_wall_ms_p99': follow['period_wall_ms_p99'],
+        'follow_period_cpu_ms_mean': follow['period_cpu_ms_mean'],
         'follow_status': follow['follower_status'],
         'follow_vs_plant_alone': plant['plant_rtf'] / follow['closed_loop_rtf'],
         'follow_vs_controller_loop': controller['closed_loop_rtf'] / follow['closed_loop_rtf'],
@@ -210,6 +218,8 @@ def main():
     figures.update(run_follow(args.follow_scenario, args.seconds, args.rate))
     figures['goals_met'] = bool(figures['plant_rtf'] >= 40 and figures['closed_loop_rtf'] >= 10
                                 and figures['follow_rtf'] >= 15)
+    # The machine's load over the last minute (runnable processes): wall figures need it.
+    figures['load_average_1min'] = os.getloadavg()[0]
     print(f"plant alone   : {figures['sim_seconds']:.0f} s simulated ({figures['steps']} steps at "
           f"{figures['physics_rate']:g} Hz) in {figures['plant_wall_s']:.2f} s wall -> "
           f"real-time factor {figures['plant_rtf']:.1f} (setup {figures['plant_setup_s']:.2f} s)")
@@ -231,12 +241,14 @@ def main():
     print(f"{name}: plant alone real-time factor {figures['follow_plant_rtf']:.1f}, "
           f"plant + controller {figures['follow_controller_rtf']:.1f}, plant + controller + "
           f"follower {figures['follow_rtf']:.1f} (median period "
-          f"{figures['follow_period_wall_ms_median']:.2f} ms; "
+          f"{figures['follow_period_wall_ms_median']:.2f} ms, CPU "
+          f"{figures['follow_period_cpu_ms_mean']:.2f} ms per period; "
           f"{figures['follow_vs_plant_alone']:.1f}x the plant-alone cost, "
           f"{figures['follow_vs_controller_loop']:.2f}x the plant + controller cost; "
           f"follower {figures['follow_status']})")
     print(f"goals (plant >= 40x, closed loop >= 10x, with follower >= 15x real time): "
-          f"{'met' if figures['goals_met'] else 'NOT met'}")
+          f"{'met' if figures['goals_met'] else 'NOT met'} (load average "
+          f"{figures['load_average_1min']:.2f})")
     print(json.dumps(figures))
 
 

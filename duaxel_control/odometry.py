@@ -427,6 +427,8 @@ class Odometry3D(_PoseKeeper):
         self._system_first = self._system[:13].copy()
         self._system_flat = self._system.reshape(-1)
         self._system_first_flat = self._system_first.reshape(-1)
+        self._weighted = np.empty_like(self._system)          # W [A | y]
+        self._weighted_first = np.empty_like(self._system_first)
         # The 9x9 inverse without np.linalg.inv's wrapper (the same LAPACK kernel, so the same
         # numbers), where the weights cannot make A'WA overflow or lose its rank (A's entries
         # are bounded by the geometry); a failed inverse (NaN) falls back to np.linalg.inv,
@@ -532,22 +534,23 @@ class Odometry3D(_PoseKeeper):
         if previous is not None and dt > 0.0:   # the joint-rate rows' targets
             entries += [(joints[0] - previous[0]) / dt, (joints[1] - previous[1]) / dt,
                         (joints[2] - previous[2]) / dt]
-            system, weights = self._system, self._weights
+            system, weights, weighted = self._system, self._weights, self._weighted
             self._system_flat[_SYSTEM_INDEX] = entries
         else:                                   # no joint history yet: no joint-rate rows
             system, weights = self._system_first, self._weights_first
+            weighted = self._weighted_first
             self._system_first_flat[_SYSTEM_INDEX_FIRST] = entries
         # system: [A | y], prior rows included
-        normal = system.T @ (system * weights)           # [[A'WA, A'Wy], [y'WA, y'Wy]]
+        np.multiply(system, weights, out=weighted)
+        normal = system.T @ weighted                      # [[A'WA, A'Wy], [y'WA, y'Wy]]
         covariance = self._inverse(normal[:9, :9])
         if covariance[0, 0] != covariance[0, 0]:         # NaN: the kernel found it singular
             covariance = np.linalg.inv(normal[:9, :9])
-        solution = covariance @ normal[:9, 9]
         augmented = self._augmented
-        augmented[:9] = solution
+        np.matmul(covariance, normal[:9, 9], out=augmented[:9])   # the solution x
         misfit = system[:10] @ augmented                  # A x - y of the contact rows
         residual = math.sqrt(float(misfit @ (misfit * self._scales)) / 12.0)
-        vx, vy, vz, wx, wy, wz = solution[:6].tolist()
+        vx, vy, vz, wx, wy, wz = augmented[:6].tolist()
         return self._integrate(dt, inputs.body_roll, inputs.body_pitch, (vx, vy, vz),
                                (wx, wy, wz), covariance[:6, :6], residual)
 
