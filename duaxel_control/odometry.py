@@ -323,21 +323,25 @@ def _checked(dt, wheel_rates, steer_rear, steer_front, front_roll, body_roll, bo
     if len(gyro) != 3:
         raise ValueError(f'gyro must be 3 body rates (x, y, z) rad/s, got {len(gyro)}')
     rl, rr, fl, fr = wheel_rates
-    wheel_rates = (float(rl), float(rr), float(fl), float(fr))
     gx, gy, gz = gyro
-    gyro = (float(gx), float(gy), float(gz))
-    scalars = (float(dt), float(steer_rear), float(steer_front), float(front_roll),
-               float(body_roll), float(body_pitch))
-    if not math.isfinite(sum(scalars) + sum(wheel_rates) + sum(gyro)):
-        for name, value in zip(('dt', 'steer_rear', 'steer_front', 'front_roll', 'body_roll',
-                                'body_pitch'), scalars):
+    rl, rr, fl, fr, gx, gy, gz = (float(rl), float(rr), float(fl), float(fr), float(gx),
+                                  float(gy), float(gz))
+    dt, steer_rear, steer_front, front_roll, body_roll, body_pitch = (
+        float(dt), float(steer_rear), float(steer_front), float(front_roll), float(body_roll),
+        float(body_pitch))
+    # One sum: any non-finite input makes it non-finite (then the first bad one is named).
+    if not math.isfinite(dt + steer_rear + steer_front + front_roll + body_roll + body_pitch
+                         + rl + rr + fl + fr + gx + gy + gz):
+        for name, value in (('dt', dt), ('steer_rear', steer_rear), ('steer_front', steer_front),
+                            ('front_roll', front_roll), ('body_roll', body_roll),
+                            ('body_pitch', body_pitch)):
             finite_float(name, value)
-        finite_floats('wheel_rates', wheel_rates)
-        finite_floats('gyro', gyro)
-    if scalars[0] < 0:
-        raise ValueError(f'dt must be >= 0 s, got {scalars[0]}')
-    return _Inputs(scalars[0], wheel_rates, scalars[1], scalars[2], scalars[3],
-                   scalars[4], scalars[5], gyro)
+        finite_floats('wheel_rates', (rl, rr, fl, fr))
+        finite_floats('gyro', (gx, gy, gz))
+    if dt < 0:
+        raise ValueError(f'dt must be >= 0 s, got {dt}')
+    return _Inputs(dt, (rl, rr, fl, fr), steer_rear, steer_front, front_roll, body_roll,
+                   body_pitch, (gx, gy, gz))
 
 
 class _PoseKeeper:
@@ -427,8 +431,6 @@ class Odometry3D(_PoseKeeper):
         self._system_first = self._system[:13].copy()
         self._system_flat = self._system.reshape(-1)
         self._system_first_flat = self._system_first.reshape(-1)
-        self._weighted = np.empty_like(self._system)          # W [A | y]
-        self._weighted_first = np.empty_like(self._system_first)
         # The 9x9 inverse without np.linalg.inv's wrapper (the same LAPACK kernel, so the same
         # numbers), where the weights cannot make A'WA overflow or lose its rank (A's entries
         # are bounded by the geometry); a failed inverse (NaN) falls back to np.linalg.inv,
@@ -524,37 +526,38 @@ class Odometry3D(_PoseKeeper):
             g = (g[0] - bias[0], g[1] - bias[1], g[2] - bias[2])
         self._standing = standing
         trig = _trig(*joints)
+        roll, pitch = inputs.body_roll, inputs.body_pitch
+        tilt = (math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch))
         if self._config.slope_correction:
             # Alg. 2's per-wheel terrain slope: a wheel on a slope of its own rolls r omega
             # along it, r omega cos(slope) along its Axel (step 1's rolling targets).
-            cosines = self._slope_cosines(trig, inputs.body_roll, inputs.body_pitch, rates, dt)
+            cosines = self._slope_cosines(trig, tilt, rates, dt)
             rates = (rl * cosines[0], rr * cosines[1], fl * cosines[2], fr * cosines[3])
         entries = _system_entries(self._lengths, rates, trig)
         entries += g                            # the gyro rows' targets
         if previous is not None and dt > 0.0:   # the joint-rate rows' targets
             entries += [(joints[0] - previous[0]) / dt, (joints[1] - previous[1]) / dt,
                         (joints[2] - previous[2]) / dt]
-            system, weights, weighted = self._system, self._weights, self._weighted
+            system, weights = self._system, self._weights
             self._system_flat[_SYSTEM_INDEX] = entries
         else:                                   # no joint history yet: no joint-rate rows
             system, weights = self._system_first, self._weights_first
-            weighted = self._weighted_first
             self._system_first_flat[_SYSTEM_INDEX_FIRST] = entries
-        # system: [A | y], prior rows included
-        np.multiply(system, weights, out=weighted)
-        normal = system.T @ weighted                      # [[A'WA, A'Wy], [y'WA, y'Wy]]
+        # system: [A | y], prior rows included. np.dot makes the BLAS calls @ makes, with
+        # less dispatch around them (a matrix times a strided vector especially).
+        normal = system.T @ (system * weights)           # [[A'WA, A'Wy], [y'WA, y'Wy]]
         covariance = self._inverse(normal[:9, :9])
         if covariance[0, 0] != covariance[0, 0]:         # NaN: the kernel found it singular
             covariance = np.linalg.inv(normal[:9, :9])
         augmented = self._augmented
-        np.matmul(covariance, normal[:9, 9], out=augmented[:9])   # the solution x
+        np.dot(covariance, normal[:9, 9], out=augmented[:9])     # the solution x
         misfit = system[:10] @ augmented                  # A x - y of the contact rows
-        residual = math.sqrt(float(misfit @ (misfit * self._scales)) / 12.0)
+        residual = math.sqrt(float(np.dot(misfit, misfit * self._scales)) / 12.0)
         vx, vy, vz, wx, wy, wz = augmented[:6].tolist()
-        return self._integrate(dt, inputs.body_roll, inputs.body_pitch, (vx, vy, vz),
-                               (wx, wy, wz), covariance[:6, :6], residual)
+        return self._integrate(dt, roll, pitch, tilt, (vx, vy, vz), (wx, wy, wz),
+                               covariance[:6, :6], residual)
 
-    def _slope_cosines(self, trig, roll, pitch, rates, dt):
+    def _slope_cosines(self, trig, tilt, rates, dt):
         """``cos(slope)`` per wheel from Alg. 2 (``velocity_scaling.VelocityScaler``).
 
         Heights of the contact points in {W} (``kinematics.contact_heights``, inline) feed the
@@ -565,10 +568,11 @@ class Odometry3D(_PoseKeeper):
             return self._cosines
         c, s, cf, sf, cr, sr = trig
         half, h, base, neg_base = self._slope_lengths
-        # Third row of Ry(pitch) Rx(roll) times the body contact points (kinematics).
-        t0 = -math.sin(pitch)
-        cp = math.cos(pitch)
-        t1, t2 = cp * math.sin(roll), cp * math.cos(roll)
+        # Third row of Ry(pitch) Rx(roll) times the body contact points (kinematics);
+        # tilt = (sin, cos) of roll, then of pitch.
+        sin_roll, cos_roll, sin_pitch, cp = tilt
+        t0 = -sin_pitch
+        t1, t2 = cp * sin_roll, cp * cos_roll
         rear_x, rear_y = half * s, half * c
         front_x, front_y, front_z = half * sf, half * cf * cr, half * cf * sr
         heights = (t0 * (neg_base - rear_x) + t1 * rear_y - t2 * h,
@@ -582,17 +586,15 @@ class Odometry3D(_PoseKeeper):
                                    1.0 / scales[3]]
         return cosines
 
-    def _integrate(self, dt, roll, pitch, linear, angular, twist_covariance, residual):
-        """Steps 4-5: pose and covariance from the fused twist."""
+    def _integrate(self, dt, roll, pitch, tilt, linear, angular, twist_covariance, residual):
+        """Steps 4-5: pose and covariance from the fused twist (``tilt``: see :meth:`update`)."""
         x, y, z, roll0, pitch0, yaw0 = self._pose
         if self._last is None:            # the first tilt measured replaces the reset one
             roll0, pitch0 = roll, pitch
         vx, vy, vz = linear
         wx, wy, wz = angular
-        cos_p = math.cos(pitch)
+        sr, cr, _, cos_p = tilt
         cos_p = math.copysign(max(abs(cos_p), 1e-6), cos_p)
-        sr = math.sin(roll)
-        cr = math.cos(roll)
         e_y, e_z = sr / cos_p, cr / cos_p
         yaw_rate = wy * e_y + wz * e_z
         dyaw = yaw_rate * dt
@@ -628,7 +630,7 @@ class Odometry3D(_PoseKeeper):
         blocks = self._blocks
         blocks[:6, :6] = self._covariance
         blocks[6:12, 6:12] = twist_covariance
-        covariance = jacobian @ blocks @ jacobian.T
+        covariance = np.dot(np.dot(jacobian, blocks), jacobian.T)
         self._covariance = covariance
         self._last = OdometryState(pose[0], pose[1], pose[2], roll, pitch,
                                    pose[5], linear, angular, covariance,
