@@ -445,7 +445,9 @@ class DuAxelSimNode(Node):
         """Publish ``joint_states``, ``imu`` and ``ground_truth/odom``, stamped now (sim time).
 
         ``joint_states`` and ``imu`` are the measured values (sensor model on); the IMU
-        covariances are the model's: white variance + bias variance, per axis.
+        covariances are the model's: white variance + bias variance, per axis. The ground
+        truth is built only while a subscription is matched to it (volatile QoS: a message
+        published to nobody reaches nobody, later subscribers included).
         """
         stamp = self._stamp
         stamp.sec, stamp.nanosec = divmod(self.sim_time_ns(), NS_PER_S)
