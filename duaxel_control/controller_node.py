@@ -23,7 +23,6 @@ from array import array
 from collections import deque
 from dataclasses import fields
 import math
-import signal
 import sys
 import time
 import traceback
@@ -32,16 +31,13 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, TwistStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
-from rclpy.signals import SignalHandlerOptions
 from rclpy.time import Time
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
@@ -49,7 +45,8 @@ from std_msgs.msg import Float64MultiArray
 from duaxel_control.controller import DuAxelController, RoverState
 from duaxel_control.interface import COMMAND_TOPIC
 from duaxel_control.odometry_publisher import OdometryPublisher
-from duaxel_control.node_exit import stall_if_requested, TeardownWatchdog, wants_help
+from duaxel_control.node_exit import wants_help
+from duaxel_control.node_runner import run_until_stopped
 from duaxel_control.parameters import (coerce, controller_config, declare_parameters,
                                        fixed_after_start, ParameterError, SPECS,
                                        speed_limiter, validate_change)
@@ -620,52 +617,21 @@ def main(args=None):
         config = shipped_or_share_path('config', 'duaxel_controller.yaml')
         print(USAGE.format(config=config), end='')
         return 0
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as error:  # noqa: BLE001 - rclpy raises RCLError & co. for a bad file
-        print(f'{NODE_NAME}: cannot start ROS: {error}', file=sys.stderr)
-        return 1
-    stop = []
 
-    def request_stop(signum, frame):
-        stop.append(signum)
-
-    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
-    node = None
-    code = 0
-    watchdog = TeardownWatchdog(NODE_NAME)
-    try:
+    def start():
         node = DuAxelControllerNode()
-        # The events executor does the same work with far less Python per callback: it
-        # is what sustains high control rates on one core (benchmarks/bench_controller.py).
+        # The events executor does the same work with far less Python per callback: it is
+        # what sustains high control rates on one core (benchmarks/bench_controller.py).
         executor = EventsExecutor()
         executor.add_node(node)
-        # spin_once with a timeout: the signal handler gets to run even when no event arrives
-        # (e.g. use_sim_time with /clock stopped).
-        while not stop and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except ParameterError as error:
-        watchdog.arm()  # leaving this clause frees the half-built node: teardown starts here
-        print(f'{NODE_NAME}: {error}', file=sys.stderr)
-        code = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        watchdog.arm()
-    finally:
-        with watchdog:
-            if node is not None:
-                try:
-                    node.publish_zero()
-                    # The acknowledgement wait leaves the budget's last 0.3 s to the teardown.
-                    node.wait_for_commands_acked(max(0.0, watchdog.remaining() - 0.3))
-                except Exception as error:  # noqa: BLE001 - the context may already be gone
-                    print(f'{NODE_NAME}: could not publish the final zero command: {error}',
-                          file=sys.stderr)
-                stall_if_requested()
-                node.destroy_node()
-            rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-    return code
+        return node, lambda timeout: executor.spin_once(timeout_sec=timeout)
+
+    def final_zero(node, timeout):
+        node.publish_zero()
+        node.wait_for_commands_acked(timeout)
+
+    return run_until_stopped(NODE_NAME, start, final_zero=final_zero, refusals=ParameterError,
+                             args=args)
 
 
 if __name__ == '__main__':

@@ -19,7 +19,6 @@ config/duaxel_path_follower.yaml``; ``--help`` prints the parameters.
 
 import math
 import re
-import signal
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -28,11 +27,10 @@ from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 
-from duaxel_control.node_exit import stall_if_requested, TeardownWatchdog, wants_help
+from duaxel_control.node_exit import wants_help
+from duaxel_control.node_runner import run_until_stopped
 from duaxel_control.parameters import at_least, fixed_after_start, ParameterSpec, positive
 from duaxel_control.path_follower import FollowerConfig, PathFollower, stopped
 from duaxel_control.ros_conversions import quaternion_to_rpy, stamp_to_ns
@@ -370,44 +368,17 @@ def main(args=None):
     if wants_help(sys.argv if args is None else ['duaxel_path_follower', *args]):
         print(usage())
         return 0
-    # rclpy's own handlers would shut the context down on SIGINT, before the zero twist.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
 
-    stop = []
-
-    def request_stop(signum, frame):
-        stop.append(signum)        # checked between spins: no exception inside rclpy's calls
-
-    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
-    node = None
-    code = 0
-    watchdog = TeardownWatchdog(NODE_NAME)
-    try:
+    def start():
         node = PathFollowerNode()
-        while not stop and rclpy.ok():
-            # A timeout, so a signal is handled even when no timer fires (sim time stopped).
-            rclpy.spin_once(node, timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as error:
-        print(f'{NODE_NAME}: {error}', file=sys.stderr)
-        code = 1
-    finally:
-        with watchdog:
-            if node is not None:
-                try:
-                    node.publish_zero()
-                    # The acknowledgement wait leaves the budget's last 0.3 s to the teardown.
-                    node.wait_for_zero_acked(max(0.0, watchdog.remaining() - 0.3))
-                except Exception as error:  # noqa: BLE001 - the context may already be gone
-                    print(f'{NODE_NAME}: could not publish the final zero twist: {error}',
-                          file=sys.stderr)
-                stall_if_requested()
-                node.destroy_node()
-            rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-    return code
+        return node, lambda timeout: rclpy.spin_once(node, timeout_sec=timeout)
+
+    def final_zero(node, timeout):
+        node.publish_zero()
+        node.wait_for_zero_acked(timeout)
+
+    return run_until_stopped(NODE_NAME, start, final_zero=final_zero, refusals=ValueError,
+                             args=args)
 
 
 if __name__ == '__main__':
