@@ -212,8 +212,8 @@ class DuAxelControllerNode(Node):
         the odometry has not yet run on this one's joint_states (a control step follows the
         imu), else this one's. Without odometry (no wheel velocities) the accelerometer is
         taken as it is; while the odometry has only one step, not at all. An imu without an
-        accelerometer reading gives its orientation (and restarts the filter). The yaw stays
-        the IMU's (nothing uses it).
+        accelerometer reading, or (once the odometry runs) without rates, gives its
+        orientation (and restarts the filter). The yaw stays the IMU's (nothing uses it).
         """
         if self._values['tilt_source'] != 'fused':
             self.tilt_source = 'imu'
