@@ -108,7 +108,13 @@ def test_same_seed_gives_the_same_run():
 
 
 def test_diagnostics_report_the_library_values_for_the_recorded_states():
-    record = run('ramp_right', True)
+    # The replay reads the body tilt from the recorded orientation, so the controller does too
+    # here (tilt_source orientation); the fused tilt's wiring is test_controller_node's.
+    path = _IDEAL / 'ramp_right_orientation_tilt.yaml'
+    data = yaml.safe_load(scenario('ramp_right').read_text())
+    data['controller'] = {**data.get('controller', {}), 'tilt_source': 'orientation'}
+    path.write_text(yaml.safe_dump(data))
+    record = run_scenario(path, 'on')
     values = controller_parameters()
     geometry = Geometry(values['wheelbase'], values['wheel_separation'],
                         values['wheel_radius'], values['axle_drop'])

@@ -33,10 +33,11 @@ pytestmark = pytest.mark.usefixtures('closed_loop_on_shared_context')
 #:   2: 2.56 / 5.59 / 5.53; 0.20 / 0.20 / 2.61      off: 2.41 / 5.40 / 5.40
 #:   3: 1.68 / 4.01 / 2.96; 0.11 / 0.10 / 2.62      off: 1.50 / 3.47 / 2.81
 #:   4: 1.80 / 4.12 / 3.82; 0.14 / 0.14 / 2.64      off: 1.54 / 3.46 / 3.46
-#: Means ON 1.73 / 3.94 / 3.42 cm, OFF 1.59 / 3.66 / 3.39 cm (RMS over the drive). The rover follows its odometry
-#: closely, so these are the odometry's errors (its yaw error, 0.10-0.25 deg, from the gyro bias
-#: drifting after the start-up calibration); ON and OFF differ by less than the seed spread and
-#: ON is not better than OFF here (docs/results_notes.md), which is not asserted below.
+#: Means ON 1.73 / 3.94 / 3.42 cm, OFF 1.59 / 3.66 / 3.39 cm (RMS over the drive). The rover
+#: follows its odometry closely, so these are the odometry's errors (its yaw error, 0.10-0.25
+#: deg, from the gyro bias drifting after the start-up calibration); ON and OFF differ by less
+#: than the seed spread and ON is not better than OFF here (docs/results_notes.md), which is
+#: not asserted below.
 WORST_SEED = 2
 _RUNS = {}
 

@@ -750,8 +750,8 @@ def rotation_between(q_from, q_to):
     Axis times angle, in the ``q_from`` body frame.
 
     >>> half = 0.1 / 2
-    >>> [round(v, 12) for v in rotation_between([0, 0, 0, 1], [0, 0, math.sin(half),
-    ...                                                        math.cos(half)])]
+    >>> [round(float(v), 12) for v in rotation_between([0, 0, 0, 1], [0, 0, math.sin(half),
+    ...                                                               math.cos(half)])]
     [0.0, 0.0, 0.1]
     """
     x1, y1, z1, w1 = (float(v) for v in q_from)
