@@ -20,7 +20,6 @@ Safety behaviour, diagnostics and the parameters are documented in ``docs/contro
 """
 
 from array import array
-from collections import deque
 from dataclasses import fields
 import math
 import sys
@@ -57,7 +56,7 @@ from duaxel_control.speed_limiter import limit_twist
 from duaxel_control.supervisor import (ClockWatch, ERROR, JointLayout, OK, reason_values,
                                        result_values, short, shown, StatusLog, summary,
                                        Supervisor, WARN)
-from duaxel_control.tilt_estimator import body_acceleration, TiltEstimator
+from duaxel_control.tilt_estimator import ImuOdometryPairing
 
 NODE_NAME = 'duaxel_controller'
 STATUS_NAME = 'duaxel_controller: control'
@@ -110,10 +109,7 @@ class DuAxelControllerNode(Node):
         self._last_step_ns = None
         self._gyro = None                 # body rates of the latest usable imu, rad/s
         # Roll and pitch from gyro + accelerometer (tilt_source 'fused'), fed one imu at a time.
-        self._tilt = TiltEstimator(time_constant=values['tilt_time_constant'])
-        self._tilt_stamp_ns = None        # stamp (or arrival) of the imu last fed to it
-        self._pending_force = None        # (stamp ns, accelerometer m/s^2) of that imu
-        self._odom_velocities = deque(maxlen=2)   # (step ns, odometry body velocity m/s)
+        self._tilt = ImuOdometryPairing(time_constant=values['tilt_time_constant'])
         self.tilt_source = None           # what the latest tilt came from (TiltEstimate)
         self._result_keys = ()
         self.last_result = None
@@ -204,54 +200,23 @@ class DuAxelControllerNode(Node):
     def _body_tilt(self, msg, orientation):
         """The roll and pitch the controller and odometry use, from this (usable) imu.
 
-        ``tilt_source`` 'orientation': the IMU's own. 'fused': :class:`TiltEstimator` on the
-        gyro (less the odometry's standstill bias) and the accelerometer less the body's own
-        acceleration, the change of the odometry's velocity over its latest step. An
-        accelerometer sample is the mean over the interval before its stamp, so it is paired
-        with the odometry step whose end is nearest its stamp: the previous imu's sample when
-        the odometry has not yet run on this one's joint_states (a control step follows the
-        imu), else this one's. Without odometry (no wheel velocities) the accelerometer is
-        taken as it is; while the odometry has only one step, not at all. An imu without an
-        accelerometer reading, or (once the odometry runs) without rates, gives its
-        orientation (and restarts the filter). The yaw stays the IMU's (nothing uses it).
+        ``tilt_source`` 'orientation': the IMU's own. 'fused': the gyro (less the odometry's
+        standstill bias) and the accelerometer (less the odometry's acceleration) through
+        :class:`~duaxel_control.tilt_estimator.ImuOdometryPairing`. The yaw stays the IMU's
+        (nothing uses it).
         """
         if self._values['tilt_source'] != 'fused':
             self.tilt_source = 'imu'
             return orientation
-        stamp = stamp_to_ns(msg.header.stamp) or self._now_ns()   # unstamped: arrival
-        force = imu_specific_force(msg)
-        if force is None:
-            # No accelerometer in this imu: its orientation is all there is.
-            self._tilt.reset()
-            self._tilt_stamp_ns = self._pending_force = None
-            self.tilt_source = 'imu'
-            return orientation
-        previous, self._tilt_stamp_ns = self._tilt_stamp_ns, stamp
-        dt = 0.0 if previous is None else (stamp - previous) / 1e9
-        pending, self._pending_force = self._pending_force, (stamp, force)
-        gyro, acceleration = self._gyro, (0.0, 0.0, 0.0)
-        history = self._odom_velocities
-        if gyro is not None and history:
-            bias = self._odom.state.gyro_bias
+        gyro, state = self._gyro, self._odom.state
+        if gyro is not None and state is not None:
+            bias = state.gyro_bias
             gyro = (gyro[0] - bias[0], gyro[1] - bias[1], gyro[2] - bias[2])
-        if gyro is not None and len(history) == 2:
-            (start, velocity_start), (end, velocity_end) = history
-            if pending is not None and abs(end - pending[0]) < abs(end - stamp):
-                force = pending[1]
-            acceleration = body_acceleration(velocity_end, gyro, velocity_start,
-                                             (end - start) / 1e9)
-        elif history:
-            force = None      # the odometry is starting: its acceleration is not known yet
-        estimate = self._tilt.update(dt, (orientation.roll, orientation.pitch), gyro, force,
-                                     acceleration)
+        estimate = self._tilt.update(stamp_to_ns(msg.header.stamp) or self._now_ns(),
+                                     (orientation.roll, orientation.pitch), gyro,
+                                     imu_specific_force(msg))
         self.tilt_source = estimate.source
         return Tilt(estimate.roll, estimate.pitch, orientation.yaw)
-
-    def _reset_tilt(self):
-        self._tilt.reset()
-        self._tilt_stamp_ns = None
-        self._pending_force = None
-        self._odom_velocities.clear()
 
     def _log_unusable(self, text):
         if text:
@@ -342,8 +307,7 @@ class DuAxelControllerNode(Node):
         self._odom.configure(candidate, config.geometry)
         if (candidate['tilt_source'], candidate['tilt_time_constant']) != (
                 self._values['tilt_source'], self._values['tilt_time_constant']):
-            self._tilt = TiltEstimator(time_constant=candidate['tilt_time_constant'])
-            self._reset_tilt()
+            self._tilt = ImuOdometryPairing(time_constant=candidate['tilt_time_constant'])
         self._values = candidate
         self.get_logger().info(f'parameters changed: {changed}')
         return SetParametersResult(successful=True)
@@ -402,7 +366,7 @@ class DuAxelControllerNode(Node):
             limiter.reset()
         self._supervisor.clock_jumped_back(now_ns)
         self._odom.reset()
-        self._reset_tilt()
+        self._tilt.reset()
         self.get_logger().warning(
             f'clock jumped back by {(previous - now_ns) / 1e9:.3f} s (simulation reset?): '
             'controller history reset, inputs received before the jump dropped')
@@ -467,7 +431,7 @@ class DuAxelControllerNode(Node):
             odometry = self._odom.update(Time(nanoseconds=now_ns).to_msg(), dt, state,
                                          wheel_rates, self._gyro)
             if odometry is not None and dt > 0.0:
-                self._odom_velocities.append((now_ns, odometry.linear))
+                self._tilt.odometry_step(now_ns, odometry.linear)
         except ValueError as error:   # the estimate skips a step; the rover keeps driving
             self.get_logger().warning(f'odometry step skipped: {error}',
                                       throttle_duration_sec=1.0)

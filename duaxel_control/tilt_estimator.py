@@ -35,6 +35,7 @@ than ``max_gap`` s, it restarts from the accelerometer (or, if none, the IMU ori
 derivation and its error budget are in ``docs/model.md``.
 """
 
+from collections import deque
 import math
 from typing import NamedTuple
 
@@ -179,3 +180,58 @@ class TiltEstimator:
         self.pitch = pitch + gain * (pitch_a - pitch)
         return TiltEstimate(self.roll, self.pitch, 'fused')
 
+
+
+class ImuOdometryPairing:
+    """Feeds :class:`TiltEstimator` IMU samples with the body acceleration the odometry saw.
+
+    An accelerometer sample is the mean over the interval before its stamp; the odometry's
+    acceleration is its velocity change over its latest step. Each sample is paired with the
+    step whose end is nearest its stamp: the previous sample when the odometry has not yet run
+    on this one's interval (a control step follows the IMU), else this one. Without odometry
+    (no wheel velocities) the accelerometer is taken as it is; while the odometry has only one
+    step, not at all. A sample without an accelerometer reading, or (once the odometry runs)
+    without rates, gives the IMU's orientation and restarts the filter.
+    """
+
+    def __init__(self, time_constant=5.0):
+        self.estimator = TiltEstimator(time_constant=time_constant)
+        self._odometry = deque(maxlen=2)     # (stamp ns, body velocity m/s) of its steps
+        self.reset()
+
+    def reset(self):
+        """Forget the filter, the pending sample and the odometry's steps."""
+        self.estimator.reset()
+        self._stamp_ns = None               # stamp of the sample last fed
+        self._pending = None                # (stamp ns, specific force) of that sample
+        self._odometry.clear()
+
+    def odometry_step(self, stamp_ns, linear):
+        """One odometry step ended at ``stamp_ns`` with body velocity ``linear`` (m/s)."""
+        self._odometry.append((stamp_ns, linear))
+
+    def update(self, stamp_ns, orientation_tilt, gyro, specific_force):
+        """Fold in one IMU sample; returns the :class:`TiltEstimate`.
+
+        ``stamp_ns``: its stamp; ``orientation_tilt``: the IMU's own ``(roll, pitch)``, rad;
+        ``gyro``: bias-corrected body rates (rad/s) or ``None``; ``specific_force``: the
+        accelerometer (m/s^2) or ``None``.
+        """
+        if specific_force is None:
+            self.estimator.reset()
+            self._stamp_ns = self._pending = None
+            return TiltEstimate(float(orientation_tilt[0]), float(orientation_tilt[1]), 'imu')
+        previous, self._stamp_ns = self._stamp_ns, stamp_ns
+        dt = 0.0 if previous is None else (stamp_ns - previous) / 1e9
+        pending, self._pending = self._pending, (stamp_ns, specific_force)
+        force, acceleration = specific_force, (0.0, 0.0, 0.0)
+        history = self._odometry
+        if gyro is not None and len(history) == 2:
+            (start, velocity_start), (end, velocity_end) = history
+            if pending is not None and abs(end - pending[0]) < abs(end - stamp_ns):
+                force = pending[1]
+            acceleration = body_acceleration(velocity_end, gyro, velocity_start,
+                                             (end - start) / 1e9)
+        elif history:
+            force = None      # the odometry is starting: its acceleration is not known yet
+        return self.estimator.update(dt, orientation_tilt, gyro, force, acceleration)

@@ -8,7 +8,7 @@ import pytest
 
 from duaxel_control.kinematics import rotation_zyx
 from duaxel_control.tilt_estimator import (body_acceleration, euler_rates, GRAVITY,
-                                           gravity_tilt, TiltEstimator)
+                                           gravity_tilt, ImuOdometryPairing, TiltEstimator)
 
 DT = 0.02
 
@@ -158,3 +158,28 @@ def test_bad_settings_are_refused():
     for kwargs in ({'time_constant': 0.0}, {'accel_gate': -1.0}, {'max_gap': math.inf}):
         with pytest.raises(ValueError, match='must be a finite number > 0'):
             TiltEstimator(**kwargs)
+
+
+def test_the_pairing_takes_out_the_acceleration_of_the_odometry_step_the_sample_spans():
+    """Speeding up at 0.5 m/s^2: the accelerometer's mean over a step, less the odometry's.
+
+    The previous sample spans the odometry's latest step when the odometry has not yet run on
+    this one's interval (a control step follows the IMU).
+    """
+    pairing = ImuOdometryPairing()
+    ms = 1_000_000
+    level = at_rest(0.0, 0.0)
+    speeding = tuple(np.array(level) + (0.5, 0.0, 0.0))
+    pairing.update(0, (0.0, 0.0), (0.0, 0.0, 0.0), level)
+    pairing.odometry_step(0, (0.0, 0.0, 0.0))
+    # One odometry step only: its acceleration is not known yet, the gyro carries the tilt.
+    assert pairing.update(20 * ms, (0.0, 0.0), (0.0, 0.0, 0.0), speeding).source == 'gyro'
+    pairing.odometry_step(20 * ms, (0.01, 0.0, 0.0))                  # 0.5 m/s^2 over 20 ms
+    estimate = pairing.update(40 * ms, (0.0, 0.0), (0.0, 0.0, 0.0), level)
+    assert (estimate.roll, estimate.pitch) == pytest.approx((0.0, 0.0), abs=1e-12)
+
+
+def test_the_pairing_gives_the_orientation_without_an_accelerometer():
+    pairing = ImuOdometryPairing()
+    pairing.update(0, (0.0, 0.0), (0.0, 0.0, 0.0), at_rest(0.1, 0.0))
+    assert pairing.update(20_000_000, (0.03, 0.01), (0.0, 0.0, 0.0), None) == (0.03, 0.01, 'imu')
