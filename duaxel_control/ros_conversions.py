@@ -99,12 +99,7 @@ def imu_rates(imu):
     ...                           angular_velocity_covariance=[0.0] * 9))
     (0.0, 0.0, 0.1)
     """
-    covariance = imu.angular_velocity_covariance
-    if len(covariance) and covariance[0] == -1.0:
-        return None
-    w = imu.angular_velocity
-    rates = (float(w.x), float(w.y), float(w.z))
-    return rates if all(math.isfinite(v) for v in rates) else None
+    return _reported_vector(imu.angular_velocity, imu.angular_velocity_covariance)
 
 
 def imu_specific_force(imu):
@@ -120,14 +115,19 @@ def imu_specific_force(imu):
     ...     linear_acceleration_covariance=[0.0] * 9))
     (0.0, 0.0, 9.8)
     """
-    covariance = imu.linear_acceleration_covariance
+    force = _reported_vector(imu.linear_acceleration, imu.linear_acceleration_covariance)
+    return None if force == (0.0, 0.0, 0.0) else force
+
+
+def _reported_vector(vector, covariance):
+    """``(x, y, z)`` of a message's vector, or ``None`` if not reported or not finite.
+
+    Not reported: ``covariance[0] = -1``, the sensor_msgs convention.
+    """
     if len(covariance) and covariance[0] == -1.0:
         return None
-    a = imu.linear_acceleration
-    force = (float(a.x), float(a.y), float(a.z))
-    if force == (0.0, 0.0, 0.0) or not all(math.isfinite(v) for v in force):
-        return None
-    return force
+    values = (float(vector.x), float(vector.y), float(vector.z))
+    return values if all(math.isfinite(v) for v in values) else None
 
 
 class JointSelection(NamedTuple):
