@@ -195,7 +195,7 @@ def run_closed_loop(scenario='ramp_right', sim_seconds=60.0, physics_rate=240.0,
         samples = np.empty(periods)
         physics = _Stopwatch(loop.sim.plant, 'step')
         follower_step = _Stopwatch(loop.follower, 'step') if follow else None
-        odometry = loop.controller._odom._odometry     # the controller's Odometry3D
+        odometry = loop.controller.runtime.odometry     # the controller's Odometry3D
         odometry_updates = _Stopwatch(odometry, 'update', keep=True) if follow else None
         cpu_start = time.process_time()
         start = time.perf_counter()

@@ -1,4 +1,4 @@
-"""ROS 2 node ``duaxel_controller``: a thin adapter around :class:`DuAxelController`.
+"""ROS 2 node ``duaxel_controller``: a thin adapter around :class:`ControllerRuntime`.
 
 Topics (relative names, so a namespace or remapping moves them):
 
@@ -11,27 +11,24 @@ Topics (relative names, so a namespace or remapping moves them):
   after each step, and ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``,
   ``diagnostics_rate``).
 
-The callbacks convert messages (:mod:`~duaxel_control.ros_conversions`) and hand them to the
-ROS-free :class:`~duaxel_control.supervisor.Supervisor`, which decides freshness, faults and
-status. One control step (:meth:`DuAxelControllerNode.step`): the supervisor's faults (stop at
-once), the commanded twist through the speed limiters, the library step, publish. Nothing
-escapes a step: any exception gives a zero command, an ERROR naming it and a logged traceback.
-Time is the node's clock throughout, so ``use_sim_time`` runs it on ``/clock``; a wall-clock
-timer notices a ``/clock`` that does not move and a ``cmd_vel`` publisher of the other type.
+Every decision is the ROS-free
+:class:`~duaxel_control.controller_runtime.ControllerRuntime`'s: the callbacks hand it the
+messages (a message too large or not deserialisable is dropped unread), the control timer asks
+it for one step and publishes what it returns; this node declares the parameters, logs and
+publishes. Nothing escapes a step: any exception gives a zero command, an ERROR naming it and a
+logged traceback. Time is the node's clock throughout, so ``use_sim_time`` runs it on
+``/clock``; a wall-clock timer notices a ``/clock`` that does not move and a ``cmd_vel``
+publisher of the other type.
 
 Safety behaviour, diagnostics and the parameters are documented in ``docs/controller.md``.
 """
 
 from array import array
-from dataclasses import fields
-import math
 import sys
 import time
-import traceback
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, TwistStamped
-import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
@@ -44,26 +41,21 @@ from rclpy.time import Time
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
-from duaxel_control.controller import DuAxelController, RoverState
+from duaxel_control.controller_runtime import ControllerRuntime
 from duaxel_control.interface import COMMAND_TOPIC, HEADING_OFFSET_TOPIC
-from duaxel_control.odometry_publisher import OdometryPublisher
 from duaxel_control.node_exit import wants_help
 from duaxel_control.node_runner import run_until_stopped
-from duaxel_control.parameters import (coerce, controller_config, declare_parameters,
-                                       fixed_after_start, ParameterError, SPECS,
-                                       speed_limiter, validate_change)
+from duaxel_control.odometry_publisher import OdometryPublisher
+from duaxel_control.parameters import (coerce, fixed_after_start, ParameterError, SPECS,
+                                       validate_change)
 from duaxel_control.resources import shipped_or_share_path
-from duaxel_control.ros_conversions import (finite_twist, imu_rates, imu_specific_force,
-                                            imu_tilt, select_joints, stamp_to_ns, Tilt)
-from duaxel_control.speed_limiter import limit_twist
-from duaxel_control.supervisor import (ClockWatch, ERROR, JointLayout, OK, reason_values,
-                                       result_values, short, shown, StatusLog, summary,
-                                       Supervisor, WARN)
-from duaxel_control.tilt_estimator import ImuOdometryPairing
+from duaxel_control.ros_parameters import declare_parameters
+from duaxel_control.ros_conversions import stamp_to_ns
+from duaxel_control.supervisor import (ClockWatch, ERROR, OK, reason_values, result_values,
+                                       shown, StatusLog, summary, WARN)
 
 NODE_NAME = 'duaxel_controller'
 STATUS_NAME = 'duaxel_controller: control'
-AXES = ('linear.x', 'angular.z')
 #: Wall seconds without a moving /clock (use_sim_time) before the WARN.
 CLOCK_WARN_AFTER = 3.0
 #: Wall period of the clock and graph checks, s.
@@ -90,46 +82,37 @@ class DuAxelControllerNode(Node):
 
     For in-process runners: :meth:`step` runs one control step now (or at a given time);
     :attr:`last_result` is the library's ``StepResult`` of the latest step (``None`` when that
-    step was a fault stop); :attr:`last_command` the array published; :attr:`commands_published`
-    counts them; :meth:`latest_input_stamps` gives the header stamps of the inputs seen.
+    step was a fault stop); :attr:`last_command` the command published; :attr:`commands_published`
+    counts them; :meth:`latest_input_stamps` gives the header stamps of the inputs seen;
+    :attr:`runtime` is the ROS-free :class:`~duaxel_control.controller_runtime.ControllerRuntime`
+    that decides everything.
     """
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         try:
-            self._values = declare_parameters(self)
+            values = declare_parameters(self)
         except ParameterError:
             self.destroy_node()
             raise
-        values = self._values
-        self._controller = DuAxelController(controller_config(values))
-        self._limiters = {axis: speed_limiter(values, axis) for axis in AXES}
-        self._layout = JointLayout.from_values(values)
-        self._supervisor = Supervisor(values, topics={
+        self.runtime = ControllerRuntime(values, topics={
             name: self.resolve_topic_name(name) for name in ('joint_states', 'imu')})
         self._status_log = StatusLog()
         self._clock_watch = ClockWatch(CLOCK_WARN_AFTER)
-        self._last_step_ns = None
-        self._gyro = None                 # body rates of the latest usable imu, rad/s
-        # Roll and pitch from gyro + accelerometer (tilt_source 'fused'), fed one imu at a time.
-        self._tilt = ImuOdometryPairing(time_constant=values['tilt_time_constant'])
-        self.tilt_source = None           # what the latest tilt came from (TiltEstimate)
         self._result_keys = ()
-        self.last_result = None
-        self.last_twist = (0.0, 0.0)      # the limited twist of the latest step (m/s, rad/s)
-        self.last_command = np.zeros(4)
         self.commands_published = 0
         self.heading_offsets_published = 0
-        self.steps = 0
         self._status = (DiagnosticStatus.WARN, 'waiting for the first control step')
         self.last_step_duration = None    # wall s of the latest step() (publish included)
         self._step_duration_max = 0.0     # wall s, largest since the last /diagnostics
 
         self._command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, 10)
+        # The messages are kept: each step rewrites their data (they are serialised on publish).
+        self._command_msg = Float64MultiArray()
         self._heading_offset_pub = self.create_publisher(Float64, HEADING_OFFSET_TOPIC, 10)
         self._heading_offset_msg = Float64()
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self._odom = OdometryPublisher(self, values, self._controller.config.geometry)
+        self._odom = OdometryPublisher(self, values)
         self._twist_type = TwistStamped if values['use_stamped_vel'] else Twist
         # Depth 1 (keep the latest): only the newest sample of an input matters, and the
         # middleware keeps a buffer per queued sample the size of the largest message seen,
@@ -150,83 +133,53 @@ class DuAxelControllerNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(
             f"controlling at {values['control_rate']:g} Hz ({values['control_trigger']}), "
-            f'joints {list(self._layout.names)}')
+            f'joints {list(self.runtime.layout.names)}')
 
-    # --- inputs -----------------------------------------------------------------------------
-    def _now_ns(self):
-        return self.get_clock().now().nanoseconds
+    # --- the runtime's state, for in-process runners and tests -----------------------------
+    @property
+    def values(self):
+        """The active parameter values, ``{name: value}`` (a copy)."""
+        return self.runtime.values
 
-    def _subscribe(self, msg_type, topic, handler, qos):
-        """A raw subscription: a message above ``max_message_size`` bytes is dropped unread."""
-        limit = self._values['max_message_size']
+    @property
+    def controller(self):
+        """The wrapped :class:`~duaxel_control.controller.DuAxelController`."""
+        return self.runtime.controller
 
-        def on_bytes(data):
-            if len(data) > limit:
-                self._log_drop(self._supervisor.drop_sensor(
-                    topic, self._now_ns(), f'{len(data)} bytes, above max_message_size '
-                    f'{limit} bytes (last good reading kept)'))
-                return
-            handler(deserialize_message(data, msg_type))
-        return self.create_subscription(msg_type, topic, on_bytes, qos, raw=True)
+    @property
+    def supervisor(self):
+        """The :class:`~duaxel_control.supervisor.Supervisor` judging the inputs."""
+        return self.runtime.supervisor
 
-    def _log_drop(self, text):
-        self.get_logger().warning(text, throttle_duration_sec=1.0)
+    @property
+    def last_result(self):
+        """The library's ``StepResult`` of the latest step (None after a stop)."""
+        return self.runtime.last_result
 
-    def _on_twist(self, msg):
-        stamped = isinstance(msg, TwistStamped)
-        twist = msg.twist if stamped else msg
-        value, reason = finite_twist(twist.linear.x, twist.angular.z)
-        warning = self._supervisor.receive_twist(
-            self._now_ns(), value, reason, stamp_to_ns(msg.header.stamp) if stamped else None)
-        if warning:
-            self.get_logger().warning(warning, throttle_duration_sec=1.0)
+    @property
+    def last_command(self):
+        """The latest command published, rad/s, ``[RL, RR, FL, FR]``."""
+        return self.runtime.last_command
 
-    def _on_joint_states(self, msg):
-        now_ns = self._now_ns()
-        value, error = select_joints(
-            msg.name, msg.position, msg.velocity, self._layout.names,
-            velocities_needed=self._layout.wheel_joints,
-            limits=self._layout.limits(self._values))
-        if error and 'plausible range' in error:
-            error += (' (steer_joint_limit / roll_joint_limit: encoder fault, degrees '
-                      'published as radians, or a wrong joint?)')
-        self._log_unusable(self._supervisor.receive_sensor(
-            'joint_states', now_ns, stamp_to_ns(msg.header.stamp), value, error))
-        if self._values['control_trigger'] == 'joint_states':
-            self.step(now_ns)
+    @property
+    def last_twist(self):
+        """The limited twist of the latest step, ``(m/s, rad/s)``."""
+        return self.runtime.last_twist
 
-    def _on_imu(self, msg):
-        value, error = imu_tilt(msg)
-        self._gyro = imu_rates(msg) if value is not None else None
-        if value is not None:
-            value = self._body_tilt(msg, value)
-        self._log_unusable(self._supervisor.receive_sensor(
-            'imu', self._now_ns(), stamp_to_ns(msg.header.stamp), value, error))
+    @property
+    def tilt_source(self):
+        """What the latest body tilt came from (``TiltEstimate.source`` or 'imu')."""
+        return self.runtime.tilt_source
 
-    def _body_tilt(self, msg, orientation):
-        """The roll and pitch the controller and odometry use, from this (usable) imu.
+    @property
+    def odometry_state(self):
+        """The latest ``OdometryState`` published on ``odom`` (None until the first)."""
+        return self.runtime.odometry_state
 
-        ``tilt_source`` 'orientation': the IMU's own. 'fused': the gyro (less the odometry's
-        standstill bias) and the accelerometer (less the odometry's acceleration) through
-        :class:`~duaxel_control.tilt_estimator.ImuOdometryPairing`. The yaw stays the IMU's
-        (nothing uses it).
-        """
-        if self._values['tilt_source'] != 'fused':
-            self.tilt_source = 'imu'
-            return orientation
-        gyro, state = self._gyro, self._odom.state
-        if gyro is not None and state is not None:
-            bias = state.gyro_bias
-            gyro = (gyro[0] - bias[0], gyro[1] - bias[1], gyro[2] - bias[2])
-        estimate = self._tilt.update(stamp_to_ns(msg.header.stamp) or self._now_ns(),
-                                     (orientation.roll, orientation.pitch), gyro,
-                                     imu_specific_force(msg))
-        self.tilt_source = estimate.source
-        return Tilt(estimate.roll, estimate.pitch, orientation.yaw)
-
-    def _log_unusable(self, text):
-        if text:
-            self.get_logger().error(text, throttle_duration_sec=1.0)
+    @property
+    def steps(self):
+        """Control steps run so far."""
+        return self.runtime.steps
 
     def latest_input_stamps(self):
         """Header stamps (ns) of the latest ``joint_states``, ``imu`` and stamped ``cmd_vel``.
@@ -235,15 +188,63 @@ class DuAxelControllerNode(Node):
         seen the plant's data of time t" does not wait forever on a refused message. ``None``
         for an input not received yet (always for an unstamped ``cmd_vel``).
         """
-        inputs = self._supervisor
-        return {'joint_states': inputs.joints.stamp_ns, 'imu': inputs.imu.stamp_ns,
-                'cmd_vel': inputs.cmd.stamp_ns}
+        return self.runtime.input_stamps()
 
     def input_counts(self):
         """How many messages of each input arrived (usable, refused or dropped unread)."""
-        inputs = self._supervisor
-        return {'joint_states': inputs.joints.count, 'imu': inputs.imu.count,
-                'cmd_vel': inputs.cmd.count}
+        return self.runtime.input_counts()
+
+    # --- inputs -----------------------------------------------------------------------------
+    def _now_ns(self):
+        return self.get_clock().now().nanoseconds
+
+    def _subscribe(self, msg_type, topic, handler, qos):
+        """A raw subscription: a message above ``max_message_size`` bytes is dropped unread.
+
+        Nothing escapes the callback: a message that cannot even be deserialised is refused
+        like any other unusable message.
+        """
+        limit = self.runtime.values['max_message_size']
+
+        def on_bytes(data):
+            now_ns = self._now_ns()
+            if len(data) > limit:
+                self._log_drop(self.runtime.drop(
+                    topic, now_ns, f'{len(data)} bytes, above max_message_size {limit} bytes '
+                    '(last good reading kept)'))
+                return
+            try:
+                msg = deserialize_message(data, msg_type)
+            except Exception as error:  # noqa: BLE001 - no message may kill the controller
+                self._log_drop(self.runtime.drop(topic, now_ns, f'not a {msg_type.__name__} '
+                                                 f'({type(error).__name__})'))
+                return
+            handler(now_ns, msg)
+        return self.create_subscription(msg_type, topic, on_bytes, qos, raw=True)
+
+    def _log_drop(self, text):
+        self.get_logger().warning(text, throttle_duration_sec=1.0)
+
+    def _on_twist(self, now_ns, msg):
+        stamped = isinstance(msg, TwistStamped)
+        twist = msg.twist if stamped else msg
+        warning = self.runtime.receive_twist(
+            now_ns, twist.linear.x, twist.angular.z,
+            stamp_to_ns(msg.header.stamp) if stamped else None)
+        if warning:
+            self.get_logger().warning(warning, throttle_duration_sec=1.0)
+
+    def _on_joint_states(self, now_ns, msg):
+        self._log_unusable(self.runtime.receive_joint_state(now_ns, msg))
+        if self.runtime.values['control_trigger'] == 'joint_states':
+            self.step(now_ns)
+
+    def _on_imu(self, now_ns, msg):
+        self._log_unusable(self.runtime.receive_imu(now_ns, msg))
+
+    def _log_unusable(self, text):
+        if text:
+            self.get_logger().error(text, throttle_duration_sec=1.0)
 
     # --- wall-clock checks ------------------------------------------------------------------
     def check_clock_and_graph(self, wall_s=None):
@@ -271,8 +272,8 @@ class DuAxelControllerNode(Node):
                 break
         for warning in warnings:
             self.get_logger().warning(warning, throttle_duration_sec=10.0)
-        self._supervisor.graph_warning = '; '.join(warnings) or None
-        if warnings and (self._last_step_ns is None or still is not None):
+        self.runtime.supervisor.graph_warning = '; '.join(warnings) or None
+        if warnings and (self.runtime.last_step_ns is None or still is not None):
             self._status = (DiagnosticStatus.WARN, '; '.join(warnings))   # no step shows it
             self.publish_diagnostics()
         return warnings
@@ -289,49 +290,24 @@ class DuAxelControllerNode(Node):
         return coerced
 
     def _on_set_parameters(self, parameters):
+        current = self.runtime.values
         changes = {p.name: (list(p.value) if isinstance(p.value, (list, tuple, array))
                             else p.value)
                    for p in parameters if p.name in SPECS}
         if not changes:
             return SetParametersResult(successful=True)
-        reason = fixed_after_start(self._values, changes)
-        candidate, reason = (None, reason) if reason else validate_change(self._values, changes)
+        reason = fixed_after_start(current, changes)
+        candidate, reason = (None, reason) if reason else validate_change(current, changes)
         if reason:
             self.get_logger().warning(f'parameter change refused: {reason}')
             return SetParametersResult(successful=False, reason=reason)
-        changed = {name: value for name, value in changes.items()
-                   if value != self._values[name]}
+        changed = {name: value for name, value in changes.items() if value != current[name]}
         if not changed:                    # e.g. ros2 param load of a dump: nothing to do
             return SetParametersResult(successful=True)
-        config = controller_config(candidate)
-        self._controller.configure(**{f.name: getattr(config, f.name) for f in fields(config)})
-        for axis in AXES:
-            limiter = speed_limiter(candidate, axis)
-            limiter.v0, limiter.v1 = self._limiters[axis].v0, self._limiters[axis].v1
-            self._limiters[axis] = limiter
-        self._supervisor.configure(candidate)
-        self._odom.configure(candidate, config.geometry)
-        if (candidate['tilt_source'], candidate['tilt_time_constant']) != (
-                self._values['tilt_source'], self._values['tilt_time_constant']):
-            self._tilt = ImuOdometryPairing(time_constant=candidate['tilt_time_constant'])
-        self._values = candidate
+        self.runtime.configure(candidate)
+        self._odom.configure(candidate)
         self.get_logger().info(f'parameters changed: {changed}')
         return SetParametersResult(successful=True)
-
-    @property
-    def values(self):
-        """The active parameter values, ``{name: value}`` (a copy)."""
-        return dict(self._values)
-
-    @property
-    def controller(self):
-        """The wrapped :class:`~duaxel_control.controller.DuAxelController`."""
-        return self._controller
-
-    @property
-    def supervisor(self):
-        """The :class:`~duaxel_control.supervisor.Supervisor` judging the inputs."""
-        return self._supervisor
 
     # --- the control step -------------------------------------------------------------------
     def step(self, now=None):
@@ -344,159 +320,62 @@ class DuAxelControllerNode(Node):
         """
         start = time.perf_counter()
         try:
-            return self._control_step(now)
-        except Exception as error:  # noqa: BLE001 - a crash here would stop the rover's brain
-            self.get_logger().error(f'control step failed:\n{traceback.format_exc()}',
-                                    throttle_duration_sec=1.0)
-            reason = f'control step failed ({type(error).__name__}: {error})'
-            now_ns = self._last_step_ns if self._last_step_ns is not None else 0
-            self._supervisor.hold(now_ns, 'a failed control step')
-            self._stop(short(reason, 100) + ': wheels stopped (traceback in the log)')
-            return None
+            now_ns = self._now_ns() if now is None else _to_ns(now)
+            try:
+                output = self.runtime.step(now_ns)
+            except Exception as error:  # noqa: BLE001 - a crash here would stop the rover
+                output = self.runtime.fail(error)
+            self._publish(output)
+            return output.result
         finally:
             self.last_step_duration = time.perf_counter() - start
             self._step_duration_max = max(self._step_duration_max, self.last_step_duration)
 
-    def _advance_clock(self, now_ns):
-        """``dt`` since the previous step (s); a clock that jumped back resets the history."""
-        period = 1.0 / self._values['control_rate']
-        previous, self._last_step_ns = self._last_step_ns, now_ns
-        self.steps += 1
-        if previous is None:
-            return period
-        if now_ns >= previous:
-            return (now_ns - previous) / 1e9
-        # A simulation reset: the rover restarted from rest on a new timeline.
-        self._controller.reset()
-        for limiter in self._limiters.values():
-            limiter.reset()
-        self._supervisor.clock_jumped_back(now_ns)
-        self._odom.reset()
-        self._tilt.reset()
-        self.get_logger().warning(
-            f'clock jumped back by {(previous - now_ns) / 1e9:.3f} s (simulation reset?): '
-            'controller history reset, inputs received before the jump dropped')
-        return period
-
-    def _rover_state(self):
-        """The library's :class:`RoverState` from the latest joint_states and imu."""
-        joints, tilt = self._supervisor.joints.value, self._supervisor.imu.value
-        layout = self._layout
-        wheel_speeds = (layout.wheel_speeds(joints.velocities) if joints.velocities is not None
-                        else tuple(float(w) for w in self.last_command))
-        steer_rear, steer_front = layout.steer(joints.positions)
-        return RoverState(steer_rear=steer_rear, steer_front=steer_front,
-                          front_roll=layout.front_roll(joints.positions),
-                          body_roll=tilt.roll, body_pitch=tilt.pitch, wheel_speeds=wheel_speeds)
-
-    def _control_step(self, now):
-        now_ns = self._now_ns() if now is None else _to_ns(now)
-        dt = self._advance_clock(now_ns)
-        supervisor = self._supervisor
-        faults = supervisor.faults(now_ns)
-        if faults:
-            self._stop('wheels stopped: ' + '; '.join(faults))
-            return None
-
-        desired, fresh, cmd_age = supervisor.command(now_ns)
-        # After a gap (a fault stop, a paused sim) the limiters ramp from rest instead of
-        # jumping by the whole gap's worth of acceleration.
-        limiter_dt = min(dt, 2.0 / self._values['control_rate'])
-        linear, angular = limit_twist(self._limiters['linear.x'], self._limiters['angular.z'],
-                                      desired[0], desired[1], limiter_dt)
-        state = self._rover_state()
-        self._update_odometry(now_ns, dt, state)
-        try:
-            result = self._controller.step(linear, angular, state, dt)
-        except ValueError as error:
-            supervisor.hold(now_ns, 'a failed control step')
-            self._stop(f'control step failed ({error}): wheels stopped')
-            return None
-        speeds = np.asarray(result.wheel_speeds, dtype=float)
-        if speeds.shape != (4,) or not np.all(np.isfinite(speeds)):
-            supervisor.hold(now_ns, 'a non-finite control output')
-            self._stop(f'control law gave non-finite wheel speeds {speeds.tolist()}: wheels '
-                       'stopped — report this with the inputs in the diagnostics')
-            return None
-        measured = (state.wheel_speeds if supervisor.joints.value.velocities is not None
-                    else None)
-        tracking = supervisor.tracking.update(now_ns, tuple(self.last_command), measured)
-        self.last_result = result
-        self.last_twist = (linear, angular)
-        self._set_status(*supervisor.judge(now_ns, result, desired, fresh, cmd_age,
-                                           moving=self.last_twist != (0.0, 0.0),
-                                           tracking=tracking))
-        self._publish(speeds)
-        self._publish_heading_offset(result.heading_offset)
-        return result
-
-    def _update_odometry(self, now_ns, dt, state):
-        """Advance and publish ``odom`` from this step's (checked) joint and IMU readings."""
-        velocities = self._supervisor.joints.value.velocities
-        wheel_rates = None if velocities is None else self._layout.wheel_speeds(velocities)
-        try:
-            odometry = self._odom.update(Time(nanoseconds=now_ns).to_msg(), dt, state,
-                                         wheel_rates, self._gyro)
-            if odometry is not None and dt > 0.0:
-                self._tilt.odometry_step(now_ns, odometry.linear)
-        except ValueError as error:   # the estimate skips a step; the rover keeps driving
-            self.get_logger().warning(f'odometry step skipped: {error}',
-                                      throttle_duration_sec=1.0)
-
-    def _stop(self, reason):
-        """Zero command, limiters and library history reset, ERROR ``reason``."""
-        for limiter in self._limiters.values():
-            limiter.reset()
-        self._controller.reset()
-        self._supervisor.tracking.reset()
-        self.last_result = None
-        self.last_twist = (0.0, 0.0)
-        self._set_status(ERROR, reason)
-        self._publish(np.zeros(4))
-        self._publish_heading_offset(0.0)
+    def _publish(self, output):
+        """Put one step's outputs on the wire: command, odom, heading offset; then the status."""
+        msg = self._command_msg
+        msg.data = output.command      # finite by the runtime's contract
+        self._command_pub.publish(msg)
+        self.commands_published += 1
+        if output.odometry is not None:
+            self._odom.publish(Time(nanoseconds=self.runtime.last_step_ns).to_msg(),
+                               output.odometry)
+        self._heading_offset_msg.data = output.heading_offset
+        self._heading_offset_pub.publish(self._heading_offset_msg)
+        self.heading_offsets_published += 1
+        for level, text in output.log:
+            self._log(level, text, throttle=1.0)
+        self._set_status(output.level, output.message)
 
     def _set_status(self, level, message):
         """Set the status; log it when its level or wording changes (throttled)."""
         self._status = (_LEVELS[level], message)
         line = self._status_log.update(level, message, time.monotonic())
-        if line is None:
-            return
-        # one call site per severity (rclpy refuses a severity change at one call site)
-        if level == ERROR:
-            self.get_logger().error(line[1])
+        if line is not None:
+            self._log(level, line[1])
+
+    def _log(self, level, text, throttle=None):
+        # One call site per severity and throttle (rclpy refuses a severity change at one call
+        # site, and throttles per call site).
+        logger = self.get_logger()
+        if throttle is not None:
+            if level == ERROR:
+                logger.error(text, throttle_duration_sec=throttle)
+            else:
+                logger.warning(text, throttle_duration_sec=throttle)
+        elif level == ERROR:
+            logger.error(text)
         elif level == WARN:
-            self.get_logger().warning(line[1])
+            logger.warning(text)
         else:
-            self.get_logger().info(line[1])
-
-    _command_msg = None   # the command message, kept: _publish rewrites its data
-
-    def _publish(self, speeds):
-        speeds = [float(v) for v in speeds]
-        if not all(math.isfinite(v) for v in speeds):       # never reaches the wire
-            self.get_logger().error(f'refusing to publish non-finite command {speeds}')
-            speeds = [0.0, 0.0, 0.0, 0.0]
-        msg = self._command_msg
-        if msg is None:
-            msg = self._command_msg = Float64MultiArray()
-        msg.data = speeds
-        self._command_pub.publish(msg)
-        self.last_command = np.array(speeds)
-        self.commands_published += 1
-
-    def _publish_heading_offset(self, offset):
-        """Eq. 9's ``alpha - psi`` of this step on ``heading_offset`` (0 if not finite)."""
-        offset = float(offset)
-        msg = self._heading_offset_msg
-        msg.data = offset if math.isfinite(offset) else 0.0
-        self._heading_offset_pub.publish(msg)
-        self.heading_offsets_published += 1
+            logger.info(text)
 
     def publish_zero(self):
         """Publish one zero command (shutdown path; the limiters are reset too)."""
-        for limiter in self._limiters.values():
-            limiter.reset()
-        self._publish(np.zeros(4))
+        msg = self._command_msg
+        msg.data = self.runtime.zero()
+        self._command_pub.publish(msg)
+        self.commands_published += 1
 
     def wait_for_commands_acked(self, timeout_sec=1.0):
         """Block until subscribers acknowledged the published commands (reliable QoS)."""
@@ -519,25 +398,16 @@ class DuAxelControllerNode(Node):
         level, message = self._status
         message, reasons = summary(message)
         pairs = reason_values(reasons)
-        if self.last_result is not None:
-            results = result_values(self.last_result)
-            self._result_keys = tuple(results)
-        else:
-            results = {key: 'n/a' for key in self._result_keys}
-        pairs.update(results)
-        pairs.update({name: self._values[name] for name in (
-            'roll_compensation', 'steer_compensation', 'velocity_scaling')})
+        runtime_values = self.runtime.diagnostic_values(now_ns, self._result_keys)
+        if self.runtime.last_result is not None:
+            self._result_keys = tuple(result_values(self.runtime.last_result))
+        pairs.update(runtime_values)
         pairs.update({
-            'linear_limited': self.last_twist[0], 'angular_limited': self.last_twist[1],
-            'wheel_commands': [round(v, 6) for v in self.last_command.tolist()],
             'commands_published': self.commands_published,
-            'step_time_ns': 'n/a' if self._last_step_ns is None else self._last_step_ns,
             'step_duration': ('n/a' if self.last_step_duration is None
                               else self.last_step_duration),
             'step_duration_max': self._step_duration_max,
         })
-        pairs.update(self._odom.diagnostic_values())
-        pairs.update(self._supervisor.ages(now_ns))
         return DiagnosticStatus(
             level=level, name=STATUS_NAME, message=message, hardware_id='duaxel',
             values=[KeyValue(key=key, value=shown(value)) for key, value in pairs.items()])

@@ -4,20 +4,11 @@ As ros2_controllers' diff_drive_controller: a ``nav_msgs/Odometry`` in ``odom_fr
 child ``base_frame_id`` (REP-105) every control step, covariance diagonals from the parameters
 ``pose_covariance_diagonal`` / ``twist_covariance_diagonal``, and, with ``enable_odom_tf``, the
 same pose on ``/tf``. The estimate itself (3D contact kinematics, heading from the gyro and the
-wheels, never from the IMU's yaw) is the ROS-free library; this class only converts.
+wheels, never from the IMU's yaw) is the ROS-free library, run by the controller's runtime;
+this class only converts.
 """
 
-import math
-
 from nav_msgs.msg import Odometry
-
-from duaxel_control.odometry import Odometry3D, OdometryConfig
-
-
-def odometry_config(values):
-    """The :class:`OdometryConfig` of the controller's parameter ``values`` (0 = no tracking)."""
-    tracking = float(values['odom_gyro_bias_tracking_time'])
-    return OdometryConfig(gyro_bias_tracking_time=tracking if tracking > 0.0 else math.inf)
 
 
 def tf_message_type():
@@ -30,58 +21,26 @@ def tf_message_type():
 
 
 class OdometryPublisher:
-    """Feeds the estimator each control step and publishes ``odom`` (and ``/tf`` if asked)."""
+    """Publishes an ``OdometryState`` on ``odom`` (and ``/tf`` if asked); no estimation here."""
 
-    def __init__(self, node, values, geometry):
-        self._node = node
+    def __init__(self, node, values):
         self._values = values
-        self._odometry = Odometry3D(geometry, odometry_config(values))
         self._pub = node.create_publisher(Odometry, 'odom', 10)
         self._tf_pub = None
         if values['enable_odom_tf']:
             tf_type = tf_message_type()   # the parameter check refused true without it
             self._tf_pub = node.create_publisher(tf_type, '/tf', 10)
-        self.state = None
         # The message is kept: each step writes the stamp, pose and twist; the frame ids and
         # covariances only when their parameters change (it is serialised on publish).
         self._msg = Odometry()
         self._fixed = None                # the parameter values _msg carries
 
-    def configure(self, values, geometry):
-        """New parameter values; a geometry change rebuilds the estimator at the same pose."""
+    def configure(self, values):
+        """New parameter values (frame ids and covariance diagonals apply from the next one)."""
         self._values = values
-        if geometry != self._odometry.geometry:
-            self._odometry = Odometry3D(geometry, self._odometry.config,
-                                        pose=_pose(self._odometry.state))
 
-    def reset(self):
-        """Forget the joint history (a clock jump back); the pose is kept."""
-        self._odometry.reset(_pose(self._odometry.state))
-
-    def update(self, stamp, dt, rover_state, wheel_rates, gyro):
-        """Advance by ``dt`` s from the step's inputs and publish; returns the state.
-
-        ``wheel_rates`` are the measured wheel joint velocities (rad/s) and ``gyro`` the IMU's
-        body rates (rad/s); without either there is nothing to integrate and nothing is
-        published (``None``).
-        """
-        if wheel_rates is None or gyro is None:
-            return None
-        self.state = self._odometry.update(
-            dt, wheel_rates, rover_state.steer_rear, rover_state.steer_front,
-            rover_state.front_roll, rover_state.body_roll, rover_state.body_pitch, gyro)
-        self._publish(stamp, self.state)
-        return self.state
-
-    def diagnostic_values(self):
-        """The estimate's health for ``/diagnostics``: slip residual, distance, gyro bias."""
-        state = self.state
-        if state is None:
-            return {'odom_residual': 'n/a', 'odom_distance': 'n/a'}
-        return {'odom_residual': state.residual, 'odom_distance': state.distance,
-                'odom_gyro_bias_z': state.gyro_bias[2]}
-
-    def _publish(self, stamp, state):
+    def publish(self, stamp, state):
+        """Publish ``state`` (an ``OdometryState``) with the header stamp ``stamp``."""
         values = self._values
         msg = self._msg
         fixed = (values['odom_frame_id'], values['base_frame_id'],
@@ -116,11 +75,6 @@ class OdometryPublisher:
         transform.transform.translation.z = position.z
         transform.transform.rotation = odom.pose.pose.orientation
         self._tf_pub.publish(tf_message_type()(transforms=[transform]))
-
-
-def _pose(state):
-    """``(x, y, z, roll, pitch, yaw)`` of an :class:`~duaxel_control.odometry.OdometryState`."""
-    return (state.x, state.y, state.z, state.roll, state.pitch, state.yaw)
 
 
 def _diagonal(values):

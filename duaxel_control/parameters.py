@@ -3,10 +3,11 @@
 Each :class:`ParameterSpec` has a name (ros2_controllers' where one exists), a default whose Python
 type is the ROS type, a description that says what the value is, its unit and what goes wrong
 when it is wrong, and a check. The node declares them all from here
-(:func:`declare_parameters`, with ``ParameterDescriptor`` ranges and ``read_only`` flags),
+(:func:`duaxel_control.ros_parameters.declare_parameters`, with ``ParameterDescriptor`` ranges),
 validates every run-time change with :func:`validate_change` from its one
 ``add_on_set_parameters_callback``, and builds the library's
-:class:`~duaxel_control.controller.ControllerConfig` with :func:`controller_config`. The table in
+:class:`~duaxel_control.controller.ControllerConfig` with :func:`controller_config`. No ROS
+here: the rclpy side is :mod:`duaxel_control.ros_parameters`. The table in
 ``docs/controller.md`` is :func:`markdown_table` (a test keeps them equal).
 
 Checks are plain functions returning ``None`` (fine) or a reason that completes the sentence
@@ -224,25 +225,6 @@ class ParameterSpec:
             object.__setattr__(self, 'check', in_range(*self.range, low_open=self.low_open,
                                                        unit=unit))
 
-    def descriptor(self):
-        """The ``rcl_interfaces/ParameterDescriptor`` of this parameter.
-
-        ``read_only`` is enforced by the node's set callback, not by the descriptor: rclpy
-        refuses a read-only parameter even when it is set to its own value.
-        """
-        from rcl_interfaces.msg import (FloatingPointRange, IntegerRange,
-                                        ParameterDescriptor)
-        descriptor = ParameterDescriptor(name=self.name, description=self.description)
-        if self.range is not None and isinstance(self.default, float):
-            descriptor.floating_point_range = [
-                FloatingPointRange(from_value=float(self.range[0]),
-                                   to_value=float(self.range[1]), step=0.0)]
-        elif self.range is not None and isinstance(self.default, int):
-            descriptor.integer_range = [
-                IntegerRange(from_value=int(self.range[0]), to_value=int(self.range[1]),
-                             step=1)]
-        return descriptor
-
     @property
     def type_name(self):
         """ROS type of the parameter, as written in the docs table."""
@@ -439,6 +421,20 @@ PARAMETERS = (
                   'too low stops the rover on big obstacles; too high lets a bad reading '
                   'steer the roll compensation.', open_interval(0.0, math.pi, ' rad'),
                   range=(0.0, math.pi), unit='rad'),
+    ParameterSpec('wheel_velocity_limit', 30.0, '|velocity| of a wheel joint above which a '
+                  'joint_states reading is refused as implausible (stop + ERROR), rad/s, above '
+                  'max_wheel_speed: faster than the drives can turn. Too low stops the rover '
+                  'when a wheel spins free; too high lets a garbage reading into the odometry '
+                  'and Alg. 2.', range=(0.0, 1000.0), low_open=True, unit='rad/s'),
+    ParameterSpec('gyro_range', 34.9, "Full scale of the IMU's gyro, rad/s, per axis (2000 "
+                  'deg/s for a VN-100 class unit): an imu with a rate beyond it is refused '
+                  '(stop + ERROR), since the gyro cannot have measured it. Too low refuses '
+                  'real motion; too high lets garbage rates into the tilt and heading.',
+                  range=(0.0, 1000.0), low_open=True, unit='rad/s'),
+    ParameterSpec('accelerometer_range', 156.9, "Full scale of the IMU's accelerometer, "
+                  'm/s^2, per axis (16 g for a VN-100 class unit): an imu with an acceleration '
+                  'beyond it is refused (stop + ERROR).', range=(0.0, 10000.0), low_open=True,
+                  unit='m/s^2'),
     ParameterSpec('rear_steer_joint', 'rear_steer_joint', 'JointState name of the rear '
                   'steering joint (rad, CCW +). Wrong: no joint_states is usable (ERROR).',
                   joint_name, read_only=True),
@@ -542,6 +538,10 @@ front_roll_joint)
         reasons.append(f"max_steer_angle {values['max_steer_angle']:g} rad must be below "
                        f"steer_joint_limit {values['steer_joint_limit']:g} rad, or the rover "
                        'stops whenever it steers to its target limit')
+    if values['wheel_velocity_limit'] <= values['max_wheel_speed']:
+        reasons.append(f"wheel_velocity_limit {values['wheel_velocity_limit']:g} rad/s must be "
+                       f"above max_wheel_speed {values['max_wheel_speed']:g} rad/s, or the "
+                       'rover stops whenever a wheel reaches its command limit')
     if values['control_trigger'] == 'timer' and \
             values['sensor_timeout'] <= 1.0 / values['control_rate']:
         reasons.append(f"sensor_timeout {values['sensor_timeout']} s must exceed one control "
@@ -658,48 +658,6 @@ def coerce(name, value):
         except ValueError:
             return value
     return value
-
-
-def declare_parameters(node):
-    """Declare every parameter on ``node``; return the values, or raise :class:`ParameterError`.
-
-    Overrides (``--params-file``, ``parameter_overrides``) of the wrong type or outside a
-    descriptor range are reported with the parameter's name instead of rclpy's bare exception;
-    overrides naming no parameter of this schema (a typo such as ``wheel_base``) are logged as
-    a warning, since rclpy would silently ignore them.
-    """
-    from rclpy.exceptions import (InvalidParameterTypeException,
-                                  InvalidParameterValueException)
-    problems = []
-    values = {}
-    overrides = getattr(node, '_parameter_overrides', {})
-    for spec in PARAMETERS:
-        try:
-            values[spec.name] = node.declare_parameter(
-                spec.name, spec.default, spec.descriptor()).value
-        except InvalidParameterTypeException:
-            given = overrides[spec.name].value if spec.name in overrides else None
-            problems.append(f'{spec.name} must be a {spec.type_name} (e.g. {spec.default!r}), '
-                            f'got {given!r}')
-        except InvalidParameterValueException:
-            # rclpy's text repeats the range; the check's own reason says it once.
-            given = overrides[spec.name].value
-            problems.append(f'{spec.name} {spec.check(given) or "is outside its range"}')
-    # The others are still checked (with defaults in place of the refused ones): all problems
-    # are reported at once.
-    checked = {**default_values(), **values}
-    values = {name: list(v) if isinstance(v, (list, tuple, array)) else v
-              for name, v in checked.items()}
-    problems += [reason for reason in check_values(values) if reason not in problems]
-    unknown = sorted(set(overrides) - set(SPECS)
-                     - {'use_sim_time', 'start_type_description_service'})
-    if unknown:
-        node.get_logger().warning(
-            f'ignoring unknown parameters {unknown} (typo? known: see docs/controller.md)')
-    if problems:
-        raise ParameterError('invalid parameters of duaxel_controller:\n  - '
-                             + '\n  - '.join(problems))
-    return values
 
 
 def markdown_table():

@@ -37,6 +37,7 @@ from duaxel_control.interface import HEADING_OFFSET_TOPIC
 from duaxel_control.node_exit import wants_help
 from duaxel_control.node_runner import run_until_stopped
 from duaxel_control.parameters import at_least, fixed_after_start, ParameterSpec, positive
+from duaxel_control.ros_parameters import descriptor
 from duaxel_control.path_follower import FollowerConfig, PathFollower, stopped
 from duaxel_control.ros_conversions import quaternion_to_rpy, stamp_to_ns
 
@@ -175,7 +176,7 @@ class PathFollowerNode(Node):
         for spec in PARAMETERS:
             try:
                 values[spec.name] = self.declare_parameter(spec.name, spec.default,
-                                                           spec.descriptor()).value
+                                                           descriptor(spec)).value
             except InvalidParameterTypeException as error:
                 problems.append(f'{spec.name} must be a {spec.type_name} (e.g. '
                                 f'{spec.default!r}): {error}')

@@ -119,6 +119,52 @@ def imu_specific_force(imu):
     return None if force == (0.0, 0.0, 0.0) else force
 
 
+class ImuSample(NamedTuple):
+    """What the controller reads from one ``Imu``: orientation tilt, rates, specific force."""
+
+    orientation: Tilt                 #: ZYX Euler angles of the IMU's own orientation, rad
+    angular_velocity: tuple | None    #: body rates (x, y, z), rad/s; None if not reported
+    specific_force: tuple | None      #: accelerometer (x, y, z), m/s^2; None if not reported
+
+
+def imu_sample(imu, *, gyro_range=math.inf, accelerometer_range=math.inf):
+    """The :class:`ImuSample` of a ``sensor_msgs/Imu``, or ``None`` and the reason it is refused.
+
+    Besides :func:`imu_tilt`'s checks, a rate or acceleration component beyond the sensor's
+    full scale (``gyro_range`` rad/s, ``accelerometer_range`` m/s^2, per axis as datasheets
+    state them) is refused: the sensor cannot have measured it, so the whole message is
+    garbage.
+
+    >>> from types import SimpleNamespace as S
+    >>> msg = S(orientation=S(x=0.0, y=0.0, z=0.0, w=1.0), orientation_covariance=[1e-6] * 9,
+    ...         angular_velocity=S(x=1e300, y=0.0, z=0.0), angular_velocity_covariance=[0.0] * 9,
+    ...         linear_acceleration=S(x=0.0, y=0.0, z=9.8),
+    ...         linear_acceleration_covariance=[0.0] * 9)
+    >>> imu_sample(msg, gyro_range=35.0)[1]
+    'angular_velocity (1e+300, 0, 0) rad/s beyond gyro_range 35 rad/s: not a gyro reading'
+    >>> imu_sample(msg)[0].specific_force
+    (0.0, 0.0, 9.8)
+    """
+    tilt, reason = imu_tilt(imu)
+    if reason is not None:
+        return None, reason
+    rates = imu_rates(imu)
+    if rates is not None and max(abs(rates[0]), abs(rates[1]), abs(rates[2])) > gyro_range:
+        return None, (f'angular_velocity ({_shown(rates)}) rad/s beyond gyro_range '
+                      f'{gyro_range:g} rad/s: not a gyro reading')
+    force = imu_specific_force(imu)
+    if force is not None and max(abs(force[0]), abs(force[1]),
+                                 abs(force[2])) > accelerometer_range:
+        return None, (f'linear_acceleration ({_shown(force)}) m/s^2 beyond '
+                      f'accelerometer_range {accelerometer_range:g} m/s^2: not an '
+                      'accelerometer reading')
+    return ImuSample(tilt, rates, force), None
+
+
+def _shown(values):
+    return ', '.join(f'{v:.4g}' for v in values)
+
+
 def _reported_vector(vector, covariance):
     """``(x, y, z)`` of a message's vector, or ``None`` if not reported or not finite.
 
@@ -137,13 +183,17 @@ class JointSelection(NamedTuple):
     velocities: tuple     #: rad/s per wanted joint, or None when the message has none
 
 
-def select_joints(names, positions, velocities, wanted, *, velocities_needed=(), limits=None):
+def select_joints(names, positions, velocities, wanted, *, velocities_needed=(), limits=None,
+                  velocity_limits=None):
     """Positions (and velocities, if sent) of the ``wanted`` joints from JointState fields.
 
-    The message may hold other joints, in any order. Velocities are optional in a JointState
-    (an empty list); when sent they must match ``names`` in length, and those of the joints in
-    ``velocities_needed`` (a subset of ``wanted``) must be finite. ``limits`` maps a wanted
-    joint's name to the largest plausible |position| (rad); a reading beyond it is refused.
+    The message may hold other joints, in any order, but each wanted joint once: a joint
+    listed twice is refused (which copy is real cannot be known). Velocities are optional in a
+    JointState (an empty list); when sent they must match ``names`` in length, and those of the
+    joints in ``velocities_needed`` (a subset of ``wanted``) must be finite. ``limits`` and
+    ``velocity_limits`` map a wanted joint's name to ``(largest plausible |value|, the
+    parameter that sets it)`` (rad and rad/s); a reading beyond it is refused, naming that
+    parameter.
 
     Returns:
         ``(JointSelection, None)`` or ``(None, reason)``.
@@ -156,8 +206,15 @@ def select_joints(names, positions, velocities, wanted, *, velocities_needed=(),
     (None, 'joint_states has 2 names but 1 positions')
     >>> select_joints(['a'], [float('nan')], [], ['a'])
     (None, "joint 'a' position is nan")
-    >>> select_joints(['a'], [30.0], [], ['a'], limits={'a': 1.1})[1]
-    "joint 'a' position 30 rad outside the plausible range +-1.1 rad"
+    >>> select_joints(['a', 'a'], [0.1, 0.9], [], ['a'])[1]
+    "joint 'a' is listed 2 times in joint_states (positions 0.1, 0.9): which one is real?"
+    >>> select_joints(['a'], [30.0], [], ['a'], limits={'a': (1.1, 'steer_joint_limit')})[1]
+    "joint 'a' position 30 rad outside the plausible range +-1.1 rad (steer_joint_limit: \
+encoder fault, degrees published as radians, or a wrong joint?)"
+    >>> select_joints(['w'], [0.0], [1e160], ['w'],
+    ...               velocity_limits={'w': (30.0, 'wheel_velocity_limit')})[1]
+    "joint 'w' velocity 1e+160 rad/s beyond the plausible +-30 rad/s (wheel_velocity_limit: \
+faster than the drive can turn: encoder fault or garbage?)"
     """
     names = list(names)
     if len(positions) != len(names):
@@ -174,13 +231,19 @@ def select_joints(names, positions, velocities, wanted, *, velocities_needed=(),
         if k is None:
             have = ', '.join(repr(n) for n in names) or 'no joints'
             return None, f'joint {name!r} missing from joint_states (it has: {have})'
+        if len(index) < len(names) and names.count(name) > 1:
+            copies = ', '.join(f'{float(positions[j]):.4g}'
+                               for j, other in enumerate(names) if other == name)
+            return None, (f'joint {name!r} is listed {names.count(name)} times in '
+                          f'joint_states (positions {copies}): which one is real?')
         value = float(positions[k])
         if not math.isfinite(value):
             return None, f'joint {name!r} position is {value}'
         limit = limits.get(name) if limits else None
-        if limit is not None and abs(value) > limit:
+        if limit is not None and abs(value) > limit[0]:
             return None, (f'joint {name!r} position {value:.4g} rad outside the plausible '
-                          f'range +-{limit:g} rad')
+                          f'range +-{limit[0]:g} rad ({limit[1]}: encoder fault, degrees '
+                          'published as radians, or a wrong joint?)')
         picked.append(k)
     if not len(velocities):
         return JointSelection(tuple(float(positions[k]) for k in picked), None), None
@@ -188,6 +251,11 @@ def select_joints(names, positions, velocities, wanted, *, velocities_needed=(),
     for name, value in zip(wanted, selected_velocities):
         if name in velocities_needed and not math.isfinite(value):
             return None, f'joint {name!r} velocity is {value}'
+        limit = velocity_limits.get(name) if velocity_limits else None
+        if limit is not None and abs(value) > limit[0]:
+            return None, (f'joint {name!r} velocity {value:.4g} rad/s beyond the plausible '
+                          f'+-{limit[0]:g} rad/s ({limit[1]}: faster than the drive can turn: '
+                          'encoder fault or garbage?)')
     return JointSelection(tuple(float(positions[k]) for k in picked), selected_velocities), None
 
 

@@ -163,6 +163,17 @@ class SpeedLimiter:
         """Take ``value`` (unit/s) as the last two outputs: the next output ramps from it."""
         self.v0 = self.v1 = float(value)
 
+    def keep_history(self, previous):
+        """Take the last two outputs of ``previous`` (new limits, the same motion); ``self``.
+
+        >>> old = SpeedLimiter(1.0, 0.5)
+        >>> _ = old.limit(1.0, 1.0)
+        >>> SpeedLimiter(2.0, 0.5).keep_history(old).v0
+        0.5
+        """
+        self.v0, self.v1 = previous.v0, previous.v1
+        return self
+
     def limit(self, v, dt):
         """Limited velocity for the desired ``v`` (unit/s, signed) after ``dt`` seconds.
 

@@ -70,9 +70,15 @@ class JointLayout:
                    values['front_roll_joint'], values['wheel_joints'])
 
     def limits(self, values):
-        """``{joint: largest plausible |position|}`` for the steer and roll joints, rad."""
-        steer, roll = values['steer_joint_limit'], values['roll_joint_limit']
+        """``{joint: (largest plausible |position|, parameter)}`` of the steer and roll joints."""
+        steer = (values['steer_joint_limit'], 'steer_joint_limit')
+        roll = (values['roll_joint_limit'], 'roll_joint_limit')
         return {self.names[0]: steer, self.names[1]: steer, self.names[2]: roll}
+
+    def velocity_limits(self, values):
+        """``{wheel joint: (largest plausible |velocity|, parameter)}``, rad/s."""
+        limit = (values['wheel_velocity_limit'], 'wheel_velocity_limit')
+        return dict.fromkeys(self.wheel_joints, limit)
 
     def steer(self, positions):
         """``(rear, front)`` steer angles Psi, rad."""
@@ -153,11 +159,18 @@ class Supervisor:
         data.received_ns, data.stamp_ns, data.count = now_ns, stamp_ns, data.count + 1
         data.value, data.error = value, error
         if name == 'imu' and not error:
-            tilt = math.acos(max(-1.0, min(1.0, math.cos(value.roll) * math.cos(value.pitch))))
-            if tilt > self.values['max_tilt']:
+            if not (math.isfinite(value.roll) and math.isfinite(value.pitch)):
+                # An estimator gone wrong is not level ground: the tilt is unknown.
                 data.value, data.error = None, (
-                    f'tipping: tilt {tilt:.2f} rad (roll {value.roll:.2f}, pitch '
-                    f"{value.pitch:.2f}) beyond max_tilt {self.values['max_tilt']:g} rad")
+                    f'tilt unknown (roll {value.roll}, pitch {value.pitch}): the tilt '
+                    'estimate is not finite')
+            else:
+                tilt = math.acos(max(-1.0, min(1.0, math.cos(value.roll)
+                                               * math.cos(value.pitch))))
+                if tilt > self.values['max_tilt']:
+                    data.value, data.error = None, (
+                        f'tipping: tilt {tilt:.2f} rad (roll {value.roll:.2f}, pitch '
+                        f"{value.pitch:.2f}) beyond max_tilt {self.values['max_tilt']:g} rad")
         if data.error:
             self._hold(now_ns, f'{name} unusable')
             return f'{name} unusable: {data.error}'

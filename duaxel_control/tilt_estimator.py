@@ -126,6 +126,9 @@ class TiltEstimator:
         self.time_constant = float(time_constant)
         self.accel_gate = float(accel_gate)
         self.max_gap = float(max_gap)
+        #: Times the estimate left the plausible range (not finite, ``|roll| > pi`` or
+        #: ``|pitch| > pi/2``) and the filter restarted from the sample at hand.
+        self.restarts = 0
         self.reset()
 
     def reset(self):
@@ -154,8 +157,9 @@ class TiltEstimator:
         if specific_force is not None:
             gravity = (specific_force[0] - acceleration[0], specific_force[1] - acceleration[1],
                        specific_force[2] - acceleration[2])
-            norm = math.sqrt(gravity[0] ** 2 + gravity[1] ** 2 + gravity[2] ** 2)
-            if abs(norm - GRAVITY) > self.accel_gate:
+            norm = math.sqrt(gravity[0] * gravity[0] + gravity[1] * gravity[1]
+                             + gravity[2] * gravity[2])     # inf, not OverflowError, if huge
+            if not abs(norm - GRAVITY) <= self.accel_gate:
                 gravity = None
         if self.roll is None:
             if gravity is None:
@@ -170,6 +174,11 @@ class TiltEstimator:
         roll_rate, pitch_rate = euler_rates(self.roll, self.pitch, gyro)
         roll = self.roll + roll_rate * dt
         pitch = self.pitch + pitch_rate * dt
+        if not _plausible(roll, pitch):
+            # Rates no body can have (a sensor gone wrong): restart, never keep such a state.
+            self.restarts += 1
+            self.reset()
+            return self.update(dt, orientation_tilt, None, specific_force, acceleration)
         if gravity is None:
             self.roll, self.pitch = roll, pitch
             return TiltEstimate(roll, pitch, 'gyro')
@@ -179,6 +188,11 @@ class TiltEstimator:
         self.roll = roll + gain * wrap_angle(roll_a - roll)
         self.pitch = pitch + gain * (pitch_a - pitch)
         return TiltEstimate(self.roll, self.pitch, 'fused')
+
+
+def _plausible(roll, pitch):
+    """A tilt the filter may keep: finite, ``|roll| <= pi``, ``|pitch| <= pi/2``, rad."""
+    return abs(roll) <= math.pi and abs(pitch) <= math.pi / 2
 
 
 

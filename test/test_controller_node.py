@@ -395,9 +395,9 @@ def test_each_step_publishes_the_heading_it_steers_to_for_the_path_follower(rig_
 
 def test_the_odometry_gyro_bias_tracking_time_comes_from_its_parameter(rig_factory):
     default = rig_factory()
-    assert default.controller._odom._odometry.config.gyro_bias_tracking_time == 300.0
+    assert default.controller.runtime.odometry.config.gyro_bias_tracking_time == 300.0
     off = rig_factory(odom_gyro_bias_tracking_time=0.0)          # 0 disables step 2b
-    assert off.controller._odom._odometry.config.gyro_bias_tracking_time == math.inf
+    assert off.controller.runtime.odometry.config.gyro_bias_tracking_time == math.inf
     result = off.controller.set_parameters(
         [Parameter('odom_gyro_bias_tracking_time', value=100.0)])[0]
     assert not result.successful and 'fixed after start-up' in result.reason

@@ -11,10 +11,10 @@ from rclpy.parameter import Parameter
 from duaxel_control.controller import ControllerConfig
 from duaxel_control.geometry import Geometry
 from duaxel_control.parameters import (check_values, coerce, controller_config,
-                                       controller_parameters, declare_parameters,
-                                       default_values, DUAXEL_GEOMETRY, fixed_after_start,
-                                       markdown_table, ParameterError, PARAMETERS, SPECS,
-                                       validate_change)
+                                       controller_parameters, default_values, DUAXEL_GEOMETRY,
+                                       fixed_after_start, markdown_table, ParameterError,
+                                       PARAMETERS, SPECS, validate_change)
+from duaxel_control.ros_parameters import declare_parameters
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -583,7 +583,7 @@ def test_case6_interleaved_garbage_gives_a_stop_not_stop_and_go(rig_factory):
 
 @pytest.mark.parametrize('measured, words', [
     ((0.0, 0.0, 0.0, 0.0), 'wheel rear_left not following'),        # held at 0
-    ((100.0, 1.6, 1.6, 1.6), 'wheel rear_left not following'),      # spun to 100 rad/s
+    ((20.0, 1.6, 1.6, 1.6), 'wheel rear_left not following'),       # spun to 20 rad/s
     ((1.6, 1.6, 1.6, 0.0), 'wheel front_right not following'),      # one drive stalled
 ])
 def test_case8_wheels_that_do_not_follow_give_an_error_within_a_second(rig_factory,

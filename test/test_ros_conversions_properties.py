@@ -66,17 +66,20 @@ def test_any_imu_message_gives_a_tilt_or_a_reason(x, y, z, w, covariance):
 @given(st.lists(NAMES, max_size=12), st.lists(ANY_FLOAT, max_size=12),
        st.lists(ANY_FLOAT, max_size=12))
 @example(list(JOINTS), [0.0] * 7, [])
-@example(list(JOINTS) * 2, [0.0] * 14, [math.nan] * 14)          # duplicates: first wins
+@example(list(JOINTS) * 2, [0.0] * 14, [math.nan] * 14)          # duplicates: refused
 def test_any_joint_state_gives_finite_wanted_joints_or_a_reason(names, positions, velocities):
-    limits = {JOINTS[0]: 1.1, JOINTS[1]: 1.1, JOINTS[2]: 0.6}
+    limits = {JOINTS[0]: (1.1, 'steer'), JOINTS[1]: (1.1, 'steer'), JOINTS[2]: (0.6, 'roll')}
+    wheel_limits = dict.fromkeys(JOINTS[3:], (30.0, 'wheel'))
     selection = _assert_outcome(select_joints(names, positions, velocities, JOINTS,
-                                              velocities_needed=JOINTS[3:], limits=limits))
+                                              velocities_needed=JOINTS[3:], limits=limits,
+                                              velocity_limits=wheel_limits))
     if selection is not None:
         assert len(selection.positions) == len(JOINTS)
+        assert all(names.count(joint) == 1 for joint in JOINTS)
         assert all(math.isfinite(p) for p in selection.positions)
-        assert all(abs(selection.positions[k]) <= limits[JOINTS[k]] for k in range(3))
+        assert all(abs(selection.positions[k]) <= limits[JOINTS[k]][0] for k in range(3))
         if selection.velocities is not None:
-            assert all(math.isfinite(v) for v in selection.velocities[3:])
+            assert all(abs(v) <= 30.0 for v in selection.velocities[3:])
 
 
 @given(ANY_FLOAT, ANY_FLOAT)

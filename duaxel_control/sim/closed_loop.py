@@ -397,7 +397,7 @@ class ClosedLoop:
         self._spin_until(inputs_seen, 'the controller to receive cmd_vel, joint_states and imu')
         received = sim.commands_received + sim.commands_rejected
         steps = ctl.steps
-        odom_before = ctl._odom.state    # replaced when the step publishes odom
+        odom_before = ctl.odometry_state    # replaced when the step publishes odom
         offsets = ctl.heading_offsets_published
         offsets_seen = self.follower.heading_offsets_received if self.follower else 0
         sim.publish_clock()
@@ -409,7 +409,7 @@ class ClosedLoop:
                          'the wheel command of this control step')
         if ctl.steps != steps + 1:
             raise LoopStalled(f'expected one control step per period, got {ctl.steps - steps}')
-        published = ctl._odom.state is not odom_before
+        published = ctl.odometry_state is not odom_before
         follower = self.follower
         if published and (record or follower is not None):
             self._spin_until(lambda: ((not record or stamp in self.odom) and (

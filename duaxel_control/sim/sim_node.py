@@ -42,6 +42,7 @@ from std_msgs.msg import Float64MultiArray
 from duaxel_control.interface import COMMAND_TOPIC, NS_PER_S
 from duaxel_control.node_exit import stall_if_requested, TeardownWatchdog, wants_help
 from duaxel_control.parameters import ParameterSpec, at_least, non_negative, one_of, positive
+from duaxel_control.ros_parameters import descriptor
 from duaxel_control.resources import scenario_path, shipped_or_share_path
 from duaxel_control.sim.plant import DuAxelPlant, quaternion_matrix
 from duaxel_control.sim.scenario import (SENSOR_KEYS, SENSOR_PROFILES, ScenarioError, Sensors,
@@ -245,10 +246,10 @@ class DuAxelSimNode(Node):
                     'sensors: section); see docs/plant.md')
         self.add_on_set_parameters_callback(self._on_set_parameters)
         for spec in PARAMETERS:
-            descriptor = spec.descriptor()
+            described = descriptor(spec)
             # Float parameters accept integers (`-p physics_rate:=240`); the check judges.
-            descriptor.dynamic_typing = isinstance(spec.default, float)
-            self.declare_parameter(spec.name, spec.default, descriptor)
+            described.dynamic_typing = isinstance(spec.default, float)
+            self.declare_parameter(spec.name, spec.default, described)
         value = {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}
         if value['publish_rate'] > value['physics_rate']:
             raise InvalidParameterValueException(

@@ -1,0 +1,351 @@
+"""Everything ``duaxel_controller`` decides, without ROS: messages in, one control step out.
+
+:class:`ControllerRuntime` owns the library objects of one rover's control and wires them in
+the order of a control period:
+
+- the **inputs**: each ``joint_states``, ``imu`` and ``cmd_vel`` message is converted
+  (:mod:`~duaxel_control.ros_conversions`: plausibility, units) and handed to the
+  :class:`~duaxel_control.supervisor.Supervisor`, which judges freshness and faults; the IMU's
+  body rates and accelerometer also feed the tilt filter
+  (:class:`~duaxel_control.tilt_estimator.ImuOdometryPairing`);
+- one **control step** (:meth:`ControllerRuntime.step`): the supervisor's faults (stop at
+  once), the commanded twist through the speed limiters, the 3D odometry
+  (:class:`~duaxel_control.odometry.Odometry3D`), the library step
+  (:class:`~duaxel_control.controller.DuAxelController`), the status.
+
+Messages are duck-typed: anything with the attributes of ``sensor_msgs/JointState``,
+``sensor_msgs/Imu`` (and their ``header.stamp``) will do, so the node passes the messages it
+receives and a ROS-free loop passes the messages it builds. Times are integer nanoseconds on
+the node clock. Nothing here logs: every method returns the text the node should log.
+
+Nothing escapes an input: a conversion or filter that raises refuses that message with the
+reason (the stop holds ``fault_hold_time``), so a value no check foresaw cannot kill the node.
+"""
+
+from dataclasses import fields
+import math
+import traceback
+from typing import NamedTuple
+
+from duaxel_control.controller import DuAxelController, RoverState
+from duaxel_control.odometry import Odometry3D, OdometryConfig
+from duaxel_control.parameters import controller_config, speed_limiter
+from duaxel_control.ros_conversions import (finite_twist, imu_sample, select_joints,
+                                            stamp_to_ns, Tilt)
+from duaxel_control.speed_limiter import limit_twist
+from duaxel_control.supervisor import (ERROR, JointLayout, OK, result_values, short,
+                                       Supervisor, WARN)
+from duaxel_control.tilt_estimator import ImuOdometryPairing
+
+#: The twist limiters' axes, in ``(linear, angular)`` order.
+AXES = ('linear.x', 'angular.z')
+ZERO_COMMAND = (0.0, 0.0, 0.0, 0.0)
+
+
+def odometry_config(values):
+    """The :class:`OdometryConfig` of the controller's parameter ``values`` (0 = no tracking).
+
+    >>> odometry_config({'odom_gyro_bias_tracking_time': 0.0}).gyro_bias_tracking_time
+    inf
+    """
+    tracking = float(values['odom_gyro_bias_tracking_time'])
+    return OdometryConfig(gyro_bias_tracking_time=tracking if tracking > 0.0 else math.inf)
+
+
+class ControlOutput(NamedTuple):
+    """What one control step publishes, and why."""
+
+    command: tuple            #: 4 finite wheel speeds, rad/s, ``[RL, RR, FL, FR]``
+    heading_offset: float     #: Eq. 9's ``alpha - psi`` of this step, rad (0 on a stop)
+    odometry: object          #: the new ``OdometryState`` to publish, or None (not updated)
+    result: object            #: the library's ``StepResult``, None when the step stopped
+    level: int                #: OK, WARN or ERROR
+    message: str              #: the status text
+    log: tuple = ()           #: ``(level, text)`` lines to log besides the status
+
+
+class ControllerRuntime:
+    """The controller of one rover as plain objects; ``values`` are its parameters.
+
+    ``topics`` maps ``'joint_states'``/``'imu'`` to their resolved names, for the hints of the
+    fault messages. The attributes after a step: :attr:`last_result` (``None`` after a stop),
+    :attr:`last_command`, :attr:`last_twist` (the limited twist), :attr:`odometry_state`.
+    """
+
+    def __init__(self, values, topics=None):
+        self._values = dict(values)
+        self.controller = DuAxelController(controller_config(values))
+        self.limiters = {axis: speed_limiter(values, axis) for axis in AXES}
+        self.layout = JointLayout.from_values(values)
+        self.supervisor = Supervisor(values, topics=topics)
+        self.odometry = Odometry3D(self.controller.config.geometry, odometry_config(values))
+        self.tilt = ImuOdometryPairing(time_constant=values['tilt_time_constant'])
+        self._joint_limits = self.layout.limits(values)
+        self._velocity_limits = self.layout.velocity_limits(values)
+        self._gyro = None                 # body rates of the latest usable imu, rad/s
+        self.tilt_source = None           # what the latest tilt came from (TiltEstimate)
+        #: The latest odometry estimate published (None until the first).
+        self.odometry_state = None
+        self.last_result = None
+        self.last_command = ZERO_COMMAND
+        self.last_twist = (0.0, 0.0)
+        self.last_step_ns = None
+        self.steps = 0
+
+    @property
+    def values(self):
+        """The active parameter values, ``{name: value}`` (a copy)."""
+        return dict(self._values)
+
+    # --- parameters -------------------------------------------------------------------------
+    def configure(self, values):
+        """Take new (validated) parameter values; state is kept where it still applies."""
+        config = controller_config(values)
+        self.controller.configure(**{f.name: getattr(config, f.name) for f in fields(config)})
+        for axis in AXES:
+            self.limiters[axis] = speed_limiter(values, axis).keep_history(self.limiters[axis])
+        self.supervisor.configure(values)
+        if config.geometry != self.odometry.geometry:   # same pose, new model
+            self.odometry = Odometry3D(config.geometry, self.odometry.config,
+                                       pose=_pose(self.odometry.state))
+        if (values['tilt_source'], values['tilt_time_constant']) != (
+                self._values['tilt_source'], self._values['tilt_time_constant']):
+            self.tilt = ImuOdometryPairing(time_constant=values['tilt_time_constant'])
+        self._joint_limits = self.layout.limits(values)
+        self._velocity_limits = self.layout.velocity_limits(values)
+        self._values = dict(values)
+
+    # --- inputs -----------------------------------------------------------------------------
+    def receive_twist(self, now_ns, linear, angular, stamp_ns=None):
+        """A ``cmd_vel`` arrived (``stamp_ns``: a ``TwistStamped``'s stamp); a warning or None."""
+        try:
+            value, reason = finite_twist(linear, angular)
+        except (TypeError, ValueError, OverflowError) as failure:
+            value, reason = None, _unexpected('cmd_vel', failure)
+        return self.supervisor.receive_twist(now_ns, value, reason, stamp_ns)
+
+    def receive_joint_state(self, now_ns, msg):
+        """A ``JointState`` arrived. Returns the text to log as an ERROR, or None."""
+        try:
+            value, error = select_joints(
+                msg.name, msg.position, msg.velocity, self.layout.names,
+                velocities_needed=self.layout.wheel_joints, limits=self._joint_limits,
+                velocity_limits=self._velocity_limits)
+            stamp_ns = stamp_to_ns(msg.header.stamp)
+        except Exception as failure:  # noqa: BLE001 - no message may kill the controller
+            value, error, stamp_ns = None, _unexpected('joint_states', failure), None
+        return self.supervisor.receive_sensor('joint_states', now_ns, stamp_ns, value, error)
+
+    def receive_imu(self, now_ns, msg):
+        """An ``Imu`` arrived. Returns the text to log as an ERROR, or None."""
+        try:
+            stamp_ns = stamp_to_ns(msg.header.stamp)
+            sample, error = imu_sample(msg, gyro_range=self._values['gyro_range'],
+                                       accelerometer_range=self._values['accelerometer_range'])
+            self._gyro = value = None
+            if sample is not None:
+                self._gyro = sample.angular_velocity
+                value = self._body_tilt(stamp_ns or now_ns, sample)
+        except Exception as failure:  # noqa: BLE001 - no message may kill the controller
+            self._gyro, self.tilt_source = None, None
+            self.tilt.reset()
+            value, error, stamp_ns = None, _unexpected('imu', failure), None
+        return self.supervisor.receive_sensor('imu', now_ns, stamp_ns, value, error)
+
+    def _body_tilt(self, stamp_ns, sample):
+        """The roll and pitch the controller and odometry use, from one (usable) imu.
+
+        ``tilt_source`` 'orientation': the IMU's own. 'fused': the gyro (less the odometry's
+        standstill bias) and the accelerometer (less the odometry's acceleration) through
+        :class:`~duaxel_control.tilt_estimator.ImuOdometryPairing`. The yaw stays the IMU's
+        (nothing uses it).
+        """
+        orientation, gyro = sample.orientation, sample.angular_velocity
+        if self._values['tilt_source'] != 'fused':
+            self.tilt_source = 'imu'
+            return orientation
+        if gyro is not None and self.odometry_state is not None:
+            bias = self.odometry_state.gyro_bias
+            gyro = (gyro[0] - bias[0], gyro[1] - bias[1], gyro[2] - bias[2])
+        estimate = self.tilt.update(stamp_ns, (orientation.roll, orientation.pitch), gyro,
+                                    sample.specific_force)
+        self.tilt_source = estimate.source
+        return Tilt(estimate.roll, estimate.pitch, orientation.yaw)
+
+    def drop(self, name, now_ns, reason):
+        """A message of input ``name`` not even read (oversize); returns the warning."""
+        return self.supervisor.drop_sensor(name, now_ns, reason)
+
+    def input_stamps(self):
+        """Header stamps (ns) of the latest ``joint_states``, ``imu`` and stamped ``cmd_vel``."""
+        inputs = self.supervisor
+        return {'joint_states': inputs.joints.stamp_ns, 'imu': inputs.imu.stamp_ns,
+                'cmd_vel': inputs.cmd.stamp_ns}
+
+    def input_counts(self):
+        """How many messages of each input arrived (usable, refused or dropped unread)."""
+        inputs = self.supervisor
+        return {'joint_states': inputs.joints.count, 'imu': inputs.imu.count,
+                'cmd_vel': inputs.cmd.count}
+
+    # --- the control step -------------------------------------------------------------------
+    def step(self, now_ns):
+        """One control step at ``now_ns``; returns the :class:`ControlOutput` to publish.
+
+        Raises only on a programming error (the node turns that into :meth:`fail`).
+        """
+        log = []
+        dt = self._advance_clock(now_ns, log)
+        supervisor = self.supervisor
+        faults = supervisor.faults(now_ns)
+        if faults:
+            return self._stop('wheels stopped: ' + '; '.join(faults), log)
+
+        desired, fresh, cmd_age = supervisor.command(now_ns)
+        # After a gap (a fault stop, a paused sim) the limiters ramp from rest instead of
+        # jumping by the whole gap's worth of acceleration.
+        limiter_dt = min(dt, 2.0 / self._values['control_rate'])
+        linear, angular = limit_twist(self.limiters['linear.x'], self.limiters['angular.z'],
+                                      desired[0], desired[1], limiter_dt)
+        joints = supervisor.joints.value
+        state = self._rover_state(joints)
+        odometry = self._update_odometry(now_ns, dt, state, joints.velocities, log)
+        try:
+            result = self.controller.step(linear, angular, state, dt)
+        except ValueError as error:
+            supervisor.hold(now_ns, 'a failed control step')
+            return self._stop(f'control step failed ({error}): wheels stopped', log, odometry)
+        speeds = tuple(float(v) for v in result.wheel_speeds)
+        if len(speeds) != 4 or not math.isfinite(sum(speeds)):
+            supervisor.hold(now_ns, 'a non-finite control output')
+            return self._stop(f'control law gave non-finite wheel speeds {list(speeds)}: '
+                              'wheels stopped — report this with the inputs in the '
+                              'diagnostics', log, odometry)
+        measured = state.wheel_speeds if joints.velocities is not None else None
+        tracking = supervisor.tracking.update(now_ns, self.last_command, measured)
+        self.last_result = result
+        self.last_twist = (linear, angular)
+        level, message = supervisor.judge(now_ns, result, desired, fresh, cmd_age,
+                                          moving=self.last_twist != (0.0, 0.0),
+                                          tracking=tracking)
+        self.last_command = speeds
+        offset = float(result.heading_offset)
+        return ControlOutput(speeds, offset if math.isfinite(offset) else 0.0, odometry, result,
+                             level, message, tuple(log))
+
+    def fail(self, error):
+        """The stop after an unexpected exception in :meth:`step` (``error``, with traceback)."""
+        reason = f'control step failed ({type(error).__name__}: {error})'
+        now_ns = self.last_step_ns if self.last_step_ns is not None else 0
+        self.supervisor.hold(now_ns, 'a failed control step')
+        return self._stop(short(reason, 100) + ': wheels stopped (traceback in the log)',
+                          [(ERROR, f'control step failed:\n{traceback.format_exc()}')])
+
+    def _advance_clock(self, now_ns, log):
+        """``dt`` since the previous step (s); a clock that jumped back resets the history."""
+        period = 1.0 / self._values['control_rate']
+        previous, self.last_step_ns = self.last_step_ns, now_ns
+        self.steps += 1
+        if previous is None:
+            return period
+        if now_ns >= previous:
+            return (now_ns - previous) / 1e9
+        # A simulation reset: the rover restarted from rest on a new timeline.
+        self.controller.reset()
+        for limiter in self.limiters.values():
+            limiter.reset()
+        self.supervisor.clock_jumped_back(now_ns)
+        self.odometry.reset(_pose(self.odometry.state))   # the pose is kept
+        self.tilt.reset()
+        log.append((WARN, f'clock jumped back by {(previous - now_ns) / 1e9:.3f} s (simulation '
+                          'reset?): controller history reset, inputs received before the jump '
+                          'dropped'))
+        return period
+
+    def _rover_state(self, joints):
+        """The library's :class:`RoverState` from the latest joint_states and imu."""
+        tilt, layout = self.supervisor.imu.value, self.layout
+        wheel_speeds = (layout.wheel_speeds(joints.velocities) if joints.velocities is not None
+                        else self.last_command)
+        steer_rear, steer_front = layout.steer(joints.positions)
+        return RoverState(steer_rear=steer_rear, steer_front=steer_front,
+                          front_roll=layout.front_roll(joints.positions),
+                          body_roll=tilt.roll, body_pitch=tilt.pitch, wheel_speeds=wheel_speeds)
+
+    def _update_odometry(self, now_ns, dt, state, velocities, log):
+        """Advance the odometry from this step's (checked) readings; the new state or None.
+
+        Without wheel velocities or gyro rates there is nothing to integrate (None).
+        """
+        if velocities is None or self._gyro is None:
+            return None
+        try:
+            odometry = self.odometry.update(
+                dt, self.layout.wheel_speeds(velocities), state.steer_rear, state.steer_front,
+                state.front_roll, state.body_roll, state.body_pitch, self._gyro)
+        except ValueError as error:   # the estimate skips a step; the rover keeps driving
+            log.append((WARN, f'odometry step skipped: {error}'))
+            return None
+        self.odometry_state = odometry
+        if dt > 0.0:
+            self.tilt.odometry_step(now_ns, odometry.linear)
+        return odometry
+
+    def _stop(self, reason, log, odometry=None):
+        """Zero command, limiters and library history reset, ERROR ``reason``."""
+        for limiter in self.limiters.values():
+            limiter.reset()
+        self.controller.reset()
+        self.supervisor.tracking.reset()
+        self.last_result = None
+        self.last_twist = (0.0, 0.0)
+        self.last_command = ZERO_COMMAND
+        return ControlOutput(ZERO_COMMAND, 0.0, odometry, None, ERROR, reason, tuple(log))
+
+    def zero(self):
+        """Forget the limiters' speeds and command zero (the shutdown path)."""
+        for limiter in self.limiters.values():
+            limiter.reset()
+        self.last_command = ZERO_COMMAND
+        return ZERO_COMMAND
+
+    # --- diagnostics ------------------------------------------------------------------------
+    def diagnostic_values(self, now_ns, result_keys=()):
+        """``{key: value}`` of the latest step for ``/diagnostics`` (values not yet text).
+
+        The step result's fields follow the library's ``StepResult``; after a stop they read
+        ``n/a`` (``result_keys``: the keys of the last result shown, kept by the caller).
+        """
+        if self.last_result is not None:
+            pairs = result_values(self.last_result)
+        else:
+            pairs = {key: 'n/a' for key in result_keys}
+        pairs.update({name: self._values[name] for name in (
+            'roll_compensation', 'steer_compensation', 'velocity_scaling')})
+        pairs.update({
+            'linear_limited': self.last_twist[0], 'angular_limited': self.last_twist[1],
+            'wheel_commands': [round(v, 6) for v in self.last_command],
+            'step_time_ns': 'n/a' if self.last_step_ns is None else self.last_step_ns,
+        })
+        state = self.odometry_state
+        if state is None:
+            pairs.update({'odom_residual': 'n/a', 'odom_distance': 'n/a'})
+        else:
+            pairs.update({'odom_residual': state.residual, 'odom_distance': state.distance,
+                          'odom_gyro_bias_z': state.gyro_bias[2]})
+        pairs.update(self.supervisor.ages(now_ns))
+        return pairs
+
+
+def _pose(state):
+    """``(x, y, z, roll, pitch, yaw)`` of an :class:`~duaxel_control.odometry.OdometryState`."""
+    return (state.x, state.y, state.z, state.roll, state.pitch, state.yaw)
+
+
+def _unexpected(name, error):
+    """The refusal text of a message whose conversion raised ``error``."""
+    return f'{name} unreadable ({type(error).__name__}: {short(str(error), 80)})'
+
+
+__all__ = ['AXES', 'ControllerRuntime', 'ControlOutput', 'odometry_config', 'OK', 'WARN',
+           'ERROR']
