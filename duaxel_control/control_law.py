@@ -15,11 +15,31 @@ convention (CCW positive for both Axels) a faster right wheel yaws its Axel CCW,
 has the same sign on the rear and the front Axel.
 """
 
+from dataclasses import dataclass
 import math
 
 import numpy as np
 
 from duaxel_control.geometry import finite_float
+from duaxel_control.settings import check_fields, setting
+
+
+@dataclass(frozen=True)
+class SteerLaw:
+    """Eq. 2's two settings, declared once: the controller and the path follower share them."""
+
+    kp: float = setting(
+        1.0, 'Steering feedback gain Kp, (m/s)/rad. Too low: the Axels lag their steer '
+        'targets; too high: they oscillate. 0 = pure feedforward. Stable only below '
+        'wheel_separation * control_rate / 8 (kp_stability_limit).', unit='(m/s)/rad',
+        low=0.0, high=10.0)
+    max_steer_angle: float = setting(
+        0.785, '|Psi| limit of the steer targets, rad, in (0, pi/2). Above the joint range the '
+        'feedback pushes against the stop; a passive steer cannot reach 90 degrees (1/cos '
+        'blows up).', unit='rad', low=0.0, high=math.pi / 2, low_open=True, high_open=True)
+
+    def __post_init__(self):
+        check_fields(self)
 
 
 def nominal_steer(linear, angular, wheelbase, max_steer):

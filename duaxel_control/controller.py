@@ -21,9 +21,10 @@ from typing import NamedTuple
 import numpy as np
 
 from duaxel_control.control_law import (feasible_angular, feedforward_angular, nominal_steer,
-                                        saturate_wheel_speeds, wheel_commands)
+                                        saturate_wheel_speeds, SteerLaw, wheel_commands)
 from duaxel_control.geometry import finite_float, finite_floats, Geometry
 from duaxel_control.kinematics import tilt_rows, tilted_contact_heights
+from duaxel_control.settings import check_fields, setting, shared_setting
 from duaxel_control.steer_compensation import FLAT_TOLERANCE, newton_steer
 from duaxel_control.velocity_scaling import VelocityScaler
 
@@ -59,74 +60,69 @@ def kp_stability_limit(wheel_separation, control_rate):
     return wheel_separation * control_rate / 8.0
 
 
+_NEXT_STEP = ' Takes effect on the next step.'
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """Tuning of :class:`DuAxelController`; invalid values raise ``ValueError`` with the reason.
 
-    Bounds (each one a value outside would be a mistake, not a choice): ``kp`` in
-    ``[0, kp_stability_limit(d, control_rate)]``; ``max_wheel_speed`` in (0, 100] rad/s;
-    ``newton_tolerance`` in (0, 0.01] rad; ``newton_max_iterations`` in [1, 1000];
-    ``newton_max_step`` in (0, 1] rad; ``max_steer_angle`` and ``max_terrain_slope`` in
-    (0, pi/2) rad; ``slope_min_travel`` in [0, 1] m; ``slope_window`` in [0.01, 2] m;
-    ``control_rate`` in [1, 1000] Hz; geometry as :data:`~duaxel_control.geometry.GEOMETRY_BOUNDS`.
+    Each field's range, unit and meaning are its :func:`~duaxel_control.settings.setting`
+    (also the ``duaxel_controller`` parameter of the same name); ``kp`` must also stay below
+    :func:`kp_stability_limit` of ``wheel_separation`` and ``control_rate``.
     """
 
     geometry: Geometry
-    kp: float = 1.0                      #: steering feedback gain Kp, (m/s)/rad
-    max_steer_angle: float = 0.785       #: |Psi| limit of the targets, rad
-    max_wheel_speed: float = 10.0        #: |omega| limit of each wheel, rad/s
-    roll_compensation: bool = True
-    steer_compensation: bool = True
-    velocity_scaling: bool = True
-    newton_tolerance: float = 1e-10      #: rad
-    newton_max_iterations: int = 10
-    newton_max_step: float = 0.5         #: rad
-    max_terrain_slope: float = 0.6       #: rad, caps s_comp at 1/cos of it
-    slope_min_travel: float = 0.005      #: m of travel the Alg. 2 window spans before a slope
-    slope_window: float = 0.1            #: m of wheel travel over which Alg. 2 fits the slope
-    control_rate: float = 50.0           #: Hz, the rate the step runs at (bounds kp)
+    kp: float = shared_setting(SteerLaw, 'kp')
+    max_steer_angle: float = shared_setting(SteerLaw, 'max_steer_angle')
+    max_wheel_speed: float = setting(
+        10.0, '|omega| limit of each wheel, rad/s; all four wheels are scaled together above '
+        'it. Above the motor limit the drives saturate one by one and turn the rover.',
+        unit='rad/s', low=0.0, high=100.0, low_open=True)
+    roll_compensation: bool = setting(
+        True, 'Master switch of the 3D law (Eq. 3); false = the 2D law (Eq. 2), which drifts '
+        'off heading on one-sided obstacles.' + _NEXT_STEP)
+    steer_compensation: bool = setting(
+        True, 'Alg. 1 compensated steer Psi_comp (with roll_compensation).' + _NEXT_STEP)
+    velocity_scaling: bool = setting(
+        True, 'Alg. 2 slope scaling s_comp of the feedforward (with roll_compensation).'
+        + _NEXT_STEP)
+    newton_tolerance: float = setting(
+        1e-10, 'Alg. 1 convergence threshold on the heading error, rad. Too large leaves a '
+        'steer error; too small never converges (then the last good solution is used and a '
+        'WARN shown).', unit='rad', low=0.0, high=0.01, low_open=True)
+    newton_max_iterations: int = setting(
+        10, 'Alg. 1 iteration cap per step. Too low reports non-convergence on large rolls.',
+        low=1, high=1000)
+    newton_max_step: float = setting(
+        0.5, 'Largest Alg. 1 update of Psi_comp per iteration, rad. Too large can jump to a '
+        'wrong solution near singular geometry.', unit='rad', low=0.0, high=1.0, low_open=True)
+    max_terrain_slope: float = setting(
+        0.6, 'Largest slope Alg. 2 believes, rad, in (0, pi/2); s_comp is capped at 1/cos of '
+        'it. Too large lets encoder noise speed the wheels up.', unit='rad', low=0.0,
+        high=math.pi / 2, low_open=True, high_open=True)
+    slope_min_travel: float = setting(
+        0.005, 'Wheel travel the Alg. 2 fit must span before it gives a slope, m. Too small '
+        'turns noise into slopes; too large reacts late.', unit='m', low=0.0, high=1.0)
+    slope_window: float = setting(
+        0.1, 'Wheel travel over which Alg. 2 fits the slope of each wheel, m. Too short lets '
+        'sensor noise through; too long smears short obstacles (the slope shows after half '
+        'of it).', unit='m', low=0.01, high=2.0)
+    control_rate: float = setting(
+        50.0, 'Control steps per second (timer on the node clock, so use_sim_time works), '
+        'Hz; it also bounds kp. Fixed after start-up.', unit='Hz', low=1.0, high=1000.0,
+        read_only=True)
 
     def __post_init__(self):
         if not isinstance(self.geometry, Geometry):
             raise ValueError(f'geometry must be a Geometry, got {self.geometry!r}')
-        for name in ('kp', 'max_steer_angle', 'max_wheel_speed', 'newton_tolerance',
-                     'newton_max_iterations', 'newton_max_step', 'max_terrain_slope',
-                     'slope_min_travel', 'slope_window', 'control_rate'):
-            value = getattr(self, name)
-            if not (_is_real(value) and math.isfinite(value)):
-                raise ValueError(f'{name} must be a finite number, got {value!r}')
-        rate_ok = _is_real(self.control_rate) and 1.0 <= self.control_rate <= 1000.0
-        kp_limit = (kp_stability_limit(self.geometry.wheel_separation, self.control_rate)
-                    if rate_ok else math.inf)
-        checks = (
-            ('control_rate', rate_ok, 'must be in [1, 1000] Hz'),
-            ('kp', 0 <= self.kp <= kp_limit,
-             f'must be in [0, {kp_limit:.4g}] (m/s)/rad: above wheel_separation * '
-             'control_rate / 8 the steer loop oscillates, and above 4x that it is unstable'),
-            ('max_steer_angle', 0 < self.max_steer_angle < math.pi / 2,
-             'must be in (0, pi/2) rad: a passive steer cannot reach 90 degrees'),
-            ('max_wheel_speed', 0 < self.max_wheel_speed <= 100.0, 'must be in (0, 100] rad/s'),
-            ('newton_tolerance', 0 < self.newton_tolerance <= 0.01, 'must be in (0, 0.01] rad'),
-            ('newton_max_iterations', isinstance(self.newton_max_iterations, (int, np.integer))
-             and 1 <= self.newton_max_iterations <= 1000, 'must be an int in [1, 1000]'),
-            ('newton_max_step', 0 < self.newton_max_step <= 1.0, 'must be in (0, 1] rad'),
-            ('max_terrain_slope', 0 < self.max_terrain_slope < math.pi / 2,
-             'must be in (0, pi/2) rad'),
-            ('slope_min_travel', 0 <= self.slope_min_travel <= 1.0, 'must be in [0, 1] m'),
-            ('slope_window', 0.01 <= self.slope_window <= 2.0, 'must be in [0.01, 2] m'),
-        )
-        for name, ok, reason in checks:
-            value = getattr(self, name)
-            if not (_is_real(value) and math.isfinite(value) and ok):
-                raise ValueError(f'{name} {reason}, got {value!r}')
-        for name in ('roll_compensation', 'steer_compensation', 'velocity_scaling'):
-            if not isinstance(getattr(self, name), (bool, np.bool_)):
-                raise ValueError(f'{name} must be a bool, got {getattr(self, name)!r}')
-
-
-def _is_real(value):
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, (bool, np.bool_))
+        check_fields(self)
+        limit = kp_stability_limit(self.geometry.wheel_separation, self.control_rate)
+        if self.kp > limit:
+            raise ValueError(
+                f'kp {self.kp:g} (m/s)/rad must be at most wheel_separation * control_rate / 8 '
+                f'= {limit:.4g} (m/s)/rad, or the steering feedback overshoots and, with one '
+                'period of delay, oscillates (above 4x that it is unstable)')
 
 
 @dataclass(frozen=True)

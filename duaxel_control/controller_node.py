@@ -23,18 +23,15 @@ publisher of the other type.
 Safety behaviour, diagnostics and the parameters are documented in ``docs/controller.md``.
 """
 
-from array import array
 import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, TwistStamped
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.time import Time
@@ -42,14 +39,13 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
 from duaxel_control.controller_runtime import ControllerRuntime
-from duaxel_control.interface import COMMAND_TOPIC, HEADING_OFFSET_TOPIC
-from duaxel_control.node_exit import wants_help
+from duaxel_control.interface import COMMAND_TOPIC, CONTROLLER_TOPICS, HEADING_OFFSET_TOPIC
+from duaxel_control.node_exit import node_usage, wants_help
 from duaxel_control.node_runner import run_until_stopped
 from duaxel_control.odometry_publisher import OdometryPublisher
-from duaxel_control.parameters import (coerce, fixed_after_start, ParameterError, SPECS,
-                                       validate_change)
+from duaxel_control.parameters import CONTROLLER, ParameterError
 from duaxel_control.resources import shipped_or_share_path
-from duaxel_control.ros_parameters import declare_parameters
+from duaxel_control.ros_parameters import declare_and_watch
 from duaxel_control.ros_conversions import stamp_to_ns
 from duaxel_control.supervisor import (ClockWatch, ERROR, OK, reason_values, result_values,
                                        shown, StatusLog, summary, WARN)
@@ -91,11 +87,12 @@ class DuAxelControllerNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         try:
-            values = declare_parameters(self)
+            self._values = declare_and_watch(self, CONTROLLER, self._on_parameters_changed)
         except ParameterError:
             self.destroy_node()
             raise
-        self.runtime = ControllerRuntime(values, topics={
+        settings = CONTROLLER.build(self._values)
+        self.runtime = ControllerRuntime(settings, topics={
             name: self.resolve_topic_name(name) for name in ('joint_states', 'imu')})
         self._status_log = StatusLog()
         self._clock_watch = ClockWatch(CLOCK_WARN_AFTER)
@@ -112,34 +109,33 @@ class DuAxelControllerNode(Node):
         self._heading_offset_pub = self.create_publisher(Float64, HEADING_OFFSET_TOPIC, 10)
         self._heading_offset_msg = Float64()
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self._odom = OdometryPublisher(self, values)
-        self._twist_type = TwistStamped if values['use_stamped_vel'] else Twist
+        node = settings.node
+        self._odom = OdometryPublisher(self, node)
+        self._twist_type = TwistStamped if node.use_stamped_vel else Twist
         # Depth 1 (keep the latest): only the newest sample of an input matters, and the
         # middleware keeps a buffer per queued sample the size of the largest message seen,
         # so a deeper queue lets a burst of huge messages hold depth x their size.
         self._subscribe(self._twist_type, 'cmd_vel', self._on_twist, 1)
         sensors = QoSProfile(depth=1, reliability=(
-            ReliabilityPolicy.BEST_EFFORT if values['sensor_qos'] == 'best_effort'
+            ReliabilityPolicy.BEST_EFFORT if node.sensor_qos == 'best_effort'
             else ReliabilityPolicy.RELIABLE))
         self._subscribe(JointState, 'joint_states', self._on_joint_states, sensors)
         self._subscribe(Imu, 'imu', self._on_imu, sensors)
-        if values['control_trigger'] == 'timer':
-            self._control_timer = self.create_timer(1.0 / values['control_rate'], self.step)
-        self._diagnostics_timer = self.create_timer(1.0 / values['diagnostics_rate'],
+        rate = settings.control.control_rate
+        if node.control_trigger == 'timer':
+            self._control_timer = self.create_timer(1.0 / rate, self.step)
+        self._diagnostics_timer = self.create_timer(1.0 / node.diagnostics_rate,
                                                     self.publish_diagnostics)
         self._wall_timer = self.create_timer(WALL_CHECK_PERIOD, self.check_clock_and_graph,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.add_pre_set_parameters_callback(self._coerce_parameters)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.get_logger().info(
-            f"controlling at {values['control_rate']:g} Hz ({values['control_trigger']}), "
-            f'joints {list(self.runtime.layout.names)}')
+        self.get_logger().info(f'controlling at {rate:g} Hz ({node.control_trigger}), '
+                               f'joints {list(self.runtime.layout.names)}')
 
     # --- the runtime's state, for in-process runners and tests -----------------------------
     @property
     def values(self):
         """The active parameter values, ``{name: value}`` (a copy)."""
-        return self.runtime.values
+        return dict(self._values)
 
     @property
     def controller(self):
@@ -204,7 +200,7 @@ class DuAxelControllerNode(Node):
         Nothing escapes the callback: a message that cannot even be deserialised is refused
         like any other unusable message.
         """
-        limit = self.runtime.values['max_message_size']
+        limit = self.runtime.settings.node.max_message_size
 
         def on_bytes(data):
             now_ns = self._now_ns()
@@ -236,7 +232,7 @@ class DuAxelControllerNode(Node):
 
     def _on_joint_states(self, now_ns, msg):
         self._log_unusable(self.runtime.receive_joint_state(now_ns, msg))
-        if self.runtime.values['control_trigger'] == 'joint_states':
+        if self.runtime.settings.node.control_trigger == 'joint_states':
             self.step(now_ns)
 
     def _on_imu(self, now_ns, msg):
@@ -279,35 +275,12 @@ class DuAxelControllerNode(Node):
         return warnings
 
     # --- parameters -------------------------------------------------------------------------
-    @staticmethod
-    def _coerce_parameters(parameters):
-        """``ros2 param set ... kp 1`` sends an INTEGER: make it the DOUBLE the schema wants."""
-        coerced = []
-        for parameter in parameters:
-            value = coerce(parameter.name, parameter.value)
-            coerced.append(parameter if value is parameter.value
-                           else Parameter(parameter.name, value=value))
-        return coerced
-
-    def _on_set_parameters(self, parameters):
-        current = self.runtime.values
-        changes = {p.name: (list(p.value) if isinstance(p.value, (list, tuple, array))
-                            else p.value)
-                   for p in parameters if p.name in SPECS}
-        if not changes:
-            return SetParametersResult(successful=True)
-        reason = fixed_after_start(current, changes)
-        candidate, reason = (None, reason) if reason else validate_change(current, changes)
-        if reason:
-            self.get_logger().warning(f'parameter change refused: {reason}')
-            return SetParametersResult(successful=False, reason=reason)
-        changed = {name: value for name, value in changes.items() if value != current[name]}
-        if not changed:                    # e.g. ros2 param load of a dump: nothing to do
-            return SetParametersResult(successful=True)
-        self.runtime.configure(candidate)
-        self._odom.configure(candidate)
-        self.get_logger().info(f'parameters changed: {changed}')
-        return SetParametersResult(successful=True)
+    def _on_parameters_changed(self, values, changed):
+        """A validated run-time change: the runtime and the odom output take the new settings."""
+        settings = CONTROLLER.build(values)
+        self.runtime.configure(settings)
+        self._odom.configure(settings.node)
+        self._values = values
 
     # --- the control step -------------------------------------------------------------------
     def step(self, now=None):
@@ -421,41 +394,25 @@ class DuAxelControllerNode(Node):
         self._step_duration_max = 0.0
 
 
-USAGE = """\
-usage: ros2 run duaxel_control duaxel_controller [-h] [--ros-args ...]
+SUMMARY = ('The DuAxel roll-compensated passive-steering controller: turns a body twist on '
+           'cmd_vel into four wheel speeds, steering the two passive Axels through the wheels '
+           "and compensating the front Axel's roll (steer targets and wheel speed scaling), and "
+           "estimates the rover's 3D pose on odom. SIGINT/SIGTERM publish one zero wheel command "
+           'first.')
 
-The DuAxel roll-compensated passive-steering controller (a ROS 2 node named duaxel_controller).
-Turns a body twist on cmd_vel into four wheel speeds, steering the two passive Axels through
-the wheels and compensating the front Axel's roll (steer targets and wheel speed scaling).
 
-Topics (relative: a namespace or remapping moves them):
-  in   cmd_vel        geometry_msgs/Twist (TwistStamped with use_stamped_vel:=true)
-  in   joint_states   sensor_msgs/JointState (steer, front roll and wheel joints)
-  in   imu            sensor_msgs/Imu (body roll and pitch)
-  out  wheel_velocity_controller/commands  std_msgs/Float64MultiArray, rad/s,
-                      [rear_left, rear_right, front_left, front_right], every control step
-  out  /diagnostics   diagnostic_msgs/DiagnosticArray
-
-Key parameters (defaults in the shipped YAML; ranges and more in docs/controller.md):
-  wheelbase, wheel_separation, wheel_radius, axle_drop   geometry [m], must match the URDF
-  kp                       steering feedback gain [(m/s)/rad]
-  roll_compensation        false = the plain 2D law (changeable at run time)
-  control_rate             Hz (read-only); cmd_vel_timeout, sensor_timeout [s]
-  linear.x.max_velocity, angular.z.max_velocity ... the command limits
-  use_sim_time             run on /clock (a simulator)
-
-Set parameters after --ros-args:
-  duaxel_controller --ros-args -p kp:=0.2 -p use_sim_time:=true
-  duaxel_controller --ros-args --params-file {config}
-
-SIGINT/SIGTERM: one zero wheel command, then exit 0 (within 2 s, even if teardown stalls).
-"""
+def usage():
+    """The ``--help`` text: what the node does, its topics and every parameter."""
+    config = shipped_or_share_path('config', 'duaxel_controller.yaml')
+    return node_usage(NODE_NAME, SUMMARY, CONTROLLER_TOPICS, CONTROLLER, examples=(
+        f'{NODE_NAME} --ros-args -p kp:=0.2 -p use_sim_time:=true',
+        f'{NODE_NAME} --ros-args --params-file {config}'))
 
 
 def main(args=None):
     """Entry point of ``ros2 run duaxel_control duaxel_controller``; returns the exit code.
 
-    ``-h``/``--help`` prints :data:`USAGE` and returns 0 without starting ROS. SIGINT and
+    ``-h``/``--help`` prints :func:`usage` and returns 0 without starting ROS. SIGINT and
     SIGTERM end the spin; one zero command is published (and acknowledged, up to 1.1 s) before
     the node is destroyed, and the exit code is 0. Everything after the stop request runs
     under a :class:`~duaxel_control.node_exit.TeardownWatchdog`, so the process is gone within
@@ -464,8 +421,7 @@ def main(args=None):
     """
     argv = sys.argv if args is None else args
     if wants_help(argv):
-        config = shipped_or_share_path('config', 'duaxel_controller.yaml')
-        print(USAGE.format(config=config), end='')
+        print(usage(), end='')
         return 0
 
     def start():

@@ -28,28 +28,16 @@ import traceback
 from typing import NamedTuple
 
 from duaxel_control.controller import DuAxelController, RoverState
-from duaxel_control.odometry import Odometry3D, OdometryConfig
-from duaxel_control.parameters import controller_config, speed_limiter
+from duaxel_control.odometry import Odometry3D
 from duaxel_control.ros_conversions import (finite_twist, imu_sample, select_joints,
                                             stamp_to_ns, Tilt)
 from duaxel_control.speed_limiter import limit_twist
-from duaxel_control.supervisor import (ERROR, JointLayout, OK, result_values, short,
-                                       Supervisor, WARN)
+from duaxel_control.supervisor import ERROR, OK, result_values, short, Supervisor, WARN
 from duaxel_control.tilt_estimator import ImuOdometryPairing
 
 #: The twist limiters' axes, in ``(linear, angular)`` order.
 AXES = ('linear.x', 'angular.z')
 ZERO_COMMAND = (0.0, 0.0, 0.0, 0.0)
-
-
-def odometry_config(values):
-    """The :class:`OdometryConfig` of the controller's parameter ``values`` (0 = no tracking).
-
-    >>> odometry_config({'odom_gyro_bias_tracking_time': 0.0}).gyro_bias_tracking_time
-    inf
-    """
-    tracking = float(values['odom_gyro_bias_tracking_time'])
-    return OdometryConfig(gyro_bias_tracking_time=tracking if tracking > 0.0 else math.inf)
 
 
 class ControlOutput(NamedTuple):
@@ -65,23 +53,26 @@ class ControlOutput(NamedTuple):
 
 
 class ControllerRuntime:
-    """The controller of one rover as plain objects; ``values`` are its parameters.
+    """The controller of one rover as plain objects, built from its settings.
+
+    ``settings`` is a :class:`~duaxel_control.parameters.ControllerSettings` (the typed form of
+    the node's parameters).
 
     ``topics`` maps ``'joint_states'``/``'imu'`` to their resolved names, for the hints of the
     fault messages. The attributes after a step: :attr:`last_result` (``None`` after a stop),
     :attr:`last_command`, :attr:`last_twist` (the limited twist), :attr:`odometry_state`.
     """
 
-    def __init__(self, values, topics=None):
-        self._values = dict(values)
-        self.controller = DuAxelController(controller_config(values))
-        self.limiters = {axis: speed_limiter(values, axis) for axis in AXES}
-        self.layout = JointLayout.from_values(values)
-        self.supervisor = Supervisor(values, topics=topics)
-        self.odometry = Odometry3D(self.controller.config.geometry, odometry_config(values))
-        self.tilt = ImuOdometryPairing(time_constant=values['tilt_time_constant'])
-        self._joint_limits = self.layout.limits(values)
-        self._velocity_limits = self.layout.velocity_limits(values)
+    def __init__(self, settings, topics=None):
+        self.settings = settings
+        self.controller = DuAxelController(settings.control)
+        self.limiters = {axis: settings.limits.limiter(axis) for axis in AXES}
+        self.layout = settings.joints
+        self.supervisor = Supervisor(settings.supervision, settings.control, settings.limits,
+                                     topics=topics)
+        self.odometry = Odometry3D(settings.geometry, settings.odometry_config)
+        self.tilt = ImuOdometryPairing(time_constant=settings.tilt.tilt_time_constant)
+        self._limits_of(settings)
         self._gyro = None                 # body rates of the latest usable imu, rad/s
         self.tilt_source = None           # what the latest tilt came from (TiltEstimate)
         #: The latest odometry estimate published (None until the first).
@@ -92,28 +83,31 @@ class ControllerRuntime:
         self.last_step_ns = None
         self.steps = 0
 
-    @property
-    def values(self):
-        """The active parameter values, ``{name: value}`` (a copy)."""
-        return dict(self._values)
+    def _limits_of(self, settings):
+        supervision = settings.supervision
+        self._joint_limits = supervision.joint_limits(self.layout)
+        self._velocity_limits = supervision.velocity_limits(self.layout)
+        self._period = 1.0 / settings.control.control_rate
 
     # --- parameters -------------------------------------------------------------------------
-    def configure(self, values):
-        """Take new (validated) parameter values; state is kept where it still applies."""
-        config = controller_config(values)
-        self.controller.configure(**{f.name: getattr(config, f.name) for f in fields(config)})
+    def configure(self, settings):
+        """Take new settings (:class:`~duaxel_control.parameters.ControllerSettings`).
+
+        What was learnt is kept where it still applies: the limiters' motion, the inputs'
+        history, the odometry's pose and gyro bias; the tilt filter restarts if its settings
+        changed. The joint names and the control rate are fixed after start-up.
+        """
+        old, self.settings = self.settings, settings
+        self.controller.configure(**{f.name: getattr(settings.control, f.name)
+                                     for f in fields(settings.control)})
         for axis in AXES:
-            self.limiters[axis] = speed_limiter(values, axis).keep_history(self.limiters[axis])
-        self.supervisor.configure(values)
-        if config.geometry != self.odometry.geometry:   # same pose, new model
-            self.odometry = Odometry3D(config.geometry, self.odometry.config,
-                                       pose=_pose(self.odometry.state))
-        if (values['tilt_source'], values['tilt_time_constant']) != (
-                self._values['tilt_source'], self._values['tilt_time_constant']):
-            self.tilt = ImuOdometryPairing(time_constant=values['tilt_time_constant'])
-        self._joint_limits = self.layout.limits(values)
-        self._velocity_limits = self.layout.velocity_limits(values)
-        self._values = dict(values)
+            self.limiters[axis] = settings.limits.limiter(axis).keep_history(self.limiters[axis])
+        self.supervisor.configure(settings.supervision, settings.control, settings.limits)
+        if (settings.geometry, settings.odometry_config) != (old.geometry, old.odometry_config):
+            self.odometry = self.odometry.with_model(settings.geometry, settings.odometry_config)
+        if settings.tilt != old.tilt:
+            self.tilt = ImuOdometryPairing(time_constant=settings.tilt.tilt_time_constant)
+        self._limits_of(settings)
 
     # --- inputs -----------------------------------------------------------------------------
     def receive_twist(self, now_ns, linear, angular, stamp_ns=None):
@@ -140,8 +134,9 @@ class ControllerRuntime:
         """An ``Imu`` arrived. Returns the text to log as an ERROR, or None."""
         try:
             stamp_ns = stamp_to_ns(msg.header.stamp)
-            sample, error = imu_sample(msg, gyro_range=self._values['gyro_range'],
-                                       accelerometer_range=self._values['accelerometer_range'])
+            supervision = self.settings.supervision
+            sample, error = imu_sample(msg, gyro_range=supervision.gyro_range,
+                                       accelerometer_range=supervision.accelerometer_range)
             self._gyro = value = None
             if sample is not None:
                 self._gyro = sample.angular_velocity
@@ -161,7 +156,7 @@ class ControllerRuntime:
         (nothing uses it).
         """
         orientation, gyro = sample.orientation, sample.angular_velocity
-        if self._values['tilt_source'] != 'fused':
+        if self.settings.tilt.tilt_source != 'fused':
             self.tilt_source = 'imu'
             return orientation
         if gyro is not None and self.odometry_state is not None:
@@ -204,7 +199,7 @@ class ControllerRuntime:
         desired, fresh, cmd_age = supervisor.command(now_ns)
         # After a gap (a fault stop, a paused sim) the limiters ramp from rest instead of
         # jumping by the whole gap's worth of acceleration.
-        limiter_dt = min(dt, 2.0 / self._values['control_rate'])
+        limiter_dt = min(dt, 2.0 * self._period)
         linear, angular = limit_twist(self.limiters['linear.x'], self.limiters['angular.z'],
                                       desired[0], desired[1], limiter_dt)
         joints = supervisor.joints.value
@@ -243,11 +238,10 @@ class ControllerRuntime:
 
     def _advance_clock(self, now_ns, log):
         """``dt`` since the previous step (s); a clock that jumped back resets the history."""
-        period = 1.0 / self._values['control_rate']
         previous, self.last_step_ns = self.last_step_ns, now_ns
         self.steps += 1
         if previous is None:
-            return period
+            return self._period
         if now_ns >= previous:
             return (now_ns - previous) / 1e9
         # A simulation reset: the rover restarted from rest on a new timeline.
@@ -260,7 +254,7 @@ class ControllerRuntime:
         log.append((WARN, f'clock jumped back by {(previous - now_ns) / 1e9:.3f} s (simulation '
                           'reset?): controller history reset, inputs received before the jump '
                           'dropped'))
-        return period
+        return self._period
 
     def _rover_state(self, joints):
         """The library's :class:`RoverState` from the latest joint_states and imu."""
@@ -320,7 +314,8 @@ class ControllerRuntime:
             pairs = result_values(self.last_result)
         else:
             pairs = {key: 'n/a' for key in result_keys}
-        pairs.update({name: self._values[name] for name in (
+        control = self.settings.control
+        pairs.update({name: getattr(control, name) for name in (
             'roll_compensation', 'steer_compensation', 'velocity_scaling')})
         pairs.update({
             'linear_limited': self.last_twist[0], 'angular_limited': self.last_twist[1],
@@ -347,5 +342,4 @@ def _unexpected(name, error):
     return f'{name} unreadable ({type(error).__name__}: {short(str(error), 80)})'
 
 
-__all__ = ['AXES', 'ControllerRuntime', 'ControlOutput', 'odometry_config', 'OK', 'WARN',
-           'ERROR']
+__all__ = ['AXES', 'ControllerRuntime', 'ControlOutput', 'ERROR', 'OK', 'WARN']

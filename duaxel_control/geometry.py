@@ -5,6 +5,8 @@ import math
 
 import numpy as np
 
+from duaxel_control.settings import check_fields, setting
+
 
 def require_finite(name, value):
     """Return ``value`` as a float array, or raise ``ValueError`` naming ``name`` if any is NaN/inf.
@@ -57,26 +59,27 @@ def finite_floats(name, values):
     return values
 
 
-#: Plausible range of each dimension for a rover of DuAxel's class, metres, inclusive: from a
-#: small lab Axel (DuAxel: L = 1.2, d = 1.0, r = 0.25; Zoe: L = 1.91, d = 1.64, r = 0.325) up to
-#: a large field rover. Outside it a value is a unit mistake (mm for m) or a typo, and the law's
-#: divisions by d and r would amplify it: r = 0.02 m drives every wheel to its cap.
-GEOMETRY_BOUNDS = {
-    'wheelbase': (0.2, 5.0),
-    'wheel_separation': (0.2, 5.0),
-    'wheel_radius': (0.05, 1.0),
-    'axle_drop': (0.0, 1.0),
-}
+_MUST_MATCH = ('m. Must match the rover (urdf/duaxel.urdf): a wrong value biases the steer '
+               'feedforward (1/cos term, turn speeds) and the roll compensation geometry.')
+#: The plausible range of every dimension, for a rover of DuAxel's class (a small lab Axel,
+#: DuAxel L = 1.2, d = 1.0, r = 0.25; Zoe L = 1.91, d = 1.64, r = 0.325, up to a large field
+#: rover): outside it a value is a unit mistake (mm for m) or a typo, and the law's divisions
+#: by d and r would amplify it (r = 0.02 m drives every wheel to its cap).
+_CLASS = (" Bounds: a rover of DuAxel's class; outside them the value is a unit mistake or a "
+          'typo.')
+
+
+def _length(default, what, low, high):
+    return setting(default, what + _MUST_MATCH + _CLASS, unit='m', low=low, high=high,
+                   bound=' m for a rover of this class')
 
 
 @dataclass(frozen=True)
 class Geometry:
-    """Rigid dimensions of DuAxel, metres (paper Table 1), each within :data:`GEOMETRY_BOUNDS`.
+    """Rigid dimensions of DuAxel, metres (paper Table 1); the defaults are DuAxel's.
 
-    wheelbase: L, distance between the rear and front steering joints.
-    wheel_separation: d, distance between the two wheel centres of one Axel.
-    wheel_radius: r.
-    axle_drop: b, height of a steering joint above its Axel's wheel axis (0 allowed).
+    Each dimension's plausible range is its :func:`~duaxel_control.settings.setting` (for a
+    rover of DuAxel's class); a value outside raises ``ValueError``.
 
     >>> Geometry(1.2, 1.0, 0.25, 0.15).contact_drop
     0.4
@@ -86,18 +89,17 @@ class Geometry:
     ValueError: wheel_separation must be in [0.2, 5] m for a rover of this class, got -1.0
     """
 
-    wheelbase: float
-    wheel_separation: float
-    wheel_radius: float
-    axle_drop: float
+    wheelbase: float = _length(1.2, 'L, distance between the rear and front steering joints, ',
+                               0.2, 5.0)
+    wheel_separation: float = _length(
+        1.0, 'd, distance between the two wheel centres of one Axel, ', 0.2, 5.0)
+    wheel_radius: float = _length(0.25, 'r, wheel radius (also scales every wheel speed: rad/s '
+                                  '= m/s / r), ', 0.05, 1.0)
+    axle_drop: float = _length(0.15, 'b, height of a steering joint above its wheel axis (0 '
+                               'allowed), ', 0.0, 1.0)
 
     def __post_init__(self):
-        for name, (low, high) in GEOMETRY_BOUNDS.items():
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and not isinstance(value, bool)
-                    and math.isfinite(value) and low <= value <= high):
-                raise ValueError(f'{name} must be in [{low:g}, {high:g}] m for a rover of this '
-                                 f'class, got {value!r}')
+        check_fields(self)
 
     @property
     def contact_drop(self):

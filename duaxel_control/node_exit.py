@@ -120,3 +120,26 @@ def wants_help(args):
     if '--ros-args' in own:
         own = own[:own.index('--ros-args')]
     return any(arg in ('-h', '--help') for arg in own)
+
+
+def node_usage(node_name, summary, topics, schema, examples=()):
+    """The ``--help`` text of a node: usage, what it does, its topics, every parameter.
+
+    ``topics`` are :class:`~duaxel_control.interface.Topic` rows, ``schema`` the node's
+    :class:`~duaxel_control.settings.ParameterSchema`; ``examples`` are command lines.
+    """
+    import textwrap
+    lines = [f'usage: ros2 run duaxel_control {node_name} [-h] [--ros-args --params-file FILE '
+             '| -p NAME:=VALUE ...]', '']
+    lines += textwrap.wrap(summary, 99)
+    lines += ['', 'Topics (relative names follow a namespace or remapping):']
+    for topic in topics:
+        lines.append(f'  {topic.direction:<4} {topic.name}  {topic.type}')
+        lines += textwrap.wrap(topic.about, 99, initial_indent=' ' * 7,
+                               subsequent_indent=' ' * 7)
+    lines += ['', 'Parameters (defaults in the shipped config/<node>.yaml):']
+    lines += schema.help_lines()
+    if examples:
+        lines += ['', 'Examples:'] + [f'  {example}' for example in examples]
+    lines += ['', 'SIGINT/SIGTERM: exit 0 within 2 s, even if the DDS teardown stalls.']
+    return '\n'.join(lines) + '\n'

@@ -524,6 +524,17 @@ class Odometry3D(_PoseKeeper):
         self._slopes.reset()
         self._cosines = [1.0] * 4            # cos(slope) per wheel
 
+    def with_model(self, geometry, config):
+        """A new estimator of ``geometry`` and ``config`` at this pose, with this gyro bias.
+
+        For a parameter change at run time: the pose and what was learnt of the sensor stay.
+        """
+        state = self.state
+        other = Odometry3D(geometry, config,
+                           pose=(state.x, state.y, state.z, state.roll, state.pitch, state.yaw))
+        other._gyro_bias, other._standstill_samples = self._gyro_bias, self._standstill_samples
+        return other
+
     def update(self, dt, wheel_rates, steer_rear, steer_front, front_roll, body_roll,
                body_pitch, gyro):
         """Advance the estimate by one step of ``dt`` seconds; return the :class:`OdometryState`.

@@ -23,11 +23,11 @@ def tf_message_type():
 class OdometryPublisher:
     """Publishes an ``OdometryState`` on ``odom`` (and ``/tf`` if asked); no estimation here."""
 
-    def __init__(self, node, values):
-        self._values = values
+    def __init__(self, node, config):
+        self._config = config             # a ControllerNodeConfig: frames, covariances, tf
         self._pub = node.create_publisher(Odometry, 'odom', 10)
         self._tf_pub = None
-        if values['enable_odom_tf']:
+        if config.enable_odom_tf:
             tf_type = tf_message_type()   # the parameter check refused true without it
             self._tf_pub = node.create_publisher(tf_type, '/tf', 10)
         # The message is kept: each step writes the stamp, pose and twist; the frame ids and
@@ -35,17 +35,17 @@ class OdometryPublisher:
         self._msg = Odometry()
         self._fixed = None                # the parameter values _msg carries
 
-    def configure(self, values):
-        """New parameter values (frame ids and covariance diagonals apply from the next one)."""
-        self._values = values
+    def configure(self, config):
+        """New settings (frame ids and covariance diagonals apply from the next message)."""
+        self._config = config
 
     def publish(self, stamp, state):
         """Publish ``state`` (an ``OdometryState``) with the header stamp ``stamp``."""
-        values = self._values
+        config = self._config
         msg = self._msg
-        fixed = (values['odom_frame_id'], values['base_frame_id'],
-                 tuple(values['pose_covariance_diagonal']),
-                 tuple(values['twist_covariance_diagonal']))
+        fixed = (config.odom_frame_id, config.base_frame_id,
+                 tuple(config.pose_covariance_diagonal),
+                 tuple(config.twist_covariance_diagonal))
         if fixed != self._fixed:
             msg.header.frame_id, msg.child_frame_id = fixed[0], fixed[1]
             msg.pose.covariance = _diagonal(fixed[2])

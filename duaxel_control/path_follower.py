@@ -56,6 +56,11 @@ from dataclasses import dataclass
 import math
 from typing import NamedTuple
 
+from duaxel_control.control_law import SteerLaw
+from duaxel_control.geometry import Geometry
+from duaxel_control.settings import check_fields, setting, shared_setting
+
+_FROM_CONTROLLER = ' Take it from config/duaxel_controller.yaml (the same name).'
 #: Waypoints closer than this are the same point (a repeated waypoint), m.
 REPEAT_TOLERANCE = 1e-3
 
@@ -68,41 +73,52 @@ class FollowerConfig:
     (``config/duaxel_controller.yaml``): they set the turn limit and the steer settling time.
     """
 
-    cruise_speed: float = 0.3            #: m/s, V on straight path
-    lookahead: float = 0.4               #: m, lookahead distance at standstill
-    goal_tolerance: float = 0.05         #: m, distance to the last waypoint that counts
-    min_speed: float = 0.05              #: m/s, slowest driving speed (creeps to the goal)
-    max_lateral_acceleration: float = 0.1   #: m/s^2, V^2 |kappa| limit
-    approach_deceleration: float = 0.2   #: m/s^2, braking profile into the goal
-    odom_timeout: float = 0.5            #: s, older odometry stops the rover
-    settling_lookahead: float = 0.5      #: share of the settling distance V tau in l_d
-    wheelbase: float = 1.2               #: L, m
-    wheel_separation: float = 1.0        #: d, m
-    kp: float = 1.0                      #: steering feedback gain, (m/s)/rad
-    max_steer_angle: float = 0.785       #: rad
+    cruise_speed: float = setting(
+        0.3, 'V on a straight path, m/s, > 0. Too high for the steer to settle: the rover '
+        'swings about the path.', unit='m/s', low=0.0, high=5.0, low_open=True)
+    lookahead: float = setting(
+        0.4, 'Lookahead distance at standstill, m, > 0; settling_lookahead * V * d / (2 kp) '
+        'is added. Too short: the rover weaves; too long: it cuts corners.', unit='m',
+        low=0.0, high=20.0, low_open=True)
+    settling_lookahead: float = setting(
+        0.5, 'Share of the steer settling distance V d / (2 kp) added to the lookahead, in '
+        '[0, 2]. Too small: the rover weaves with a slow steer; too large: it cuts corners.',
+        low=0.0, high=2.0)
+    goal_tolerance: float = setting(
+        0.05, 'Distance to the last waypoint within which the goal counts as reached, m, > 0: '
+        'the rover brakes to stop at the end of the path and reports goal_reached if it is '
+        'that close.', unit='m', low=0.0, high=10.0, low_open=True)
+    min_speed: float = setting(
+        0.05, 'Slowest driving speed (curvature and goal slow-downs stop here), m/s, in '
+        '(0, cruise_speed].', unit='m/s', low=0.0, high=5.0, low_open=True)
+    max_lateral_acceleration: float = setting(
+        0.1, 'V^2 |kappa| limit that slows the rover in turns, m/s^2, > 0.', unit='m/s^2',
+        low=0.0, high=10.0, low_open=True)
+    approach_deceleration: float = setting(
+        0.2, 'Braking profile into the goal, m/s^2, > 0. Too high overshoots the goal '
+        'tolerance.', unit='m/s^2', low=0.0, high=10.0, low_open=True)
+    odom_timeout: float = setting(
+        0.5, 'Age of the latest odom after which the rover is stopped with an ERROR, s, > 0. '
+        'Too long drives blind.', unit='s', low=0.0, high=60.0, low_open=True)
+    wheelbase: float = shared_setting(
+        Geometry, 'wheelbase', description='L, between the steering joints, m: sets the '
+        'passive limit R_min = L / (2 tan(max_steer_angle)).' + _FROM_CONTROLLER)
+    wheel_separation: float = shared_setting(
+        Geometry, 'wheel_separation', description='d, m: with kp sets the steer settling time '
+        'd / (2 kp).' + _FROM_CONTROLLER)
+    kp: float = shared_setting(
+        SteerLaw, 'kp', low_open=True, description='The controller steering gain, (m/s)/rad, '
+        '> 0: with wheel_separation sets the settling time.' + _FROM_CONTROLLER)
+    max_steer_angle: float = shared_setting(
+        SteerLaw, 'max_steer_angle', description='|Psi| limit of the controller, rad, in '
+        '(0, pi/2): no command is tighter than the passive turn limit it allows, and a path '
+        'corner that needs more is refused.' + _FROM_CONTROLLER)
 
     def __post_init__(self):
-        checks = (
-            ('cruise_speed', self.cruise_speed > 0, 'must be > 0 m/s'),
-            ('lookahead', self.lookahead > 0, 'must be > 0 m'),
-            ('goal_tolerance', self.goal_tolerance > 0, 'must be > 0 m'),
-            ('min_speed', 0 < self.min_speed <= self.cruise_speed,
-             'must be in (0, cruise_speed] m/s'),
-            ('max_lateral_acceleration', self.max_lateral_acceleration > 0, 'must be > 0 m/s^2'),
-            ('approach_deceleration', self.approach_deceleration > 0, 'must be > 0 m/s^2'),
-            ('odom_timeout', self.odom_timeout > 0, 'must be > 0 s'),
-            ('settling_lookahead', 0 <= self.settling_lookahead <= 2, 'must be in [0, 2]'),
-            ('wheelbase', self.wheelbase > 0, 'must be > 0 m'),
-            ('wheel_separation', self.wheel_separation > 0, 'must be > 0 m'),
-            ('kp', self.kp > 0, 'must be > 0 (m/s)/rad: with no steering feedback the steer '
-             'never settles'),
-            ('max_steer_angle', 0 < self.max_steer_angle < math.pi / 2, 'must be in (0, pi/2) '
-             'rad'),
-        )
-        for name, ok, reason in checks:
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
-                raise ValueError(f'{name} {reason}, got {value!r}')
+        check_fields(self)
+        if self.min_speed > self.cruise_speed:
+            raise ValueError(f'min_speed must be in (0, cruise_speed] m/s, got '
+                             f'{self.min_speed!r}')
 
     @property
     def min_turn_radius(self):

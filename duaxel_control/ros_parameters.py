@@ -1,18 +1,25 @@
-"""The rclpy side of the parameter schemas: descriptors and the declaration of a node's specs.
+"""The rclpy side of the parameter schemas: declare a node's parameters and watch their changes.
 
-:mod:`duaxel_control.parameters` holds the schema (names, defaults, ranges, checks) without ROS;
-this module turns a :class:`~duaxel_control.parameters.ParameterSpec` into the
-``rcl_interfaces/ParameterDescriptor`` that ``ros2 param describe`` and rqt_reconfigure show,
-and declares a node's parameters with errors that name the parameter.
+:mod:`duaxel_control.settings` holds the schemas (names, defaults, ranges, checks) without
+ROS; :func:`declare_and_watch`, used by every node of the package, declares a schema's
+parameters with the ``rcl_interfaces/ParameterDescriptor`` that ``ros2 param describe`` shows,
+reports every invalid override at once naming the parameter, warns about overrides that name
+no parameter (a typo rclpy would silently ignore), and validates every run-time change before
+handing it to the node.
 """
 
 from array import array
+import math
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.parameter import Parameter
 
-from duaxel_control.parameters import (check_values, default_values, ParameterError,
-                                       PARAMETERS, SPECS)
+from duaxel_control.settings import ParameterError
+
+#: Parameters every node has that are rclpy's, not the schema's.
+ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 
 
 def descriptor(spec):
@@ -22,51 +29,105 @@ def descriptor(spec):
     refuses a read-only parameter even when it is set to its own value.
     """
     result = ParameterDescriptor(name=spec.name, description=spec.description)
-    if spec.range is not None and isinstance(spec.default, float):
-        result.floating_point_range = [
-            FloatingPointRange(from_value=float(spec.range[0]), to_value=float(spec.range[1]),
-                               step=0.0)]
-    elif spec.range is not None and isinstance(spec.default, int):
-        result.integer_range = [
-            IntegerRange(from_value=int(spec.range[0]), to_value=int(spec.range[1]), step=1)]
+    bounds = spec.range
+    if bounds is not None and not all(map(math.isfinite, bounds)):
+        bounds = None                     # half-open: the check alone says it
+    if bounds is not None and isinstance(spec.default, float):
+        result.floating_point_range = [FloatingPointRange(
+            from_value=float(bounds[0]), to_value=float(bounds[1]), step=0.0)]
+    elif bounds is not None and isinstance(spec.default, int) and not isinstance(
+            spec.default, bool):
+        result.integer_range = [IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]),
+                                             step=1)]
     return result
 
 
-def declare_parameters(node):
-    """Declare every parameter on ``node``; return the values, or raise :class:`ParameterError`.
+def _plain(value):
+    """A parameter value as the schema's checks take it (double arrays as lists)."""
+    return list(value) if isinstance(value, (list, tuple, array)) else value
 
-    Overrides (``--params-file``, ``parameter_overrides``) of the wrong type or outside a
-    descriptor range are reported with the parameter's name instead of rclpy's bare exception;
-    overrides naming no parameter of this schema (a typo such as ``wheel_base``) are logged as
-    a warning, since rclpy would silently ignore them.
+
+def declare(node, schema):
+    """Declare every parameter of ``schema`` on ``node``; its ``{name: value}``.
+
+    An integer given for a double parameter (``-p kp:=1``, ``kp: 1`` in a file) is taken as
+    that double. Raises :class:`~duaxel_control.settings.ParameterError` listing every invalid
+    override and every rule the values break; overrides naming no parameter of the schema are
+    logged as a warning.
     """
-    problems = []
-    values = {}
     overrides = getattr(node, '_parameter_overrides', {})
-    for spec in PARAMETERS:
+    for spec in schema.specs:
+        given = overrides.get(spec.name)
+        if given is not None:
+            coerced = schema.coerce(spec.name, given.value)
+            if coerced is not given.value:
+                overrides[spec.name] = Parameter(spec.name, value=coerced)
+    problems, values = [], {}
+    for spec in schema.specs:
         try:
-            values[spec.name] = node.declare_parameter(
-                spec.name, spec.default, descriptor(spec)).value
-        except InvalidParameterTypeException:
+            values[spec.name] = node.declare_parameter(spec.name, spec.default,
+                                                       descriptor(spec)).value
+        except (InvalidParameterTypeException, InvalidParameterValueException):
             given = overrides[spec.name].value if spec.name in overrides else None
-            problems.append(f'{spec.name} must be a {spec.type_name} (e.g. {spec.default!r}), '
-                            f'got {given!r}')
-        except InvalidParameterValueException:
             # rclpy's text repeats the range; the check's own reason says it once.
-            given = overrides[spec.name].value
             problems.append(f'{spec.name} {spec.check(given) or "is outside its range"}')
-    # The others are still checked (with defaults in place of the refused ones): all problems
-    # are reported at once.
-    checked = {**default_values(), **values}
-    values = {name: list(v) if isinstance(v, (list, tuple, array)) else v
-              for name, v in checked.items()}
-    problems += [reason for reason in check_values(values) if reason not in problems]
-    unknown = sorted(set(overrides) - set(SPECS)
-                     - {'use_sim_time', 'start_type_description_service'})
+    # The others are still checked (with defaults in place of the refused ones): every
+    # problem is reported at once.
+    values = {name: _plain(value) for name, value in {**schema.defaults(), **values}.items()}
+    problems += [reason for reason in schema.check(values) if reason not in problems]
+    unknown = sorted(set(overrides) - set(schema.by_name) - set(ROS_PARAMETERS))
     if unknown:
         node.get_logger().warning(
-            f'ignoring unknown parameters {unknown} (typo? known: see docs/controller.md)')
+            f'ignoring unknown parameters {unknown} (typo? `{schema.node_name} --help` lists '
+            'every parameter)')
     if problems:
-        raise ParameterError('invalid parameters of duaxel_controller:\n  - '
+        raise ParameterError(f'invalid parameters of {schema.node_name}:\n  - '
                              + '\n  - '.join(problems))
     return values
+
+
+def declare_and_watch(node, schema, on_change):
+    """:func:`declare` the parameters, then validate every run-time change; the values.
+
+    A change is refused (with the reason, as ``ros2 param set`` shows it, and a WARN) when it
+    touches a read-only parameter or the schema refuses the new set; otherwise
+    ``on_change(values, changed)`` takes the whole new ``{name: value}`` set and the changed
+    names, and the change is logged. ``on_change`` may refuse it by raising ``ValueError``.
+    """
+    state = {'values': declare(node, schema)}
+
+    def coerce(parameters):
+        coerced = []
+        for parameter in parameters:
+            value = schema.coerce(parameter.name, parameter.value)
+            coerced.append(parameter if value is parameter.value
+                           else Parameter(parameter.name, value=value))
+        return coerced
+
+    def on_set(parameters):
+        current = state['values']
+        changes = {p.name: _plain(p.value) for p in parameters if p.name in schema.by_name}
+        if not changes:
+            return SetParametersResult(successful=True)
+        reason = schema.fixed_after_start(current, changes)
+        candidate = None
+        if reason is None:
+            candidate, reason = schema.validate_change(current, changes)
+        changed = {} if candidate is None else {
+            name: value for name, value in changes.items() if value != current[name]}
+        if reason is None and changed:
+            try:
+                on_change(candidate, changed)
+            except ValueError as error:
+                reason = str(error)
+        if reason is not None:
+            node.get_logger().warning(f'parameter change refused: {reason}')
+            return SetParametersResult(successful=False, reason=reason)
+        if changed:                  # nothing changed: e.g. ros2 param load of a dump
+            state['values'] = candidate
+            node.get_logger().info(f'parameters changed: {changed}')
+        return SetParametersResult(successful=True)
+
+    node.add_pre_set_parameters_callback(coerce)
+    node.add_on_set_parameters_callback(on_set)
+    return state['values']

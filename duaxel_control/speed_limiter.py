@@ -38,7 +38,10 @@ factor too. If a jerk limit leaves no such point (it can forbid keeping the last
 jerk limit yields for that step and the acceleration limits alone apply.
 """
 
+from dataclasses import dataclass
 import math
+
+from duaxel_control.settings import check_fields, setting
 
 
 def clamp(value, low, high):
@@ -302,3 +305,56 @@ class TwistLimiter:
         """Both axes restart from rest."""
         self.linear.reset()
         self.angular.reset()
+
+
+def _axis_settings(parameter, unit, what, velocity, acceleration, deceleration):
+    """The four settings of one axis (``parameter``: ``linear.x`` or ``angular.z``)."""
+    return dict(
+        max_velocity=setting(
+            velocity, f'Largest |{what}| sent to the law, {unit}. Higher commands are clamped; '
+            'too high lets a bad cmd_vel drive the rover fast.', unit=unit, low=0.0, high=10.0,
+            low_open=True, parameter=f'{parameter}.max_velocity'),
+        max_acceleration=setting(
+            acceleration, f'Rate at which |{what}| may grow, {unit}/s. Too high jerks the Axels '
+            'and slips the wheels; too low makes the rover sluggish.', unit=f'{unit}/s',
+            low=0.0, high=100.0, low_open=True, parameter=f'{parameter}.max_acceleration'),
+        max_deceleration=setting(
+            deceleration, f'Rate at which |{what}| may shrink (braking, also on a cmd_vel '
+            f'timeout), {unit}/s. Too low lengthens the stopping distance.', unit=f'{unit}/s',
+            low=0.0, high=100.0, low_open=True, parameter=f'{parameter}.max_deceleration'),
+        max_jerk=setting(
+            0.0, f'Limit of the change of acceleration, {unit}/s^2; 0 = no jerk limit. Too low '
+            'makes braking overshoot the deceleration ramp.', unit=f'{unit}/s^2', low=0.0,
+            high=1000.0, parameter=f'{parameter}.max_jerk'),
+    )
+
+
+_LINEAR = _axis_settings('linear.x', 'm/s', 'V', 1.0, 0.5, 1.0)
+_ANGULAR = _axis_settings('angular.z', 'rad/s', 'omega', 1.0, 1.0, 2.0)
+
+
+@dataclass(frozen=True)
+class TwistLimits:
+    """The limits of both axes (diff_drive_controller's parameter names), magnitudes.
+
+    >>> TwistLimits().limiter('linear.x').max_deceleration
+    1.0
+    """
+
+    linear_max_velocity: float = _LINEAR['max_velocity']                 #: m/s
+    linear_max_acceleration: float = _LINEAR['max_acceleration']         #: m/s^2
+    linear_max_deceleration: float = _LINEAR['max_deceleration']         #: m/s^2
+    linear_max_jerk: float = _LINEAR['max_jerk']                         #: m/s^3
+    angular_max_velocity: float = _ANGULAR['max_velocity']               #: rad/s
+    angular_max_acceleration: float = _ANGULAR['max_acceleration']       #: rad/s^2
+    angular_max_deceleration: float = _ANGULAR['max_deceleration']       #: rad/s^2
+    angular_max_jerk: float = _ANGULAR['max_jerk']                       #: rad/s^3
+
+    def __post_init__(self):
+        check_fields(self)
+
+    def limiter(self, axis):
+        """A fresh :class:`SpeedLimiter` of ``axis`` (``'linear.x'`` or ``'angular.z'``)."""
+        side = {'linear.x': 'linear', 'angular.z': 'angular'}[axis]
+        return SpeedLimiter(*(getattr(self, f'{side}_max_{kind}') for kind in (
+            'velocity', 'acceleration', 'deceleration', 'jerk')))

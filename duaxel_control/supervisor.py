@@ -7,8 +7,8 @@ library step, which status to show (:meth:`Supervisor.judge`). Every decision ab
 inputs lives here, so it is tested without a middleware.
 
 Times are integer nanoseconds on the node clock (``use_sim_time`` makes that ``/clock``);
-durations are seconds. ``values`` is the ``{name: value}`` dict of
-:mod:`duaxel_control.parameters`.
+durations are seconds. The settings are typed configurations (:class:`SupervisorConfig`,
+:class:`JointLayout`), each field declared once with its range and meaning.
 
 Rules (``docs/reliability.md`` lists the case behind each):
 
@@ -23,11 +23,12 @@ Rules (``docs/reliability.md`` lists the case behind each):
   ``wheel_tracking_error_time``, naming the wheel.
 """
 
-from dataclasses import fields, is_dataclass
+from dataclasses import dataclass, fields, is_dataclass
 import math
 import re
 
 from duaxel_control.interface import NS_PER_S, WHEELS
+from duaxel_control.settings import check_fields, setting
 
 #: Status levels, equal to ``diagnostic_msgs/DiagnosticStatus`` OK, WARN, ERROR.
 OK, WARN, ERROR = 0, 1, 2
@@ -41,8 +42,40 @@ SOURCES = {'joint_states': 'the joint_state_broadcaster', 'imu': 'the IMU driver
 _NUMBER = re.compile(r'[-+]?(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?|nan|inf')
 
 
+def joint_name(value):
+    """Check: a non-empty joint name without surrounding blanks.
+
+    >>> joint_name(' ')
+    "must be a non-empty joint name, got ' '"
+    """
+    if not (isinstance(value, str) and value.strip() and value == value.strip()):
+        return f'must be a non-empty joint name, got {value!r}'
+    return None
+
+
+def wheel_joint_names(value):
+    """Check: four joint names ``[rear_left, rear_right, front_left, front_right]``.
+
+    >>> wheel_joint_names(['a', 'b', 'c'])
+    "must list 4 joints [rear_left, rear_right, front_left, front_right], got ['a', 'b', 'c']"
+    """
+    names = list(value) if isinstance(value, (list, tuple)) else None
+    if names is None or len(names) != 4:
+        return ('must list 4 joints [rear_left, rear_right, front_left, front_right], '
+                f'got {value!r}')
+    for name in names:
+        reason = joint_name(name)
+        if reason:
+            return f'entry {reason}'
+    return None
+
+
+_WRONG_NAME = ' Wrong: no joint_states is usable (ERROR). Fixed after start-up.'
+
+
+@dataclass(frozen=True)
 class JointLayout:
-    """Where each joint of the controller sits in a :class:`~.ros_conversions.JointSelection`.
+    """The controller's joints by their ``JointState`` names, and where each sits in a selection.
 
     The node selects ``(rear_steer, front_steer, front_roll, *wheels)`` out of each
     ``JointState``; these names say which is which instead of ``positions[0..2]``.
@@ -52,33 +85,47 @@ class JointLayout:
     ('rs', 'fs', 'fr', 'rl', 'rr', 'fl', 'fr_w')
     >>> layout.wheel_speeds((0.1, 0.2, 0.3, 1.0, 2.0, 3.0, 4.0))
     (1.0, 2.0, 3.0, 4.0)
+    >>> JointLayout(front_roll_joint='rear_steer_joint')  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: joint names must be distinct: 'rear_steer_joint' is used twice (...)
     """
+
+    rear_steer_joint: str = setting(
+        'rear_steer_joint', 'JointState name of the rear steering joint (rad, CCW +).'
+        + _WRONG_NAME, check=joint_name, read_only=True)
+    front_steer_joint: str = setting(
+        'front_steer_joint', 'JointState name of the front steering joint (rad, CCW +).'
+        + _WRONG_NAME, check=joint_name, read_only=True)
+    front_roll_joint: str = setting(
+        'front_roll_joint', 'JointState name of the front roll joint (rad, about body x).'
+        + _WRONG_NAME, check=joint_name, read_only=True)
+    wheel_joints: list = setting(
+        ['rear_left_wheel_joint', 'rear_right_wheel_joint', 'front_left_wheel_joint',
+         'front_right_wheel_joint'], 'JointState names of the wheels, [rear_left, rear_right, '
+        'front_left, front_right] (the command order). Wrong order: Alg. 2 reads the speed of '
+        'one wheel for another. Fixed after start-up.', check=wheel_joint_names, read_only=True)
 
     STEER_REAR, STEER_FRONT, FRONT_ROLL = 0, 1, 2
     WHEELS = slice(3, 7)
 
-    def __init__(self, rear_steer, front_steer, front_roll, wheels):
-        self.names = (rear_steer, front_steer, front_roll, *wheels)
-        self.steer_joints = (rear_steer, front_steer)
-        self.roll_joint = front_roll
-        self.wheel_joints = tuple(wheels)
+    def __post_init__(self):
+        check_fields(self)
+        names = self.names
+        labels = ['rear_steer_joint', 'front_steer_joint', 'front_roll_joint',
+                  *(f'wheel_joints[{k}]' for k in range(4))]
+        for name in dict.fromkeys(names):
+            if names.count(name) > 1:
+                where = ', '.join(label for label, n in zip(labels, names) if n == name)
+                times = 'twice' if names.count(name) == 2 else f'{names.count(name)} times'
+                raise ValueError(f'joint names must be distinct: {name!r} is used {times} '
+                                 f'({where})')
 
-    @classmethod
-    def from_values(cls, values):
-        """The layout named by the joint parameters."""
-        return cls(values['rear_steer_joint'], values['front_steer_joint'],
-                   values['front_roll_joint'], values['wheel_joints'])
-
-    def limits(self, values):
-        """``{joint: (largest plausible |position|, parameter)}`` of the steer and roll joints."""
-        steer = (values['steer_joint_limit'], 'steer_joint_limit')
-        roll = (values['roll_joint_limit'], 'roll_joint_limit')
-        return {self.names[0]: steer, self.names[1]: steer, self.names[2]: roll}
-
-    def velocity_limits(self, values):
-        """``{wheel joint: (largest plausible |velocity|, parameter)}``, rad/s."""
-        limit = (values['wheel_velocity_limit'], 'wheel_velocity_limit')
-        return dict.fromkeys(self.wheel_joints, limit)
+    @property
+    def names(self):
+        """The seven names in selection order: rear steer, front steer, front roll, wheels."""
+        return (self.rear_steer_joint, self.front_steer_joint, self.front_roll_joint,
+                *self.wheel_joints)
 
     def steer(self, positions):
         """``(rear, front)`` steer angles Psi, rad."""
@@ -91,6 +138,93 @@ class JointLayout:
     def wheel_speeds(self, velocities):
         """Wheel speeds in command order, rad/s."""
         return tuple(velocities[self.WHEELS])
+
+
+_STOPS = ' (stop + ERROR)'
+
+
+@dataclass(frozen=True)
+class SupervisorConfig:
+    """How the inputs are judged: timeouts, freshness, the fault hold, plausibility bounds."""
+
+    cmd_vel_timeout: float = setting(
+        0.5, 'Age after which the last cmd_vel is dropped and the rover brakes to a stop '
+        'through the deceleration limits, s. Too long: a dead teleop keeps the rover driving.',
+        unit='s', low=0.0, high=10.0, low_open=True)
+    sensor_timeout: float = setting(
+        0.5, 'Age of joint_states or imu (arrival and, with sensor_freshness stamp, header '
+        'stamp) after which the wheels are stopped at once and an ERROR shown, s, above one '
+        'control period. Too long drives blind on stale steer angles.', unit='s', low=0.0,
+        high=10.0, low_open=True)
+    sensor_freshness: str = setting(
+        'stamp', "How the age of joint_states and imu is judged: 'stamp' (arrival and header "
+        "stamp against the node clock: a frozen or far-past stamp is stale) or 'arrival' "
+        "(arrival only, for drivers that do not stamp). Wrong: 'stamp' with an unstamped "
+        "driver stops the rover (ERROR 'not stamped').", choices=('stamp', 'arrival'))
+    fault_hold_time: float = setting(
+        0.5, 'Shortest stop after an unusable joint_states or imu (or a failed step), s: '
+        'garbage interleaved with good data gives a stop, not stop-and-go. Too long delays '
+        'the restart after one glitch.', unit='s', low=0.0, high=10.0)
+    max_tilt: float = setting(
+        0.8, 'Tilt of the body (angle between its z axis and the vertical, from the imu) '
+        'beyond which the rover stops with ERROR tipping, rad, in (0, pi/2]. Too high drives '
+        'on towards a roll-over.', unit='rad', low=0.0, high=math.pi / 2, low_open=True)
+    wheel_tracking_tolerance: float = setting(
+        1.0, "Difference between a wheel's measured speed (joint_states velocity) and its "
+        'command beyond which the wheel is not following, rad/s. Too low warns while the '
+        'drives accelerate.', unit='rad/s', low=0.0, high=100.0, low_open=True)
+    wheel_tracking_warn_time: float = setting(
+        0.4, 'How long a wheel may not follow before a WARN naming it, s.', unit='s', low=0.0,
+        high=10.0, low_open=True)
+    wheel_tracking_error_time: float = setting(
+        0.8, 'How long a wheel may not follow before an ERROR naming it (a stalled, spinning '
+        'or disconnected drive), s, at least wheel_tracking_warn_time.', unit='s', low=0.0,
+        high=10.0, low_open=True)
+    steer_joint_limit: float = setting(
+        1.1, '|angle| of a steering joint above which a joint_states reading is refused as '
+        'implausible' + _STOPS + ', rad, in (0, pi), above max_steer_angle. Set a little above '
+        'the joint range (urdf/duaxel.urdf: 1.0 rad): too low stops the rover at the joint '
+        'stop; too high lets an encoder fault or degrees published as radians drive the '
+        'feedback.', unit='rad', low=0.0, high=math.pi, low_open=True, high_open=True)
+    roll_joint_limit: float = setting(
+        0.6, '|angle| of the front roll joint above which a joint_states reading is refused as '
+        'implausible' + _STOPS + ', rad, in (0, pi). Set a little above the joint range '
+        '(urdf/duaxel.urdf: 0.5 rad): too low stops the rover on big obstacles; too high lets '
+        'a bad reading steer the roll compensation.', unit='rad', low=0.0, high=math.pi,
+        low_open=True, high_open=True)
+    wheel_velocity_limit: float = setting(
+        30.0, '|velocity| of a wheel joint above which a joint_states reading is refused as '
+        'implausible' + _STOPS + ', rad/s, above max_wheel_speed: faster than the drives can '
+        'turn. Too low stops the rover when a wheel spins free; too high lets a garbage '
+        'reading into the odometry and Alg. 2.', unit='rad/s', low=0.0, high=1000.0,
+        low_open=True)
+    gyro_range: float = setting(
+        34.9, "Full scale of the IMU's gyro, rad/s, per axis (2000 deg/s for a VN-100 class "
+        'unit): an imu with a rate beyond it is refused' + _STOPS + ', since the gyro cannot '
+        'have measured it. Too low refuses real motion; too high lets garbage rates into the '
+        'tilt and heading.', unit='rad/s', low=0.0, high=1000.0, low_open=True)
+    accelerometer_range: float = setting(
+        156.9, "Full scale of the IMU's accelerometer, m/s^2, per axis (16 g for a VN-100 "
+        'class unit): an imu with an acceleration beyond it is refused' + _STOPS + '.',
+        unit='m/s^2', low=0.0, high=10000.0, low_open=True)
+
+    def __post_init__(self):
+        check_fields(self)
+        if self.wheel_tracking_error_time < self.wheel_tracking_warn_time:
+            raise ValueError('wheel_tracking_error_time must be at least '
+                             'wheel_tracking_warn_time')
+
+    def joint_limits(self, layout):
+        """``{joint: (largest plausible |position|, parameter)}`` of the steer and roll joints."""
+        steer = (self.steer_joint_limit, 'steer_joint_limit')
+        roll = (self.roll_joint_limit, 'roll_joint_limit')
+        return {layout.rear_steer_joint: steer, layout.front_steer_joint: steer,
+                layout.front_roll_joint: roll}
+
+    def velocity_limits(self, layout):
+        """``{wheel joint: (largest plausible |velocity|, parameter)}``, rad/s."""
+        return dict.fromkeys(layout.wheel_joints,
+                             (self.wheel_velocity_limit, 'wheel_velocity_limit'))
 
 
 class Input:
@@ -125,10 +259,15 @@ def short(text, limit=MAX_TEXT):
 
 
 class Supervisor:
-    """Judges the inputs of the controller; one per node. ``values`` are the parameters."""
+    """Judges the inputs of the controller; one per node.
 
-    def __init__(self, values, topics=None):
-        self.values = dict(values)
+    ``config`` is its :class:`SupervisorConfig`; ``control`` (a
+    :class:`~duaxel_control.controller.ControllerConfig`) and ``limits`` (a
+    :class:`~duaxel_control.speed_limiter.TwistLimits`) only give the limits its warnings
+    name. ``topics`` maps input names to resolved topics, for the hints.
+    """
+
+    def __init__(self, config, control, limits, topics=None):
         self.topics = dict(topics or {})       # input name -> resolved topic, for the hints
         self.cmd, self.joints, self.imu = Input('cmd_vel'), Input('joint_states'), Input('imu')
         self._cmd_warning = None                # (text, ns) of the last refused cmd_vel
@@ -137,16 +276,17 @@ class Supervisor:
         self._hold_reason = None
         #: A warning about the ROS graph (e.g. a cmd_vel publisher of the other type), or None.
         self.graph_warning = None
-        self.tracking = TrackingMonitor(values)
+        self.tracking = TrackingMonitor(config)
+        self.configure(config, control, limits)
 
-    def configure(self, values):
-        """Take new parameter values (validated by the caller); the input history is kept."""
-        self.values = dict(values)
-        self.tracking.configure(values)
+    def configure(self, config, control, limits):
+        """Take new (validated) configurations; the input history is kept."""
+        self.config, self.control, self.limits = config, control, limits
+        self.tracking.configure(config)
 
     # --- inputs -----------------------------------------------------------------------------
     def _hold(self, now_ns, reason):
-        hold = self.values['fault_hold_time']
+        hold = self.config.fault_hold_time
         self._hold_until_ns = now_ns + round(hold * NS_PER_S)
         self._hold_reason = reason
 
@@ -167,10 +307,10 @@ class Supervisor:
             else:
                 tilt = math.acos(max(-1.0, min(1.0, math.cos(value.roll)
                                                * math.cos(value.pitch))))
-                if tilt > self.values['max_tilt']:
+                if tilt > self.config.max_tilt:
                     data.value, data.error = None, (
                         f'tipping: tilt {tilt:.2f} rad (roll {value.roll:.2f}, pitch '
-                        f"{value.pitch:.2f}) beyond max_tilt {self.values['max_tilt']:g} rad")
+                        f'{value.pitch:.2f}) beyond max_tilt {self.config.max_tilt:g} rad')
         if data.error:
             self._hold(now_ns, f'{name} unusable')
             return f'{name} unusable: {data.error}'
@@ -192,7 +332,7 @@ class Supervisor:
         log as a warning, or None.
         """
         self.cmd.count += 1
-        timeout = self.values['cmd_vel_timeout']
+        timeout = self.config.cmd_vel_timeout
         command_ns = now_ns
         if stamp_ns:
             self.cmd.stamp_ns = stamp_ns
@@ -236,8 +376,8 @@ class Supervisor:
     # --- per step ---------------------------------------------------------------------------
     def faults(self, now_ns):
         """Reasons the wheels must stop now (empty: the sensors may be driven on)."""
-        timeout = self.values['sensor_timeout']
-        by_stamp = self.values['sensor_freshness'] == 'stamp'
+        timeout = self.config.sensor_timeout
+        by_stamp = self.config.sensor_freshness == 'stamp'
         faults = []
         for data in (self.joints, self.imu):
             name, source = data.name, SOURCES[data.name]
@@ -264,7 +404,7 @@ class Supervisor:
                               f'driver or clocks apart — check {source} (or sensor_freshness)')
         if not faults and self._hold_until_ns is not None and now_ns < self._hold_until_ns:
             left = (self._hold_until_ns - now_ns) / NS_PER_S
-            faults.append(f'{self._hold_reason} {self.values["fault_hold_time"]:g} s ago or '
+            faults.append(f'{self._hold_reason} {self.config.fault_hold_time:g} s ago or '
                           f'less: stop held {left:.2f} s more (fault_hold_time)')
         return faults
 
@@ -275,7 +415,7 @@ class Supervisor:
     def command(self, now_ns):
         """``(desired twist, fresh, age)``: the latest cmd_vel, or zero once it timed out."""
         age = self.cmd.age(now_ns)
-        fresh = age is not None and age <= self.values['cmd_vel_timeout']
+        fresh = age is not None and age <= self.config.cmd_vel_timeout
         return (self.cmd.value if fresh else (0.0, 0.0)), fresh, age
 
     def judge(self, now_ns, result, desired, fresh, cmd_age, moving, tracking=()):
@@ -284,32 +424,32 @@ class Supervisor:
         ``result`` is the library's ``StepResult``; ``moving`` whether the limited twist is not
         zero; ``tracking`` the ``(level, reason)`` list of :class:`TrackingMonitor`.
         """
-        values = self.values
+        timeout, limits = self.config.cmd_vel_timeout, self.limits
         warnings, errors = [], []
         for warning in (self._cmd_warning, self._sensor_warning):
-            if warning and (now_ns - warning[1]) / NS_PER_S <= values['cmd_vel_timeout']:
+            if warning and (now_ns - warning[1]) / NS_PER_S <= timeout:
                 warnings.append(warning[0])
         if fresh:
-            for axis, wanted, unit in (('linear.x', desired[0], 'm/s'),
-                                       ('angular.z', desired[1], 'rad/s')):
-                limit = values[f'{axis}.max_velocity']
+            for axis, wanted, unit, limit in (
+                    ('linear.x', desired[0], 'm/s', limits.linear_max_velocity),
+                    ('angular.z', desired[1], 'rad/s', limits.angular_max_velocity)):
                 if abs(wanted) > limit:
                     warnings.append(f'cmd_vel {axis} {wanted:g} {unit} beyond {axis}.'
                                     f'max_velocity {limit:g} {unit}: clamped')
         if result.steer_saturated:
             warnings.append(
                 'turn radius below the passive-steering limit: steer held at max_steer_angle '
-                f"{values['max_steer_angle']:g} rad — command a larger turn radius")
+                f'{self.control.max_steer_angle:g} rad — command a larger turn radius')
         if result.wheel_saturated:
-            warnings.append(f"wheel speeds scaled down to max_wheel_speed "
-                            f"{values['max_wheel_speed']:g} rad/s — command a lower speed")
+            warnings.append(f'wheel speeds scaled down to max_wheel_speed '
+                            f'{self.control.max_wheel_speed:g} rad/s — command a lower speed')
         if not result.newton_converged:
             warnings.append(f'steer compensation did not converge in {result.newton_iterations}'
                             ' iterations: using the last good solution')
         if not fresh and cmd_age is not None and moving:
             # The teleop link died while driving: worth a warning until the rover stands.
             warnings.append(f'cmd_vel lost: none for {cmd_age:.1f} s (cmd_vel_timeout '
-                            f"{values['cmd_vel_timeout']:g} s): braking to a stop — check "
+                            f'{timeout:g} s): braking to a stop — check '
                             'the teleop link')
         if self.graph_warning:
             warnings.append(self.graph_warning)
@@ -322,7 +462,7 @@ class Supervisor:
         if not fresh:
             shown = 'no cmd_vel received yet' if cmd_age is None else \
                 f'no cmd_vel for {cmd_age:.1f} s'
-            return OK, (f"{shown} (cmd_vel_timeout {values['cmd_vel_timeout']:g} s): "
+            return OK, (f'{shown} (cmd_vel_timeout {timeout:g} s): '
                         + ('stopping' if moving else 'standing still'))
         return OK, 'running'
 
@@ -340,22 +480,22 @@ class TrackingMonitor:
     away for ``wheel_tracking_warn_time`` is a WARN, for ``wheel_tracking_error_time`` an
     ERROR (a stalled, spinning or disconnected drive), each naming the wheel.
 
-    >>> monitor = TrackingMonitor({'wheel_tracking_tolerance': 1.0,
-    ...     'wheel_tracking_warn_time': 0.2, 'wheel_tracking_error_time': 0.5})
+    >>> monitor = TrackingMonitor(SupervisorConfig(wheel_tracking_warn_time=0.2,
+    ...                                            wheel_tracking_error_time=0.5))
     >>> [monitor.update(k * 10**8, (2.0, 2.0, 2.0, 2.0), (2.0, 0.0, 2.0, 2.0)) for k in (0, 3)]
     [[], [(1, 'wheel rear_right not following: 0 rad/s measured, 2 rad/s commanded, for 0.3 s \
 (wheel_tracking_tolerance 1 rad/s): stalled, spinning or disconnected drive?')]]
     """
 
-    def __init__(self, values):
-        self.configure(values)
+    def __init__(self, config):
+        self.configure(config)
         self.reset()
 
-    def configure(self, values):
-        """Take the tolerance and the times from the parameter values."""
-        self.tolerance = values['wheel_tracking_tolerance']
-        self.warn_ns = round(values['wheel_tracking_warn_time'] * NS_PER_S)
-        self.error_ns = round(values['wheel_tracking_error_time'] * NS_PER_S)
+    def configure(self, config):
+        """Take the tolerance and the times of a :class:`SupervisorConfig`."""
+        self.tolerance = config.wheel_tracking_tolerance
+        self.warn_ns = round(config.wheel_tracking_warn_time * NS_PER_S)
+        self.error_ns = round(config.wheel_tracking_error_time * NS_PER_S)
 
     def reset(self):
         """Forget when each wheel started to deviate."""

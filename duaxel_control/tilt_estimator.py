@@ -36,10 +36,12 @@ derivation and its error budget are in ``docs/model.md``.
 """
 
 from collections import deque
+from dataclasses import dataclass
 import math
 from typing import NamedTuple
 
 from duaxel_control.geometry import wrap_angle
+from duaxel_control.settings import check_fields, setting
 
 #: Standard gravity, m/s^2 (the accelerometer's norm at rest).
 GRAVITY = 9.80665
@@ -249,3 +251,23 @@ class ImuOdometryPairing:
         elif history:
             force = None      # the odometry is starting: its acceleration is not known yet
         return self.estimator.update(dt, orientation_tilt, gyro, force, acceleration)
+
+
+@dataclass(frozen=True)
+class TiltConfig:
+    """Where the controller's body roll and pitch come from, and the fused filter's blend."""
+
+    tilt_source: str = setting(
+        'fused', "Where body roll and pitch come from: 'fused' (gyro and accelerometer "
+        "blended, tilt_estimator: free of the slowly varying bias of an AHRS's orientation, "
+        "0.5 deg on a VN-100 class unit) or 'orientation' (the imu's own orientation). "
+        "'fused' falls back to the orientation while the imu has no accelerometer reading. "
+        "Wrong: 'orientation' with a biased AHRS turns its bias drift into heading error on "
+        'obstacles and into height drift in odom.', choices=('fused', 'orientation'))
+    tilt_time_constant: float = setting(
+        5.0, "Time over which the 'fused' tilt averages the accelerometer, s. Too short: "
+        'vibration and accelerations the odometry does not see tilt it; too long: the gyro '
+        'bias does (bias x time constant).', unit='s', low=0.1, high=100.0)
+
+    def __post_init__(self):
+        check_fields(self)

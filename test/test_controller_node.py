@@ -23,12 +23,11 @@ from duaxel_control.control_law import feedforward_angular, nominal_steer, wheel
 from duaxel_control.controller import DuAxelController, RoverState
 from duaxel_control.controller_node import CLOCK_WARN_AFTER, DuAxelControllerNode, STATUS_NAME
 from duaxel_control.geometry import Geometry
-from duaxel_control.parameters import (controller_config, default_values, ParameterError,
-                                       SPECS)
+from duaxel_control.parameters import CONTROLLER, ParameterError
 
 GEOMETRY = Geometry(1.2, 1.0, 0.25, 0.15)
 # The limiters at the top of their ranges: one step reaches any command of these tests.
-FAST_LIMITS = {f'{axis}.{kind}': SPECS[f'{axis}.{kind}'].range[1]
+FAST_LIMITS = {f'{axis}.{kind}': CONTROLLER.by_name[f'{axis}.{kind}'].range[1]
                for axis in ('linear.x', 'angular.z')
                for kind in ('max_velocity', 'max_acceleration', 'max_deceleration')}
 
@@ -90,7 +89,7 @@ def test_flat_ground_3d_law_reduces_to_the_2d_law(rig_factory):
 @pytest.mark.parametrize('send_wheel_velocities', [True, False])
 def test_rolled_state_gives_exactly_the_library_3d_commands(rig_factory, send_wheel_velocities):
     rig = rig_factory(**FAST_LIMITS)
-    reference = DuAxelController(controller_config(default_values()))
+    reference = DuAxelController(CONTROLLER.build(CONTROLLER.defaults()).control)
     previous = (0.0, 0.0, 0.0, 0.0)
     for k in range(40):       # > half the 0.1 m Alg. 2 window of travel (2 mm per step)
         # Climbing onto a one-sided obstacle: the roll grows, so Alg. 2 sees slopes (and dt).
@@ -393,6 +392,22 @@ def test_each_step_publishes_the_heading_it_steers_to_for_the_path_follower(rig_
     assert offsets[-1] == 0.0                          # the 2D law steers the body's yaw
 
 
+def test_a_run_time_alg2_change_reaches_the_controller_and_the_odometry(rig_factory):
+    # One setting, two consumers: the controller's Alg. 2 fit and the odometry's slope fit.
+    rig = rig_factory()
+    rig.wheel_velocities = (1.0,) * 4
+    rig.run(20, cmd=(0.25, 0.0))
+    before = rig.controller.runtime.odometry.state
+    result = rig.controller.set_parameters([Parameter('slope_window', value=0.3)])[0]
+    assert result.successful
+    assert rig.controller.controller.config.slope_window == 0.3
+    odometry = rig.controller.runtime.odometry
+    assert odometry.config.slope_window == 0.3
+    assert odometry.state.position == before.position                 # the pose is kept
+    assert odometry.state.gyro_bias == before.gyro_bias
+    assert rig.run(5, cmd=(0.25, 0.0))[-1][0] > 0.0
+
+
 def test_the_odometry_gyro_bias_tracking_time_comes_from_its_parameter(rig_factory):
     default = rig_factory()
     assert default.controller.runtime.odometry.config.gyro_bias_tracking_time == 300.0
@@ -609,14 +624,13 @@ def test_odom_heading_ignores_the_imu_yaw(rig_factory):
 
 
 def test_enable_odom_tf_is_refused_where_tf2_msgs_is_missing():
-    from duaxel_control.parameters import check_values
     try:
         import tf2_msgs  # noqa: F401
     except ImportError:
-        reasons = check_values({**default_values(), 'enable_odom_tf': True})
+        reasons = CONTROLLER.check({**CONTROLLER.defaults(), 'enable_odom_tf': True})
         assert len(reasons) == 1 and 'tf2_msgs is not installed' in reasons[0]
     else:
-        assert check_values({**default_values(), 'enable_odom_tf': True}) == []
+        assert CONTROLLER.check({**CONTROLLER.defaults(), 'enable_odom_tf': True}) == []
 
 
 # --- body tilt from the gyro and the accelerometer ------------------------------------------

@@ -12,7 +12,7 @@ from hypothesis import example, given, settings, strategies as st
 import pytest
 
 from duaxel_control.controller_runtime import ControllerRuntime, ERROR, OK
-from duaxel_control.parameters import default_values
+from duaxel_control.parameters import CONTROLLER
 
 JOINTS = ['rear_steer_joint', 'front_steer_joint', 'front_roll_joint', 'rear_left_wheel_joint',
           'rear_right_wheel_joint', 'front_left_wheel_joint', 'front_right_wheel_joint']
@@ -44,8 +44,8 @@ class Loop:
     """Feeds the runtime one period at a time, as the node's callbacks and timer would."""
 
     def __init__(self, **values):
-        self.runtime = ControllerRuntime({**default_values(), 'control_trigger': 'manual',
-                                          **values})
+        self.runtime = ControllerRuntime(CONTROLLER.build({
+            **CONTROLLER.defaults(), 'control_trigger': 'manual', **values}))
         self.t = 0
         self.wheels = (0.0,) * 4
         self.speed = 0.0          # m/s the wheels drove in the last period
@@ -139,7 +139,8 @@ def test_two_seconds_of_garbage_gyro_leave_no_trace_once_good_data_returns():
 def test_a_non_finite_tilt_is_unknown_not_level():
     from duaxel_control.ros_conversions import Tilt
     from duaxel_control.supervisor import Supervisor
-    supervisor = Supervisor(default_values())
+    settings = CONTROLLER.build(CONTROLLER.defaults())
+    supervisor = Supervisor(settings.supervision, settings.control, settings.limits)
     text = supervisor.receive_sensor('imu', 1, 1, Tilt(math.nan, 0.0, 0.0), None)
     assert supervisor.imu.value is None and 'tilt unknown' in text
 

@@ -16,7 +16,8 @@ import pytest
 from duaxel_control.control_law import feasible_angular, nominal_steer
 from duaxel_control.controller import (ControllerConfig, DuAxelController, kp_stability_limit,
                                        RoverState)
-from duaxel_control.geometry import Geometry, GEOMETRY_BOUNDS
+from duaxel_control.geometry import Geometry
+from duaxel_control.parameters import CONTROLLER
 from duaxel_control.kinematics import contact_heights
 from duaxel_control.speed_limiter import SpeedLimiter, TwistLimiter
 from duaxel_control.steer_compensation import compensated_steer
@@ -41,7 +42,7 @@ twist_value = st.one_of(st.floats(-2.0, 2.0), st.just(0.0), finite)
 
 
 def bounded(name):
-    low, high = GEOMETRY_BOUNDS[name]
+    low, high = CONTROLLER.by_name[name].range
     return st.floats(low, high)
 
 
@@ -57,7 +58,7 @@ def configs(draw):
     rate = draw(st.floats(1.0, 1000.0))
     return ControllerConfig(
         geometry=geometry,
-        kp=draw(st.floats(0.0, kp_stability_limit(geometry.wheel_separation, rate))),
+        kp=draw(st.floats(0.0, min(10.0, kp_stability_limit(geometry.wheel_separation, rate)))),
         max_steer_angle=draw(open_angle),
         max_wheel_speed=draw(st.floats(0.0, 100.0, exclude_min=True)),
         roll_compensation=draw(st.booleans()), steer_compensation=draw(st.booleans()),

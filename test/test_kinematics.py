@@ -121,7 +121,7 @@ def test_non_finite_input_is_rejected_with_its_name(name):
     ('wheel_radius', float('inf')), ('wheel_radius', True)])
 def test_geometry_rejects_lengths_outside_the_plausible_bounds(name, value):
     lengths = dict(wheelbase=1.2, wheel_separation=1.0, wheel_radius=0.25, axle_drop=0.15)
-    with pytest.raises(ValueError, match=f'{name} must be in'):
+    with pytest.raises(ValueError, match=f'{name} must be (in|a double)'):
         Geometry(**{**lengths, name: value})
 
 

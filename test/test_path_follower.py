@@ -268,7 +268,7 @@ def test_the_heading_offset_turns_the_goal_point_as_a_yaw_would():
 
 def test_no_path_is_idle_and_bad_tuning_is_refused_with_the_reason():
     assert PathFollower(CONFIG).step((0.0, 0.0, 0.0)).status == 'idle'
-    with pytest.raises(ValueError, match='kp must be > 0'):
+    with pytest.raises(ValueError, match=r'kp must be in \(0, 10\]'):
         FollowerConfig(kp=0.0)
     with pytest.raises(ValueError, match=r'min_speed must be in \(0, cruise_speed\]'):
         FollowerConfig(cruise_speed=0.1, min_speed=0.2)

@@ -315,7 +315,7 @@ def test_parameters_are_validated_at_start_and_on_change(rig_factory, context):
 def test_help_prints_the_usage_and_the_parameters(capsys):
     assert main(['--help']) == 0
     out = capsys.readouterr().out
-    assert out.strip() == usage()
+    assert out == usage()
     for name in ('cruise_speed', 'lookahead', 'goal_tolerance', 'odom_timeout', 'rate'):
         assert f'  {name} (' in out
 

@@ -38,7 +38,7 @@ from controller_rig import stamp as rig_stamp
 from duaxel_control.control_law import feedforward_angular, nominal_steer, wheel_commands
 from duaxel_control.controller_node import DuAxelControllerNode
 from duaxel_control.geometry import Geometry
-from duaxel_control.parameters import default_values, ParameterError, PARAMETERS, SPECS
+from duaxel_control.parameters import CONTROLLER, ParameterError
 from duaxel_control.resources import scenario_path
 from duaxel_control.ros_conversions import stamp_to_ns
 from duaxel_control.sim.scenario import ScenarioError
@@ -47,7 +47,7 @@ from duaxel_control.sim.sim_node import COMMAND_TOPIC, DuAxelSimNode
 ROOT = Path(__file__).resolve().parents[1]
 GEOMETRY = Geometry(1.2, 1.0, 0.25, 0.15)
 # The limiters at the top of their ranges: one step reaches any command of these tests.
-FAST_LIMITS = {f'{axis}.{kind}': SPECS[f'{axis}.{kind}'].range[1]
+FAST_LIMITS = {f'{axis}.{kind}': CONTROLLER.by_name[f'{axis}.{kind}'].range[1]
                for axis in ('linear.x', 'angular.z')
                for kind in ('max_acceleration', 'max_deceleration')}
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
@@ -258,7 +258,7 @@ def test_joint_limit_defaults_sit_just_above_the_urdf_joint_ranges():
     limits = {j.get('name'): float(j.find('limit').get('upper'))
               for j in ElementTree.parse(ROOT / 'urdf' / 'duaxel.urdf').getroot().findall('joint')
               if j.find('limit') is not None and j.get('type') == 'revolute'}
-    values = default_values()
+    values = CONTROLLER.defaults()
     for name in ('rear_steer_joint', 'front_steer_joint'):
         assert limits[name] < values['steer_joint_limit'] <= limits[name] + 0.2
     assert limits['front_roll_joint'] < values['roll_joint_limit'] <= \
@@ -386,12 +386,13 @@ def _invalid_values(spec):
     return _SPECIFIC.get(spec.name, []) + [[]]
 
 
-INVALID = [(spec.name, value) for spec in PARAMETERS for value in _invalid_values(spec)]
+INVALID = [(spec.name, value) for spec in CONTROLLER.specs
+           for value in _invalid_values(spec)]
 INVALID_IDS = [f'{name}={value!r}' for name, value in INVALID]
 
 
 def test_every_parameter_has_invalid_cases():
-    assert {name for name, _ in INVALID} == set(SPECS)
+    assert {name for name, _ in INVALID} == set(CONTROLLER.by_name)
 
 
 @pytest.mark.parametrize('name, value', INVALID, ids=INVALID_IDS)
@@ -418,7 +419,7 @@ def test_every_invalid_parameter_at_run_time_is_refused_and_the_old_value_kept(r
     assert rig.controller.get_parameter(name).value == old
     assert rig.controller.values == old_values
     np.testing.assert_array_equal(rig.run(1, cmd=(0.3, 0.1))[-1], before)
-    if not SPECS[name].read_only and 'type' not in result.reason \
+    if not CONTROLLER.by_name[name].read_only and 'type' not in result.reason \
             and 'range' not in result.reason:
         # refused by the node's own validator (rclpy refuses types, ranges, read-only first)
         assert name in rig.wait_for_log('parameter change refused', Log.WARN)
@@ -557,7 +558,7 @@ def test_case5_unsafe_values_are_refused_through_the_parameter_service(rig_facto
     rig.spin_until(future.done, 'the set_parameters answer')
     results = future.result().results
     assert [r.successful for r in results] == [False] * len(unsafe), results
-    assert rig.controller.values == default_values()
+    assert rig.controller.values == CONTROLLER.defaults()
 
 
 def test_case6_interleaved_garbage_gives_a_stop_not_stop_and_go(rig_factory):

@@ -12,8 +12,7 @@ from hypothesis import example, given, HealthCheck, settings, strategies as st
 import numpy as np
 
 from duaxel_control.controller import DuAxelController, RoverState
-from duaxel_control.parameters import (check_values, controller_config, default_values,
-                                       PARAMETERS, SPECS)
+from duaxel_control.parameters import CONTROLLER
 from duaxel_control.ros_conversions import (finite_twist, imu_tilt, quaternion_to_rpy,
                                             select_joints, stamp_to_ns)
 from duaxel_control.supervisor import Supervisor
@@ -58,7 +57,8 @@ def test_any_imu_message_gives_a_tilt_or_a_reason(x, y, z, w, covariance):
     if (x, y, z, w) == (0.0, 0.0, 0.0, 1.0) and not any(covariance):
         assert tilt is None
     if tilt is not None:                        # and the supervisor judges it without error
-        supervisor = Supervisor(default_values())
+        settings = CONTROLLER.build(CONTROLLER.defaults())
+        supervisor = Supervisor(settings.supervision, settings.control, settings.limits)
         supervisor.receive_sensor('imu', 1, 1, tilt, None)
         assert (supervisor.imu.value is None) == (supervisor.imu.error is not None)
 
@@ -111,7 +111,7 @@ def _candidate(spec):
     return st.just(default)
 
 
-NUMERIC = [spec for spec in PARAMETERS if spec.name in (
+NUMERIC = [spec for spec in CONTROLLER.specs if spec.name in (
     'wheelbase', 'wheel_separation', 'wheel_radius', 'axle_drop', 'kp', 'max_steer_angle',
     'max_wheel_speed', 'newton_tolerance', 'newton_max_iterations', 'newton_max_step',
     'max_terrain_slope', 'slope_min_travel', 'roll_compensation', 'steer_compensation',
@@ -126,10 +126,10 @@ NOMINAL = RoverState(steer_rear=0.05, steer_front=-0.05, front_roll=0.1, body_ro
 @example({'wheel_radius': 0.02}, 1.0, 0.0)                       # issue 13 case 5
 @example({'kp': 100.0}, 0.3, 0.0)
 def test_every_accepted_configuration_gives_a_finite_bounded_step(changes, linear, angular):
-    values = {**default_values(), **changes}
-    if check_values(values):
+    values = {**CONTROLLER.defaults(), **changes}
+    if CONTROLLER.check(values):
         return                                                   # refused: nothing to run
-    controller = DuAxelController(controller_config(values))
+    controller = DuAxelController(CONTROLLER.build(values).control)
     for _ in range(3):
         result = controller.step(linear, angular, NOMINAL, 0.02)
         speeds = np.asarray(result.wheel_speeds)
@@ -137,9 +137,9 @@ def test_every_accepted_configuration_gives_a_finite_bounded_step(changes, linea
         assert np.all(np.abs(speeds) <= values['max_wheel_speed'] * (1 + 1e-12))
 
 
-@given(st.sampled_from([s for s in PARAMETERS if s.range is not None]), st.data())
+@given(st.sampled_from([s for s in CONTROLLER.specs if s.range is not None]), st.data())
 def test_a_value_accepted_alone_lies_in_the_declared_range(spec, data):
     value = data.draw(_candidate(spec))
-    if not check_values({**default_values(), spec.name: value}):
-        low, high = SPECS[spec.name].range
+    if not CONTROLLER.check({**CONTROLLER.defaults(), spec.name: value}):
+        low, high = spec.range
         assert low <= value <= high

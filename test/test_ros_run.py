@@ -142,13 +142,13 @@ def test_invalid_params_file_exits_non_zero_with_a_readable_message(installed_en
     text = (share / 'config' / 'duaxel_controller.yaml').read_text()
     bad = tmp_path / 'bad.yaml'
     bad.write_text(text.replace('wheelbase: 1.2', 'wheelbase: -1.2').replace(
-        'control_rate: 50.0', 'control_rate: 50'))
+        'control_rate: 50.0', 'control_rate: fast'))
     done = subprocess.run([str(path), '--ros-args', '--params-file', str(bad)],
                           check=False, env=installed_env, capture_output=True, text=True,
                           timeout=WALL_TIMEOUT)
     assert done.returncode == 1
-    assert 'wheelbase must be > 0, got -1.2' in done.stderr
-    assert 'control_rate must be a double (e.g. 50.0)' in done.stderr
+    assert 'wheelbase must be in [0.2, 5] m for a rover of this class, got -1.2' in done.stderr
+    assert "control_rate must be a double (e.g. 50.0), got 'fast'" in done.stderr
     assert 'Traceback' not in done.stderr
 
 

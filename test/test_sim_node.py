@@ -26,8 +26,9 @@ from duaxel_control.sim.plant import JOINT_NAMES
 from duaxel_control.resources import scenario_path
 from duaxel_control.sim.scenario import ScenarioError
 from duaxel_control.sim.scenario import SENSOR_PROFILES
-from duaxel_control.sim.sim_node import (COMMAND_TOPIC, GROUND_TRUTH_TOPIC, PARAMETERS,
-                                         DuAxelSimNode)
+from duaxel_control.sim.sim_node import COMMAND_TOPIC, DuAxelSimNode, GROUND_TRUTH_TOPIC
+from duaxel_control.settings import ParameterError
+from duaxel_control.sim.sim_settings import SIM
 
 WAIT_S = 15.0  # cap on waiting for discovery / delivery; normally well under a second
 
@@ -228,7 +229,7 @@ def test_runtime_parameters_are_validated(rig):
     result = sim.set_parameters([Parameter('real_time_factor', value=-1.0)])[0]
     assert not result.successful and 'real_time_factor' in result.reason
     result = sim.set_parameters([Parameter('lockstep', value=False)])[0]
-    assert not result.successful and 'read-only' in result.reason
+    assert not result.successful and 'fixed after start-up' in result.reason
     result = sim.set_parameters([Parameter('command_timeout', value=0.75)])[0]
     assert result.successful and sim.command_timeout == 0.75
     sim.set_parameters([Parameter('command_timeout', value=0.5)])
@@ -247,27 +248,25 @@ def test_runtime_parameters_are_validated(rig):
 
 
 @pytest.mark.parametrize('name, value, reason', [
-    ('physics_rate', -240.0, 'must be > 0'),
-    ('publish_rate', 0.0, 'must be > 0'),
+    ('physics_rate', -240.0, 'physics_rate must be > 0'),
+    ('publish_rate', 0.0, 'publish_rate must be > 0'),
     ('publish_rate', 500.0, 'at most physics_rate'),
-    ('command_timeout', -0.1, '>= 0'),
-    ('sensors.imu_orientation_noise', math.nan, '>= 0'),
+    ('command_timeout', -0.1, 'command_timeout must be >= 0'),
+    ('sensors.imu_orientation_noise', math.nan, 'sensors.imu_orientation_noise must be'),
     ('sensors.bias_correlation_time', 0.0, '> 0'),
     ('sensors.profile', 'perfect', 'must be one of'),
-    ('seed', -3, 'seed: must be >= 0'),
+    ('seed', -3, 'seed must be >= 0'),
     ('imu_noise_orientation', 0.0, 'replaced by sensors.imu_orientation_noise'),
 ])
 def test_invalid_parameter_is_rejected_with_a_reason(ros, name, value, reason):
     context, _ = ros
-    with pytest.raises(InvalidParameterValueException, match=reason):
+    with pytest.raises((ParameterError, InvalidParameterValueException), match=reason):
         DuAxelSimNode(context=context, parameter_overrides=[
             Parameter('lockstep', value=True), Parameter(name, value=value)])
 
 
 def test_parameters_use_the_shared_schema():
-    from duaxel_control.parameters import ParameterSpec
-    assert all(isinstance(spec, ParameterSpec) for spec in PARAMETERS)
-    names = [spec.name for spec in PARAMETERS]
+    names = [spec.name for spec in SIM.specs]
     assert 'sensors.profile' in names and 'sensors.gyro_bias' in names
     assert not any(name.startswith('imu_noise_') for name in names)
 

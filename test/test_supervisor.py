@@ -7,11 +7,11 @@ import pytest
 
 from duaxel_control.controller import ControllerConfig, DuAxelController, RoverState, StepResult
 from duaxel_control.geometry import Geometry
-from duaxel_control.parameters import default_values
+from duaxel_control.parameters import CONTROLLER
 from duaxel_control.ros_conversions import JointSelection, Tilt
 from duaxel_control.supervisor import (ClockWatch, ERROR, JointLayout, OK, reason_values,
                                        result_values, StatusLog, summary, Supervisor,
-                                       TrackingMonitor, WARN)
+                                       SupervisorConfig, TrackingMonitor, WARN)
 
 NS = 1_000_000_000
 PERIOD_NS = NS // 50
@@ -23,9 +23,20 @@ def ns(t):
     return round(t * NS)
 
 
+def supervisor_of(topics=None, **values):
+    """A supervisor with the controller's default parameters changed by ``values``."""
+    settings = CONTROLLER.build({**CONTROLLER.defaults(), **values})
+    return Supervisor(settings.supervision, settings.control, settings.limits, topics=topics)
+
+
+def reconfigure(supervisor, **values):
+    settings = CONTROLLER.build({**CONTROLLER.defaults(), **values})
+    supervisor.configure(settings.supervision, settings.control, settings.limits)
+
+
 def fed(t=1.0, **values):
     """A supervisor that got good joint_states and imu stamped and received at ``t``."""
-    supervisor = Supervisor({**default_values(), **values})
+    supervisor = supervisor_of(**values)
     feed(supervisor, t)
     return supervisor
 
@@ -44,7 +55,7 @@ def test_fresh_inputs_give_no_fault_and_stale_ones_name_the_timeout():
 
 
 def test_nothing_received_names_the_topic_to_check():
-    supervisor = Supervisor(default_values(), topics={'joint_states': '/rover/joint_states'})
+    supervisor = supervisor_of(topics={'joint_states': '/rover/joint_states'})
     assert 'publishes /rover/joint_states' in supervisor.faults(0)[0]
 
 
@@ -54,22 +65,22 @@ def test_nothing_received_names_the_topic_to_check():
     (-2.0, 'stamped 2.0 s in the future'),       # clocks apart
 ])
 def test_a_fresh_arrival_with_an_old_or_future_stamp_is_stale(stamp_age, words):
-    supervisor = Supervisor(default_values())
+    supervisor = supervisor_of()
     feed(supervisor, 10.0, stamp=ns(10.0 - stamp_age))
     faults = supervisor.faults(ns(10.0))
     assert len(faults) == 2 and words in faults[0] and 'sensor_freshness' in faults[0]
 
 
 def test_arrival_freshness_ignores_the_stamps_for_drivers_that_do_not_stamp():
-    supervisor = Supervisor({**default_values(), 'sensor_freshness': 'arrival'})
+    supervisor = supervisor_of(sensor_freshness='arrival')
     feed(supervisor, 10.0, stamp=0)
     assert supervisor.faults(ns(10.0)) == []
-    supervisor.configure({**default_values(), 'sensor_freshness': 'stamp'})
+    reconfigure(supervisor, sensor_freshness='stamp')
     assert 'not stamped (header.stamp 0)' in supervisor.faults(ns(10.0))[0]
 
 
 def test_frozen_stamp_goes_stale_within_sensor_timeout_although_messages_keep_arriving():
-    supervisor = Supervisor(default_values())
+    supervisor = supervisor_of()
     stale_at = None
     for k in range(100):                                   # 2 s of re-published old samples
         t = 1.0 + k * 0.02
@@ -116,7 +127,7 @@ def test_fault_hold_time_zero_means_no_hold():
     (0.6, 0.6, True),                        # each below max_tilt 0.8, together 0.83 rad
 ])
 def test_tilt_beyond_max_tilt_is_tipping(roll, pitch, tipping):
-    supervisor = Supervisor(default_values())
+    supervisor = supervisor_of()
     log = supervisor.receive_sensor('imu', 0, 0, Tilt(roll, pitch, 0.0), None)
     assert (log is not None and 'tipping' in log and 'max_tilt 0.8 rad' in log) == tipping
     assert (supervisor.imu.value is None) == tipping
@@ -134,7 +145,7 @@ def test_clock_jump_back_forgets_inputs_from_the_old_timeline_and_the_hold():
 
 
 def test_stamped_twist_older_than_the_timeout_is_refused_and_a_future_one_warns():
-    supervisor = Supervisor(default_values())
+    supervisor = supervisor_of()
     text = supervisor.receive_twist(ns(10.0), (0.3, 0.0), None, stamp_ns=ns(9.0))
     assert 'stamped 1.00 s ago' in text and supervisor.cmd.value is None
     text = supervisor.receive_twist(ns(10.0), (0.3, 0.0), None, stamp_ns=ns(12.0))
@@ -150,7 +161,7 @@ def _result(**flags):
 
 
 def test_judge_orders_errors_before_warnings_and_says_what_it_does():
-    supervisor = Supervisor(default_values())
+    supervisor = supervisor_of()
     assert supervisor.judge(0, _result(), (0.2, 0.0), True, 0.0, True) == (OK, 'running')
     level, text = supervisor.judge(0, _result(wheel_saturated=True), (0.2, 0.0), True, 0.0,
                                    True, tracking=[(ERROR, 'wheel rear_left not following')])
@@ -162,7 +173,7 @@ def test_judge_orders_errors_before_warnings_and_says_what_it_does():
 
 
 def test_tracking_monitor_warns_then_errors_naming_the_wheel_and_forgets_on_recovery():
-    monitor = TrackingMonitor(default_values())      # 1 rad/s, WARN 0.4 s, ERROR 0.8 s
+    monitor = TrackingMonitor(SupervisorConfig())    # 1 rad/s, WARN 0.4 s, ERROR 0.8 s
     command, measured = (2.0, 2.0, 2.0, 2.0), (2.0, 2.0, 0.0, 2.1)
     levels = []
     for k in range(50):
@@ -208,10 +219,10 @@ def test_long_status_texts_are_cut_for_the_wire_and_kept_whole_in_parts():
 
 
 def test_joint_layout_names_the_positions():
-    layout = JointLayout.from_values(default_values())
+    layout = JointLayout()
     positions = (0.1, -0.2, 0.3, 0.0, 0.0, 0.0, 0.0)
     assert layout.steer(positions) == (0.1, -0.2) and layout.front_roll(positions) == 0.3
-    assert layout.wheel_joints == tuple(default_values()['wheel_joints'])
+    assert layout.wheel_joints == CONTROLLER.defaults()['wheel_joints']
 
 
 def test_clock_watch_reports_a_stopped_clock_after_the_wall_delay():

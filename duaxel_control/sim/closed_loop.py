@@ -47,7 +47,8 @@ from sensor_msgs.msg import Imu, JointState
 from duaxel_control.controller_node import DuAxelControllerNode
 from duaxel_control.geometry import wrap_angle
 from duaxel_control.interface import COMMAND_TOPIC, HEADING_OFFSET_TOPIC, NS_PER_S, WHEELS
-from duaxel_control.parameters import controller_parameters, flatten_parameters, SPECS
+from duaxel_control.parameters import (CONTROLLER, controller_parameters, flatten_parameters,
+                                       FOLLOWER, node_parameters, SHARED_WITH_CONTROLLER)
 from duaxel_control.path_follower_node import PathFollowerNode
 from duaxel_control.ros_conversions import stamp_to_ns
 from duaxel_control.sim.metrics import path_errors
@@ -81,8 +82,6 @@ MODES = {
 }
 #: The modes in which ``duaxel_path_follower`` drives the scenario's waypoints.
 FOLLOW_MODES = ('follow-on', 'follow-off')
-#: Follower parameters that must be the controller's (same names in both nodes).
-SHARED_WITH_CONTROLLER = ('wheelbase', 'wheel_separation', 'kp', 'max_steer_angle')
 
 #: Topics never recorded: the parameter event stream says nothing about the run.
 _NOT_RECORDED = ('/parameter_events',)
@@ -112,36 +111,29 @@ def controller_values(scenario, mode=None, defaults=None):
 def follower_values(controller, path=None):
     """The path follower's parameter values for a run, ``{ROS name: value}``.
 
-    ``config/duaxel_path_follower.yaml`` (or ``path``), then :data:`SHARED_WITH_CONTROLLER`
-    from ``controller`` (the values of :func:`controller_values`): the follower's turn limit
-    and settling time are those of the controller it drives.
+    ``config/duaxel_path_follower.yaml`` (or ``path``), then the parameters it shares with the
+    controller (:data:`~duaxel_control.parameters.SHARED_WITH_CONTROLLER`) from ``controller``
+    (the values of :func:`controller_values`): the follower's turn limit and settling time are
+    those of the controller it drives.
 
     >>> values = follower_values({'kp': 1.0, 'wheelbase': 1.2, 'wheel_separation': 1.0,
     ...                           'max_steer_angle': 0.7})
     >>> values['kp'], values['max_steer_angle'], values['rate'] > 0
     (1.0, 0.7, True)
     """
-    import yaml
-
     from duaxel_control.resources import share_path
 
     path = share_path('config', 'duaxel_path_follower.yaml') if path is None else path
-    with open(path, encoding='utf-8') as stream:
-        document = yaml.safe_load(stream)
-    try:
-        values = dict(document['duaxel_path_follower']['ros__parameters'])
-    except (KeyError, TypeError) as error:
-        raise ValueError(f'{path}: expected duaxel_path_follower: ros__parameters: ...') \
-            from error
+    values = node_parameters(path, FOLLOWER.node_name)
     controller = flatten_parameters(controller)
     for name in SHARED_WITH_CONTROLLER:
-        values[name] = float(controller.get(name, SPECS[name].default))
+        values[name] = float(controller.get(name, CONTROLLER.by_name[name].default))
     return values
 
 
 def control_rate_of(values):
     """The control rate (Hz) that ``values`` give the node (the schema default if unset)."""
-    return float(values.get('control_rate', SPECS['control_rate'].default))
+    return float(values.get('control_rate', CONTROLLER.by_name['control_rate'].default))
 
 
 def message_type_name(msg_type):

@@ -38,14 +38,13 @@ import sys
 
 from tqdm import tqdm
 
-from duaxel_control.geometry import Geometry
 from duaxel_control.odometry import OdometryConfig, PlanarOdometry
+from duaxel_control.parameters import CONTROLLER
 from duaxel_control.resources import share_path
 from duaxel_control.ros_conversions import imu_rates, imu_tilt, quaternion_to_rpy, select_joints
 from duaxel_control.sim.closed_loop import (ClosedLoop, COLUMNS, control_rate_of, controller_values,
                                             FOLLOW_MODES, follower_values, LoopStalled,
                                             message_type_name, MODES)
-from duaxel_control.supervisor import JointLayout
 from duaxel_control.sim.metrics import aggregate, ODOMETRY_COLUMNS, summarise
 from duaxel_control.sim.scenario import load_scenario, Ramp, ScenarioError
 
@@ -264,10 +263,9 @@ def odometry_columns(scenario, values, stamps, odom, joint_states, imu, start_z)
     """
     if not stamps or not odom or not joint_states:
         return {}
-    layout = JointLayout.from_values(values)
-    planar = PlanarOdometry(Geometry(float(values['wheelbase']),
-                                     float(values['wheel_separation']),
-                                     float(values['wheel_radius']), float(values['axle_drop'])))
+    settings = CONTROLLER.build(values)
+    layout = settings.joints
+    planar = PlanarOdometry(settings.geometry)
     start = scenario.start
     cos_yaw, sin_yaw = math.cos(start.yaw), math.sin(start.yaw)
 

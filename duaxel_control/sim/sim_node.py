@@ -8,7 +8,7 @@ a rover has no such topic, so nothing on the rover side may use it) and ``/clock
 with the simulated time. The node itself runs on system time: it is the clock source.
 
 The sensor model is the scenario's ``sensors:`` section; the ``sensors.*`` parameters override
-it (at start-up and at run time), see :data:`PARAMETERS`.
+it (at start-up and at run time), see :data:`~duaxel_control.sim.sim_settings.SIM`.
 
 Two modes:
 
@@ -31,7 +31,6 @@ import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -39,25 +38,19 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 
-from duaxel_control.interface import COMMAND_TOPIC, NS_PER_S
-from duaxel_control.node_exit import stall_if_requested, TeardownWatchdog, wants_help
-from duaxel_control.parameters import ParameterSpec, at_least, non_negative, one_of, positive
-from duaxel_control.ros_parameters import descriptor
+from duaxel_control.interface import COMMAND_TOPIC, GROUND_TRUTH_TOPIC, NS_PER_S, SIM_TOPICS
+from duaxel_control.node_exit import (node_usage, stall_if_requested, TeardownWatchdog,
+                                      wants_help)
+from duaxel_control.ros_parameters import declare_and_watch
 from duaxel_control.resources import scenario_path, shipped_or_share_path
 from duaxel_control.sim.plant import DuAxelPlant, quaternion_matrix
-from duaxel_control.sim.scenario import (SENSOR_KEYS, SENSOR_PROFILES, ScenarioError, Sensors,
-                                         load_scenario, resolve_scenario)
+from duaxel_control.sim.scenario import load_scenario, resolve_scenario, ScenarioError
+from duaxel_control.sim.sim_settings import SIM, sensors_from_parameters
 
 NODE_NAME = 'duaxel_sim'
 
 #: Reported variance for a noiseless IMU / ground-truth field (never -1: we provide them all).
 MIN_VARIANCE = 1e-9
-
-#: The ground-truth topic (nav_msgs/Odometry); the rover side never subscribes to it.
-GROUND_TRUTH_TOPIC = 'ground_truth/odom'
-
-#: Value of a ``sensors.<figure>`` parameter that means "as the scenario / profile says".
-FROM_SCENARIO = -1.0
 
 #: Parameters of earlier versions and what replaced them (refused with that hint).
 REPLACED_PARAMETERS = {
@@ -65,141 +58,6 @@ REPLACED_PARAMETERS = {
     'imu_noise_angular_velocity': 'sensors.imu_angular_velocity_noise',
     'imu_noise_linear_acceleration': 'sensors.imu_linear_acceleration_noise',
 }
-
-
-def _string(value):
-    """Check: a string.
-
-    >>> _string(3)
-    'must be a string, got 3'
-    """
-    return None if isinstance(value, str) else f'must be a string, got {value!r}'
-
-
-def _boolean(value):
-    """Check: true or false.
-
-    >>> _boolean('yes')
-    "must be true or false, got 'yes'"
-    """
-    return None if isinstance(value, bool) else f'must be true or false, got {value!r}'
-
-
-def _integer(value):
-    """Check: an integer >= 0.
-
-    >>> _integer(1.5)
-    'must be an integer >= 0, got 1.5'
-    """
-    if not (isinstance(value, int) and not isinstance(value, bool)):
-        return f'must be an integer >= 0, got {value!r}'
-    return at_least(0)(value)
-
-
-def _figure_or_unset(name):
-    """Check factory: -1 (take the figure from the scenario) or a figure valid for ``name``."""
-    base = positive if name == 'bias_correlation_time' else non_negative
-
-    def check(value):
-        if isinstance(value, (int, float)) and not isinstance(value, bool) \
-                and value == FROM_SCENARIO:
-            return None
-        reason = base(value)
-        return None if reason is None else f'{reason} (or -1 = from the scenario)'
-    return check
-
-
-_SENSOR_UNITS = {
-    'imu_orientation_noise': 'rad', 'imu_orientation_bias': 'rad',
-    'imu_angular_velocity_noise': 'rad/s', 'gyro_bias': 'rad/s',
-    'imu_linear_acceleration_noise': 'm/s^2', 'accelerometer_bias': 'm/s^2',
-    'bias_correlation_time': 's', 'joint_position_resolution': 'rad',
-    'wheel_speed_noise': 'rad/s', 'wheel_position_resolution': 'rad',
-}
-_SENSOR_WHAT = {
-    'imu_orientation_noise': 'IMU orientation white noise, 1 sigma per axis',
-    'imu_orientation_bias': 'IMU orientation slowly varying bias, 1 sigma per axis',
-    'imu_angular_velocity_noise': 'gyro white noise, 1 sigma per axis',
-    'gyro_bias': 'gyro slowly varying bias, 1 sigma per axis',
-    'imu_linear_acceleration_noise': 'accelerometer white noise, 1 sigma per axis',
-    'accelerometer_bias': 'accelerometer slowly varying bias, 1 sigma per axis',
-    'bias_correlation_time': 'time constant of every bias (first-order Gauss-Markov), > 0',
-    'joint_position_resolution': 'steer and roll encoder resolution (quantisation step)',
-    'wheel_speed_noise': 'wheel speed white noise, 1 sigma',
-    'wheel_position_resolution': 'wheel encoder resolution (quantisation step)',
-}
-
-#: The node's parameters (tabled in docs/plant.md), the schema of ``duaxel_control.parameters``.
-PARAMETERS = (
-    ParameterSpec(
-        'scenario', '', 'Scenario: a YAML file or the name of a shipped scenario (ramp_left); '
-        'a relative path is also looked for in the package share; empty = the shipped '
-        'ramp_right. A missing or malformed scenario stops the node.', _string,
-        read_only=True),
-    ParameterSpec(
-        'physics_rate', 240.0, 'Physics steps per simulated second [Hz]. Much lower makes the '
-        'contacts jittery; higher costs proportionally more CPU.', positive, read_only=True,
-        unit='Hz'),
-    ParameterSpec(
-        'publish_rate', 50.0, 'joint_states / imu / ground_truth/odom rate [Hz of simulated '
-        'time], at most physics_rate. Too low starves the controller of fresh steer angles.',
-        positive, read_only=True, unit='Hz'),
-    ParameterSpec(
-        'real_time_factor', 1.0, 'Free-run pacing: simulated seconds per wall second; 0 = as '
-        'fast as possible. Ignored in lockstep.', non_negative),
-    ParameterSpec(
-        'lockstep', False, 'true: physics advances only through advance() (tests, the '
-        'in-process experiment runner); no timer drives it.', _boolean, read_only=True),
-    ParameterSpec(
-        'seed', 0, 'Seed of the sensor noise streams; the same seed, scenario and commands '
-        'give the same run.', _integer, read_only=True),
-    ParameterSpec(
-        'sensors.profile', '', "Sensor profile: '' = the scenario's sensors: section (itself "
-        f"defaulting to the realistic profile), or one of {', '.join(SENSOR_PROFILES)}, which "
-        "replaces the scenario's section ('ideal' = noiseless).",
-        one_of('', *SENSOR_PROFILES)),
-    *(ParameterSpec(f'sensors.{key}', FROM_SCENARIO,
-                    f'{_SENSOR_WHAT[key]} [{_SENSOR_UNITS[key]}]; -1 = as the profile / '
-                    'scenario says.', _figure_or_unset(key), unit=_SENSOR_UNITS[key])
-      for key in SENSOR_KEYS),
-    ParameterSpec(
-        'command_timeout', 0.5, 'Wheels go to zero when no valid command arrived for this long '
-        '[s of simulated time]; 0 disables the timeout (commands hold forever).', non_negative,
-        unit='s'),
-    ParameterSpec('gui', False, 'Open the pybullet GUI (needs a display).', _boolean,
-                  read_only=True),
-    ParameterSpec(
-        'wheel_torque_limit', 30.0, 'Maximum torque of each wheel motor [N m]. Too low and the '
-        'rover stalls on ramps or lags its commands; too high and a command step spins the '
-        'wheels.', positive, read_only=True, unit='N m'),
-    ParameterSpec(
-        'joint_damping', 0.5, 'Viscous damping of the passive steer and roll joints '
-        '[N m s/rad].', non_negative, read_only=True, unit='N m s/rad'),
-)
-
-#: ``{name: spec}`` of :data:`PARAMETERS`.
-SPECS = {spec.name: spec for spec in PARAMETERS}
-
-
-def sensors_from_parameters(scenario_sensors, values):
-    """The :class:`~duaxel_control.sim.scenario.Sensors` from the scenario and ``sensors.*``.
-
-    A non-empty ``sensors.profile`` replaces the scenario's section; every ``sensors.<figure>``
-    other than -1 overrides that figure.
-
-    >>> s = sensors_from_parameters(Sensors(), {'sensors.profile': 'ideal',
-    ...                                         'sensors.gyro_bias': 1e-4})
-    >>> s.profile, s.gyro_bias, s.imu_orientation_noise
-    ('ideal', 0.0001, 0.0)
-    """
-    profile = values.get('sensors.profile', '')
-    base = Sensors.from_profile(profile) if profile else scenario_sensors
-    figures = base.figures()
-    for key in SENSOR_KEYS:
-        value = values.get(f'sensors.{key}', FROM_SCENARIO)
-        if value != FROM_SCENARIO:
-            figures[key] = float(value)
-    return Sensors(profile=base.profile, **figures)
 
 
 def sim_time_msg(nanoseconds):
@@ -231,46 +89,34 @@ class DuAxelSimNode(Node):
     """The ``duaxel_sim`` node; ``plant`` is its :class:`~duaxel_control.sim.plant.DuAxelPlant`.
 
     Raises :class:`~duaxel_control.sim.scenario.ScenarioError` on a bad scenario file and
-    ``rclpy.exceptions.InvalidParameterValueException`` on an invalid parameter.
+    :class:`~duaxel_control.settings.ParameterError` on invalid parameters (every problem), and
+    ``rclpy.exceptions.InvalidParameterValueException`` for a parameter of an earlier version.
     """
 
     def __init__(self, **kwargs):
         """Declare and validate the parameters, build the plant, wire the topics."""
         super().__init__(NODE_NAME, **kwargs)
-        self._ready = False
         overrides = getattr(self, '_parameter_overrides', {})
         for old, new in REPLACED_PARAMETERS.items():
             if old in overrides:
                 raise InvalidParameterValueException(
                     old, overrides[old].value, f"was replaced by {new} (and the scenario's "
                     'sensors: section); see docs/plant.md')
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        for spec in PARAMETERS:
-            described = descriptor(spec)
-            # Float parameters accept integers (`-p physics_rate:=240`); the check judges.
-            described.dynamic_typing = isinstance(spec.default, float)
-            self.declare_parameter(spec.name, spec.default, described)
-        value = {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}
-        if value['publish_rate'] > value['physics_rate']:
-            raise InvalidParameterValueException(
-                'publish_rate', value['publish_rate'],
-                f"must be at most physics_rate ({value['physics_rate']} Hz)")
-
-        path = resolve_scenario(value['scenario']) if value['scenario'] else \
+        values = declare_and_watch(self, SIM, self._on_parameters_changed)
+        settings = SIM.build(values)
+        plant = settings.plant
+        path = resolve_scenario(plant.scenario) if plant.scenario else \
             scenario_path('ramp_right')
         self.scenario = load_scenario(path)
-        self.physics_rate = float(value['physics_rate'])
-        self.publish_rate = float(value['publish_rate'])
-        self.real_time_factor = float(value['real_time_factor'])
-        self.lockstep = value['lockstep']
-        self.command_timeout = float(value['command_timeout'])
-        self._sensor_values = {name: v for name, v in value.items()
-                               if name.startswith('sensors.')}
+        self.physics_rate = plant.physics_rate
+        self.publish_rate = plant.publish_rate
+        self.real_time_factor = plant.real_time_factor
+        self.lockstep = plant.lockstep
+        self.command_timeout = plant.command_timeout
         self.plant = DuAxelPlant(
-            self.scenario, physics_rate=self.physics_rate, seed=value['seed'], gui=value['gui'],
-            wheel_torque_limit=float(value['wheel_torque_limit']),
-            joint_damping=float(value['joint_damping']),
-            sensors=sensors_from_parameters(self.scenario.sensors, self._sensor_values))
+            self.scenario, physics_rate=self.physics_rate, seed=plant.seed, gui=plant.gui,
+            wheel_torque_limit=plant.wheel_torque_limit, joint_damping=plant.joint_damping,
+            sensors=sensors_from_parameters(self.scenario.sensors, settings.sensors))
 
         #: Accepted / rejected wheel command messages.
         self.commands_received = 0
@@ -291,51 +137,25 @@ class DuAxelSimNode(Node):
             self._restart_pacing()
             tick = 1.0 / max(self.publish_rate, 100.0) if self.real_time_factor > 0 else 1e-4
             self._timer = self.create_timer(tick, self._on_tick)
-        self._ready = True
         self.get_logger().info(
             f"duaxel_sim ready: scenario '{self.scenario.name}' ({self.scenario.source}), "
             f"{'lockstep' if self.lockstep else f'free-run x{self.real_time_factor:g}'}, "
             f'physics {self.physics_rate:g} Hz, sensors {self.publish_rate:g} Hz '
             f"(profile '{self.plant.sensors.profile}'"
-            f"{', noiseless' if self.plant.sensors.is_ideal else ''}), seed {value['seed']}")
+            f"{', noiseless' if self.plant.sensors.is_ideal else ''}), seed {plant.seed}")
 
     # ------------------------------------------------------------------------------------------
     # parameters
 
-    def _on_set_parameters(self, parameters):
-        for parameter in parameters:
-            spec = SPECS.get(parameter.name)
-            if (spec is not None and spec.read_only and self._ready
-                    and parameter.value != self.get_parameter(parameter.name).value):
-                return SetParametersResult(
-                    successful=False, reason=f'{parameter.name}: read-only, fixed after '
-                    'start-up: restart duaxel_sim to change it')
-            if spec is None or spec.check is None:
-                continue
-            reason = spec.check(parameter.value)
-            if reason is not None:
-                return SetParametersResult(successful=False, reason=f'{parameter.name}: {reason}')
-        if self._ready:
-            try:
-                self._apply_runtime(parameters)
-            except ScenarioError as error:
-                return SetParametersResult(successful=False, reason=str(error))
-        return SetParametersResult(successful=True)
-
-    def _apply_runtime(self, parameters):
-        sensor_values = dict(self._sensor_values)
-        for parameter in parameters:
-            if parameter.name.startswith('sensors.'):
-                sensor_values[parameter.name] = parameter.value
-        sensors = sensors_from_parameters(self.scenario.sensors, sensor_values)
-        for parameter in parameters:
-            if parameter.name == 'real_time_factor':
-                self.real_time_factor = float(parameter.value)
-                self._restart_pacing()
-            elif parameter.name == 'command_timeout':
-                self.command_timeout = float(parameter.value)
-        if sensor_values != self._sensor_values:
-            self._sensor_values = sensor_values
+    def _on_parameters_changed(self, values, changed):
+        """A validated run-time change: pacing, command timeout and the sensor model."""
+        settings = SIM.build(values)
+        sensors = sensors_from_parameters(self.scenario.sensors, settings.sensors)
+        if 'real_time_factor' in changed:
+            self.real_time_factor = settings.plant.real_time_factor
+            self._restart_pacing()
+        self.command_timeout = settings.plant.command_timeout
+        if sensors != self.plant.sensors:
             self.plant.sensors = sensors
 
     # ------------------------------------------------------------------------------------------
@@ -534,48 +354,30 @@ class DuAxelSimNode(Node):
         return super().destroy_node()
 
 
-USAGE = """\
-usage: ros2 run duaxel_control duaxel_sim [-h] [--ros-args ...]
+SUMMARY = ("The DuAxel simulator: a pybullet plant of the rover driving a scenario's terrain, "
+           'behind the ROS 2 interface of a Gazebo diff-drive, with the sensors of the '
+           "scenario's sensors: profile. It is the clock source.")
 
-The DuAxel simulator (a ROS 2 node named duaxel_sim): a pybullet plant of the rover driving a
-scenario's terrain, behind the ROS 2 interface of a Gazebo diff-drive. It is the clock source.
 
-Topics:
-  in   wheel_velocity_controller/commands  std_msgs/Float64MultiArray, rad/s,
-                      [rear_left, rear_right, front_left, front_right]
-  out  joint_states   sensor_msgs/JointState (all seven joints)
-  out  imu            sensor_msgs/Imu (frame base_link)
-  out  odom           nav_msgs/Odometry (ground truth, odom -> base_link)
-  out  /clock         rosgraph_msgs/Clock (simulated time: run the controller with
-                      use_sim_time:=true)
-
-Key parameters (defaults in the shipped YAML; more in docs/plant.md):
-  scenario             scenario YAML ("" = the shipped ramp_right); shipped ones are in
-                       {scenarios}
-  real_time_factor     free-run pacing, 0 = as fast as possible
-  physics_rate, publish_rate   Hz; command_timeout [s]; seed; imu_noise_*; gui
-
-Set parameters after --ros-args:
-  duaxel_sim --ros-args -p scenario:={example} -p real_time_factor:=2.0
-  duaxel_sim --ros-args --params-file {config}
-
-SIGINT/SIGTERM: exit 0 (within 2 s, even if teardown stalls).
-"""
+def usage():
+    """The ``--help`` text: what the node does, its topics and every parameter."""
+    scenarios = shipped_or_share_path('config', 'scenarios')
+    config = shipped_or_share_path('config', 'duaxel_sim.yaml')
+    return node_usage(NODE_NAME, SUMMARY, SIM_TOPICS, SIM, examples=(
+        f'{NODE_NAME} --ros-args -p scenario:={scenarios}/flat.yaml -p real_time_factor:=2.0',
+        f'{NODE_NAME} --ros-args --params-file {config}'))
 
 
 def main(args=None):
     """Run the ``duaxel_sim`` node until SIGINT/SIGTERM; exit 1 on a bad scenario or parameter.
 
-    ``-h``/``--help`` prints :data:`USAGE` and returns 0 without starting ROS. The teardown runs
+    ``-h``/``--help`` prints :func:`usage` and returns 0 without starting ROS. The teardown runs
     under a :class:`~duaxel_control.node_exit.TeardownWatchdog`: the process is gone within
     2 s of the signal even if DDS teardown stalls (then exit code 1, logged).
     """
     argv = sys.argv if args is None else args
     if wants_help(argv):
-        scenarios = shipped_or_share_path('config', 'scenarios')
-        config = shipped_or_share_path('config', 'duaxel_sim.yaml')
-        print(USAGE.format(scenarios=scenarios, config=config,
-                           example=f'{scenarios}/flat.yaml'), end='')
+        print(usage(), end='')
         return 0
     rclpy.init(args=args)
     node = None

@@ -1,0 +1,82 @@
+"""The generated parts of the docs and ``--help`` agree with the code: topics and parameters."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+from rclpy.parameter import Parameter
+
+from duaxel_control.interface import CONTROLLER_TOPICS, FOLLOWER_TOPICS, SIM_TOPICS
+
+ROOT = Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location('generate_docs', ROOT / 'scripts' /
+                                               'generate_docs.py')
+generate_docs = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(generate_docs)
+#: Topics every rclpy node has, not the package's.
+ROS_TOPICS = {'/rosout', '/parameter_events'}
+
+
+@pytest.mark.parametrize('name', generate_docs.BLOCKS)
+def test_every_generated_docs_block_is_up_to_date(name):
+    path, text = generate_docs.BLOCKS[name]
+    content = (ROOT / path).read_text(encoding='utf-8')
+    match = generate_docs.block_pattern(name).search(content)
+    assert match, f'{path}: no generated block {name!r}'
+    assert text in match.group(0), (f'{path}: block {name!r} is stale: run scripts/run.sh '
+                                    'python scripts/generate_docs.py')
+
+
+def _node_topics(node):
+    """``{(direction, resolved name, type)}`` the node created, rclpy's own topics aside."""
+    found = set()
+    for publisher in node.publishers:
+        found.add(('out', publisher.topic_name, publisher.msg_type))
+    for subscription in node.subscriptions:
+        found.add(('in', subscription.topic_name, subscription.msg_type))
+    return {(direction, name, f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}")
+            for direction, name, kind in found if name not in ROS_TOPICS}
+
+
+def _table(topics, node, skip=()):
+    return {(t.direction, node.resolve_topic_name(t.name), t.type) for t in topics
+            if t.name not in skip}
+
+
+def test_the_controller_creates_exactly_the_topics_its_help_lists(context):
+    from duaxel_control.controller_node import DuAxelControllerNode, usage
+    node = DuAxelControllerNode(context=context, start_parameter_services=False)
+    try:
+        # /tf only with enable_odom_tf, which needs tf2_msgs (not in the PyPI wheels)
+        assert _node_topics(node) == _table(CONTROLLER_TOPICS, node, skip=('/tf',))
+    finally:
+        node.destroy_node()
+    text = usage()
+    for topic in CONTROLLER_TOPICS:
+        assert f'{topic.name}  {topic.type}' in text
+
+
+def test_the_follower_creates_exactly_the_topics_its_help_lists(context):
+    from duaxel_control.path_follower_node import PathFollowerNode, usage
+    node = PathFollowerNode(context=context, start_parameter_services=False)
+    try:
+        assert _node_topics(node) == _table(FOLLOWER_TOPICS, node)
+    finally:
+        node.destroy_node()
+    text = usage()
+    for topic in FOLLOWER_TOPICS:
+        assert f'{topic.name}  {topic.type}' in text
+
+
+def test_the_sim_creates_exactly_the_topics_its_help_lists(context):
+    from duaxel_control.sim.sim_node import DuAxelSimNode, usage
+    node = DuAxelSimNode(context=context, start_parameter_services=False,
+                         parameter_overrides=[Parameter('lockstep', value=True)])
+    try:
+        assert _node_topics(node) == _table(SIM_TOPICS, node)
+    finally:
+        node.destroy_node()
+    text = usage()
+    for topic in SIM_TOPICS:
+        assert f'{topic.name}  {topic.type}' in text
+    assert 'imu_noise_' not in text           # parameters of earlier versions, refused
