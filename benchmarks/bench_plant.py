@@ -104,7 +104,7 @@ def run_recorded(scenario='ramp_right', sim_seconds=60.0, physics_rate=240.0):
     import tempfile
     from pathlib import Path
 
-    from duaxel_control.sim.experiment import run_scenario
+    from duaxel_control.sim.run import run_scenario
 
     with tempfile.TemporaryDirectory() as folder:
         bag = Path(folder) / 'bag'
@@ -178,7 +178,7 @@ def run_closed_loop(scenario='ramp_right', sim_seconds=60.0, physics_rate=240.0,
     import rclpy  # noqa: F401  (the ROS part only when asked for)
 
     from duaxel_control.sim.closed_loop import ClosedLoop, controller_values, follower_values
-    from duaxel_control.sim.experiment import FOLLOW_STANDSTILL
+    from duaxel_control.sim.run import FOLLOW_STANDSTILL
 
     path = scenario_path(scenario)
     spec = load_scenario(path)

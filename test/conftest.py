@@ -104,15 +104,15 @@ def context():
 def closed_loop_on_shared_context(context, monkeypatch):
     """Make the experiment's :class:`ClosedLoop` runs use the session context (no participant).
 
-    For tests that drive ``duaxel_control.sim.experiment`` (``run_scenario``, ``main``), which
-    build their loops themselves: use with ``pytest.mark.usefixtures``.
+    For tests that drive ``duaxel_control.sim.run.run_scenario`` (directly, or through the
+    experiment's ``main``), which builds its loops itself: use with ``pytest.mark.usefixtures``.
     """
     import functools
 
-    from duaxel_control.sim import experiment
+    from duaxel_control.sim import run
     from duaxel_control.sim.closed_loop import ClosedLoop
 
-    monkeypatch.setattr(experiment, 'ClosedLoop', functools.partial(ClosedLoop, context=context))
+    monkeypatch.setattr(run, 'ClosedLoop', functools.partial(ClosedLoop, context=context))
 
 
 @pytest.hookimpl(trylast=True)

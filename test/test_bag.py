@@ -9,7 +9,9 @@ from sensor_msgs.msg import JointState
 import yaml
 
 from duaxel_control.resources import scenario_path
-from duaxel_control.sim.experiment import BAG_VERSION, main, run_scenario
+from duaxel_control.sim.experiment import main
+from duaxel_control.sim.record import BAG_VERSION
+from duaxel_control.sim.run import run_scenario
 
 PERIODS = 100                       # 2 s at 50 Hz
 #: What the run publishes, with its standard type (the 2 Hz /diagnostics: 4 in 2 s).

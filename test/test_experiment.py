@@ -20,8 +20,10 @@ from duaxel_control.kinematics import contact_heights
 from duaxel_control.parameters import controller_parameters
 from duaxel_control.resources import share_path
 from duaxel_control.ros_conversions import quaternion_to_rpy
-from duaxel_control.sim.experiment import (main, README_BEGIN, README_END, run_scenario, run_suite,
-                                           suite_markdown, update_readme)
+from duaxel_control.sim.experiment import main
+from duaxel_control.sim.jobs import run_suite
+from duaxel_control.sim.report import README_BEGIN, README_END, suite_markdown, update_readme
+from duaxel_control.sim.run import run_scenario
 from duaxel_control.sim.metrics import summarise
 from duaxel_control.sim.scenario import ScenarioError
 from duaxel_control.steer_compensation import compensated_steer
@@ -259,29 +261,31 @@ def test_seed_and_seeds_are_exclusive_and_checked(capsys):
 def test_waypoint_runs_get_the_top_down_figure_and_path_figures(tmp_path):
     from types import SimpleNamespace
 
-    from duaxel_control.sim import experiment
+    from duaxel_control.sim.closed_loop import COLUMNS
+    from duaxel_control.sim.report import report_scenario
+    from duaxel_control.sim.run import waypoints_of
 
     path = SimpleNamespace(type='waypoints', points=[[0.0, 0.0], [2.0, 0.0]])
     fake = SimpleNamespace(name='fake', description='a waypoint path', path=path, obstacles=[],
                            controller={})
     n = 3
-    series = {column: [0.0] * n for column in experiment.COLUMNS}
+    series = {column: [0.0] * n for column in COLUMNS}
     series.update(x=[0.0, 1.0, 2.0], y=[0.0, 0.01, 0.0], all_on_ground=[1.0] * n,
                   odom_x=[0.0, 1.0, 2.01], odom_y=[0.0, 0.0, 0.0])
-    summary = summarise(series, experiment.waypoints_of(fake))
+    summary = summarise(series, waypoints_of(fake))
     assert summary['cross_track_max_cm'] == pytest.approx(1.0)
     jobs = [dict(mode='follow-on', seed=0), dict(mode='on', seed=0)]
     results = [dict(summary=summary, series=series, bag=None, periods=n)] * 2
-    summaries, _, _ = experiment._collect(fake, jobs, results, tmp_path, ('follow-on', 'on'),
-                                          False, True)
+    summaries, _, _ = report_scenario(fake, jobs, results, tmp_path, ('follow-on', 'on'),
+                                      False, True)
     assert summaries['follow-on']['final_position_error_cm'] == pytest.approx(0.0)
     assert (tmp_path / 'top_down_follow-on.png').stat().st_size > 0
     assert not (tmp_path / 'top_down_on.png').exists()        # no path followed there
 
 
 def test_a_stalled_run_is_run_again_once_then_fails_naming_it(tmp_path, monkeypatch, capsys):
-    from duaxel_control.sim import experiment
-    from duaxel_control.sim.closed_loop import LoopStalled
+    from duaxel_control.sim import jobs
+    from duaxel_control.sim.closed_loop import COLUMNS, LoopStalled
 
     calls = []
 
@@ -289,18 +293,18 @@ def test_a_stalled_run_is_run_again_once_then_fails_naming_it(tmp_path, monkeypa
         calls.append(kwargs['seed'])
         if len(calls) == 1 or kwargs['seed'] == 9:
             raise LoopStalled('closed loop stalled waiting for something')
-        record = {column: [0.0] for column in experiment.COLUMNS}
+        record = {column: [0.0] for column in COLUMNS}
         record['all_on_ground'] = [1.0]
         return record
 
-    monkeypatch.setattr(experiment, 'run_scenario', flaky)
+    monkeypatch.setattr(jobs, 'run_scenario', flaky)
     job = dict(scenario=str(scenario('flat')), output=str(tmp_path), mode='on', seed=1,
                seeded=False, duration=None, bag=False, periods=1)
-    result = experiment._run_job(job)
+    result = jobs.run_job(job)
     assert calls == [1, 1] and result['summary']['settled_on_flat_ground'] is True
     assert 'flat_on: closed loop stalled' in capsys.readouterr().err
     with pytest.raises(LoopStalled, match=r'flat_on_seed9: .* \(2 attempts\)'):
-        experiment._run_job(dict(job, seed=9, seeded=True))
+        jobs.run_job(dict(job, seed=9, seeded=True))
 
 
 def test_the_follow_modes_need_a_waypoints_path(capsys):

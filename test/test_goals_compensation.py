@@ -14,7 +14,7 @@ import pytest
 import yaml
 
 from duaxel_control.resources import share_path
-from duaxel_control.sim.experiment import run_scenario
+from duaxel_control.sim.run import run_scenario
 from duaxel_control.sim.metrics import summarise
 
 pytestmark = pytest.mark.usefixtures('closed_loop_on_shared_context')

@@ -144,11 +144,6 @@ def control_rate_of(values):
     return float(values.get('control_rate', SPECS['control_rate'].default))
 
 
-def message_type_name(msg_type):
-    """The ROS 2 type name of a message class: ``JointState`` -> ``sensor_msgs/msg/JointState``."""
-    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
-
-
 class ClosedLoop:
     """One closed-loop run of a scenario; use as a context manager or call :meth:`close`.
 
