@@ -57,6 +57,7 @@ from typing import NamedTuple
 import numpy as np
 
 from duaxel_control.geometry import finite_float, finite_floats, Geometry, wrap_angle
+from duaxel_control.rotations import quaternion_from_rpy
 from duaxel_control.velocity_scaling import VelocityScaler
 
 try:   # numpy's own inverse kernel (LAPACK gesv), without np.linalg.inv's per-call wrapper
@@ -195,19 +196,6 @@ class OdometryState(NamedTuple):
     def orientation(self):
         """Unit quaternion ``(x, y, z, w)`` of ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
         return quaternion_from_rpy(self.roll, self.pitch, self.yaw)
-
-
-def quaternion_from_rpy(roll, pitch, yaw):
-    """Quaternion ``(x, y, z, w)`` of ZYX Euler angles (the inverse of the IMU conversion).
-
-    >>> [round(q, 6) for q in quaternion_from_rpy(0.0, 0.0, math.pi / 2)]
-    [0.0, 0.0, 0.707107, 0.707107]
-    """
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
 
 
 def _trig(steer_rear, steer_front, front_roll):

@@ -4,15 +4,15 @@ Every check returns its outcome as a value: a result and ``None``, or ``None`` a
 person can act on (the node puts it into its ERROR diagnostic). No ROS imports: the functions
 take message fields (or anything with the same attributes), so they test without a middleware.
 
-Orientation convention (docs/conventions.md): ``R_WB = Rz(yaw) Ry(pitch) Rx(roll)`` (ZYX
-Euler angles, as pybullet's ``getEulerFromQuaternion``), quaternion ``(x, y, z, w)`` as in
-ROS messages.
+Orientation convention: that of :mod:`duaxel_control.rotations` (``R_WB = Rz(yaw) Ry(pitch)
+Rx(roll)``, quaternion ``(x, y, z, w)`` as in ROS messages).
 """
 
 import math
 from typing import NamedTuple
 
 from duaxel_control.interface import NS_PER_S
+from duaxel_control.rotations import rpy_from_quaternion
 
 #: |norm - 1| above which a quaternion is refused rather than normalised.
 UNIT_TOLERANCE = 0.01
@@ -56,10 +56,7 @@ def quaternion_to_rpy(x, y, z, w, *, unit_tolerance=UNIT_TOLERANCE, max_roll=MAX
     if abs(norm - 1.0) > unit_tolerance:
         return None, (f'orientation quaternion is not unit: norm {norm:.4g} '
                       f'(accepted within {unit_tolerance:g} of 1)')
-    x, y, z, w = (v / norm for v in values)
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    roll, pitch, yaw = rpy_from_quaternion(*(v / norm for v in values))
     if abs(roll) > max_roll:
         return None, (f'rover is upside down: roll {roll:.3f} rad '
                       f'(|roll| > {max_roll:.3f} rad)')

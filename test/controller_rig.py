@@ -24,6 +24,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, Header
 
 from duaxel_control.controller_node import DuAxelControllerNode, STATUS_NAME
+from duaxel_control.rotations import quaternion_from_rpy
 
 JOINTS = ['rear_steer_joint', 'front_steer_joint', 'front_roll_joint', 'rear_left_wheel_joint',
           'rear_right_wheel_joint', 'front_left_wheel_joint', 'front_right_wheel_joint']
@@ -32,10 +33,8 @@ WALL_TIMEOUT = 10.0
 
 
 def quaternion(roll, pitch=0.0):
-    """(x, y, z, w) of Ry(pitch) Rx(roll)."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    return (sr * cp, cr * sp, -sr * sp, cr * cp)
+    """(x, y, z, w) of Ry(pitch) Rx(roll): a tilt without yaw."""
+    return quaternion_from_rpy(roll, pitch, 0.0)
 
 
 def stamp(t):

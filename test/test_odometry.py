@@ -12,9 +12,9 @@ import pytest
 
 from duaxel_control.geometry import Geometry
 from duaxel_control.kinematics import contact_points, rot_x, rot_z, rotation_zyx
-from duaxel_control.odometry import (constraint_system, Odometry3D, OdometryConfig,
-                                     PlanarOdometry, quaternion_from_rpy)
+from duaxel_control.odometry import constraint_system, Odometry3D, OdometryConfig, PlanarOdometry
 from duaxel_control.ros_conversions import quaternion_to_rpy
+from duaxel_control.rotations import quaternion_from_rpy
 
 GEOMETRY = Geometry(1.2, 1.0, 0.25, 0.15)
 L, D, R_WHEEL = 1.2, 1.0, 0.25

@@ -12,8 +12,9 @@ import pybullet as p
 import pytest
 
 from duaxel_control.resources import scenario_path
-from duaxel_control.sim.plant import (JOINT_NAMES, PASSIVE_JOINTS, WHEEL_JOINTS, DuAxelPlant,
-                                      quaternion_matrix, rotation_between, SensorModel)
+from duaxel_control.rotations import quaternion_matrix, rotation_between
+from duaxel_control.sim.plant import DuAxelPlant
+from duaxel_control.sim.sensor_model import JOINT_NAMES, PASSIVE_JOINTS, SensorModel, WHEEL_JOINTS
 from duaxel_control.sim.scenario import Sensors, load_scenario, parse_scenario
 from duaxel_control.sim.terrain import autocorrelation, gaussian_heightfield
 

@@ -22,7 +22,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 
-from duaxel_control.sim.plant import JOINT_NAMES
+from duaxel_control.sim.sensor_model import JOINT_NAMES
 from duaxel_control.resources import scenario_path
 from duaxel_control.sim.scenario import ScenarioError
 from duaxel_control.sim.scenario import SENSOR_PROFILES

@@ -13,7 +13,8 @@ import pybullet as p
 import pytest
 import yaml
 
-from duaxel_control.sim.plant import JOINT_NAMES, urdf_geometry
+from duaxel_control.sim.plant import urdf_geometry
+from duaxel_control.sim.sensor_model import JOINT_NAMES
 from duaxel_control.resources import share_path, urdf_path
 
 ROOT = ET.parse(str(urdf_path())).getroot()

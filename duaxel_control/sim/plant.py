@@ -17,10 +17,11 @@ switched off, so the only losses are the joint damping and the contacts.
 
 Sensors: :meth:`DuAxelPlant.imu` and :meth:`DuAxelPlant.measured_joint_state` are what a rover's
 IMU and encoders would report, with the scenario's :class:`~.scenario.Sensors` model (white
-noise, Gauss-Markov biases, encoder quantisation; see :class:`SensorModel`), seeded by ``seed``;
-:meth:`~DuAxelPlant.joint_state`, :meth:`~DuAxelPlant.base_pose` and
-:meth:`~DuAxelPlant.roll_pitch_yaw` are ground truth. Rough ground (a ``heightfield`` obstacle)
-is a pybullet ``GEOM_HEIGHTFIELD`` ringed by four flat slabs whose tops are the ground z = 0.
+noise, Gauss-Markov biases, encoder quantisation; see
+:class:`~.sensor_model.SensorModel`), seeded by ``seed``; :meth:`~DuAxelPlant.joint_state`,
+:meth:`~DuAxelPlant.base_pose` and :meth:`~DuAxelPlant.roll_pitch_yaw` are ground truth. Rough
+ground (a ``heightfield`` obstacle) is a pybullet ``GEOM_HEIGHTFIELD`` ringed by four flat slabs
+whose tops are the ground z = 0; ramps and bumps are convex meshes (``meshes.py``).
 """
 
 import math
@@ -32,28 +33,10 @@ import pybullet as p
 
 from duaxel_control.geometry import Geometry
 from duaxel_control.resources import urdf_path
-from duaxel_control.sim.scenario import Sensors
+from duaxel_control.rotations import quaternion_matrix, rotation_between
+from duaxel_control.sim.meshes import bump_vertices, prism_indices, ramp_vertices
+from duaxel_control.sim.sensor_model import JOINT_NAMES, PASSIVE_JOINTS, SensorModel, WHEEL_JOINTS
 from duaxel_control.sim.terrain import gaussian_heightfield, height_at
-
-#: Every joint the plant reports, in URDF order.
-JOINT_NAMES = (
-    'rear_steer_joint',
-    'rear_left_wheel_joint',
-    'rear_right_wheel_joint',
-    'front_roll_joint',
-    'front_steer_joint',
-    'front_left_wheel_joint',
-    'front_right_wheel_joint',
-)
-#: The wheel joints in command order.
-WHEEL_JOINTS = (
-    'rear_left_wheel_joint',
-    'rear_right_wheel_joint',
-    'front_left_wheel_joint',
-    'front_right_wheel_joint',
-)
-#: The unactuated joints.
-PASSIVE_JOINTS = ('rear_steer_joint', 'front_roll_joint', 'front_steer_joint')
 
 GRAVITY = 9.81  # m/s^2
 _GRAVITY_WORLD = np.array([0.0, 0.0, -GRAVITY])
@@ -132,202 +115,12 @@ class WheelContact:
     on_obstacle: bool
 
 
-#: Joints whose encoders the sensor model quantises at ``joint_position_resolution``.
-ENCODED_PASSIVE_JOINTS = PASSIVE_JOINTS
-
-
-class SensorModel:
-    """The noise of the rover's IMU and encoders, per :class:`~.scenario.Sensors`.
-
-    Each error source draws from its own stream (``numpy.random.SeedSequence(seed).spawn``), so
-    switching one figure off leaves the others' samples unchanged, and the same seed and call
-    sequence give the same samples. Biases are first-order Gauss-Markov processes with time
-    constant ``tau = bias_correlation_time``, kept as unit-variance states ``z`` and reported
-    as ``sigma z``; between two reads ``dt`` apart the exact discretisation
-    ``z <- z exp(-dt / tau) + sqrt(1 - exp(-2 dt / tau)) N(0, 1)`` holds, so the statistics do
-    not depend on how often the sensors are read. A figure of 0 draws nothing and adds
-    nothing: :data:`~.scenario.SENSOR_PROFILES` ``'ideal'`` is exactly noiseless.
-    """
-
-    _STREAMS = ('orientation', 'orientation_bias', 'gyro', 'gyro_bias', 'accel', 'accel_bias',
-                'wheel_speed')
-
-    def __init__(self, sensors, seed=0):
-        """Start the bias states from their stationary distribution N(0, 1) at time 0."""
-        streams = np.random.SeedSequence(int(seed)).spawn(len(self._STREAMS))
-        self._rng = {name: np.random.default_rng(s) for name, s in zip(self._STREAMS, streams)}
-        # Unit-variance bias states, as plain floats (per axis): three components each.
-        self._bias = {name: self._rng[name].standard_normal(3).tolist()
-                      for name in ('orientation_bias', 'gyro_bias', 'accel_bias')}
-        self._bias_time = 0.0
-        self._masks = {}
-        self.sensors = sensors
-
-    @property
-    def sensors(self):
-        """The :class:`~.scenario.Sensors` figures in force (may be replaced at run time)."""
-        return self._sensors
-
-    @sensors.setter
-    def sensors(self, sensors):
-        if not isinstance(sensors, Sensors):
-            raise TypeError(f'sensors: expected a scenario.Sensors, got {sensors!r}')
-        self._sensors = sensors
-        self._ideal = sensors.is_ideal
-
-    def _advance_biases(self, time):
-        dt = time - self._bias_time
-        if dt <= 0.0:
-            return
-        decay = math.exp(-dt / self._sensors.bias_correlation_time)
-        spread = math.sqrt(max(0.0, 1.0 - decay * decay))
-        for name, (x, y, z) in self._bias.items():
-            nx, ny, nz = self._rng[name].standard_normal(3).tolist()
-            self._bias[name] = [x * decay + spread * nx, y * decay + spread * ny,
-                                z * decay + spread * nz]
-        self._bias_time = time
-
-    def biases(self, time):
-        """``{'orientation', 'gyro', 'accel'}`` bias vectors (rad, rad/s, m/s^2) at ``time``."""
-        self._advance_biases(time)
-        s = self._sensors
-        return {'orientation': s.imu_orientation_bias * np.array(self._bias['orientation_bias']),
-                'gyro': s.gyro_bias * np.array(self._bias['gyro_bias']),
-                'accel': s.accelerometer_bias * np.array(self._bias['accel_bias'])}
-
-    def _white(self, name, sigma):
-        """Three white samples of ``sigma`` from the stream ``name`` (zeros for 0), floats."""
-        return self._rng[name].normal(0.0, sigma, 3).tolist() if sigma > 0 else [0.0] * 3
-
-    def imu(self, time, orientation_xyzw, angular_velocity, specific_force):
-        """The measured ``(orientation, angular velocity, specific force)`` at ``time`` (s).
-
-        Orientation: the true ``R_WB`` composed, in the body frame, with the small rotation
-        ``bias + white`` (rad, per axis); rates and specific force: true + bias + white.
-        """
-        s = self._sensors
-        if self._ideal:
-            return np.asarray(orientation_xyzw, dtype=float), angular_velocity, specific_force
-        self._advance_biases(time)
-        # The vector sums, bias (sigma_bias * state) + white, per component in floats: the
-        # same IEEE operations in the same order as with arrays, for a fraction of the calls.
-        state = self._bias
-        scale, (bx, by, bz) = s.imu_orientation_bias, state['orientation_bias']
-        wx, wy, wz = self._white('orientation', s.imu_orientation_noise)
-        error = (scale * bx + wx, scale * by + wy, scale * bz + wz)
-        orientation = _perturb_quaternion(orientation_xyzw, error) if any(error) else \
-            np.asarray(orientation_xyzw, dtype=float)
-        scale, (bx, by, bz) = s.gyro_bias, state['gyro_bias']
-        wx, wy, wz = self._white('gyro', s.imu_angular_velocity_noise)
-        x, y, z = (float(v) for v in angular_velocity)
-        angular = np.array([x + scale * bx + wx, y + scale * by + wy, z + scale * bz + wz])
-        scale, (bx, by, bz) = s.accelerometer_bias, state['accel_bias']
-        wx, wy, wz = self._white('accel', s.imu_linear_acceleration_noise)
-        x, y, z = (float(v) for v in specific_force)
-        force = np.array([x + scale * bx + wx, y + scale * by + wy, z + scale * bz + wz])
-        return orientation, angular, force
-
-    def joints(self, names, positions, velocities):
-        """Measured joint ``(positions, velocities)``: encoders quantised, wheel speeds noisy.
-
-        Steer and roll positions are rounded to ``joint_position_resolution``, wheel positions
-        to ``wheel_position_resolution`` (the encoder counts; the reported speeds integrate to
-        them up to zero-mean noise); wheel velocities get white ``wheel_speed_noise``. Passive
-        joint velocities are passed through.
-        """
-        s = self._sensors
-        positions = np.array(positions, dtype=float)
-        velocities = np.array(velocities, dtype=float)
-        if self._ideal:
-            return positions, velocities
-        key = tuple(names)
-        masks = self._masks.get(key)
-        if masks is None:   # the positions of the passive and of the wheel joints in names
-            passive = [n in ENCODED_PASSIVE_JOINTS for n in names]
-            wheel = [n in WHEEL_JOINTS for n in names]
-            masks = self._masks[key] = (np.flatnonzero(passive), np.flatnonzero(wheel),
-                                        all(p or w for p, w in zip(passive, wheel)), {})
-        passive, wheel, every_joint_encoded, steps = masks
-        joint_step, wheel_step = s.joint_position_resolution, s.wheel_position_resolution
-        if every_joint_encoded and joint_step > 0 and wheel_step > 0:
-            # _quantise on all of them at once: each joint's own resolution, elementwise.
-            resolution = steps.get((joint_step, wheel_step))
-            if resolution is None:
-                resolution = steps[(joint_step, wheel_step)] = np.empty(len(key))
-                resolution[passive], resolution[wheel] = joint_step, wheel_step
-            positions = np.round(positions / resolution) * resolution
-        else:
-            positions[passive] = _quantise(positions[passive], joint_step)
-            positions[wheel] = _quantise(positions[wheel], wheel_step)
-        if s.wheel_speed_noise > 0:
-            velocities[wheel] += self._rng['wheel_speed'].normal(
-                0.0, s.wheel_speed_noise, len(wheel))
-        return positions, velocities
-
-
-def _quantise(values, resolution):
-    """Round to the nearest multiple of ``resolution`` (0 = unchanged).
-
-    >>> _quantise(np.array([0.26, -0.26]), 0.1).tolist()
-    [0.30000000000000004, -0.30000000000000004]
-    """
-    if resolution <= 0:
-        return values
-    return np.round(values / resolution) * resolution
-
-
-def ramp_vertices(up_length, top_length, down_length, height, width):
-    """Vertices (8, 3) of a ramp's convex hull in its own frame (x from the up-slope's start).
-
-    >>> ramp_vertices(0.5, 1.0, 0.5, 0.1, 0.4)[:4].tolist()
-    [[0.0, -0.2, 0.0], [0.5, -0.2, 0.1], [1.5, -0.2, 0.1], [2.0, -0.2, 0.0]]
-    """
-    profile = [(0.0, 0.0), (up_length, height), (up_length + top_length, height),
-               (up_length + top_length + down_length, 0.0)]
-    return np.array([(px, sy, pz) for sy in (-width / 2, width / 2) for px, pz in profile])
-
-
-def bump_vertices(length, height, width, n=17):
-    """Vertices (2n, 3) of a bump: a circular segment (chord ``length``, rise ``height``) in x-z.
-
-    The arc through (-length/2, 0), (0, height), (length/2, 0) is sampled at ``n`` points and
-    extruded along y by ``width``, centred on the origin.
-
-    >>> v = bump_vertices(0.6, 0.1, 0.5, n=3)
-    >>> np.round(v[:3], 9).tolist()
-    [[-0.3, -0.25, 0.0], [0.0, -0.25, 0.1], [0.3, -0.25, 0.0]]
-    """
-    radius = (length ** 2 / 4 + height ** 2) / (2 * height)
-    half_angle = math.asin(min(1.0, (length / 2) / radius))
-    angles = np.linspace(-half_angle, half_angle, n)
-    xs = radius * np.sin(angles)
-    zs = np.maximum(radius * np.cos(angles) - (radius - height), 0.0)
-    return np.array([(px, sy, pz) for sy in (-width / 2, width / 2) for px, pz in zip(xs, zs)])
-
-
-def prism_indices(n):
-    """Triangle indices of an extruded convex polygon.
-
-    Vertices ``0..n-1`` are one face and ``n..2n-1`` the other (as :func:`ramp_vertices` and
-    :func:`bump_vertices` lay them out).
-
-    >>> len(prism_indices(4)) // 3  # 2 caps of 2 triangles, 4 sides of 2
-    12
-    """
-    indices = []
-    for i in range(1, n - 1):
-        indices += [0, i + 1, i, n, n + i, n + i + 1]
-    for i in range(n):
-        k = (i + 1) % n
-        indices += [i, k, n + k, i, n + k, n + i]
-    return indices
-
-
 class DuAxelPlant:
     """The DuAxel rover in a pybullet world built from a scenario (see :mod:`.scenario`).
 
     Bit-for-bit deterministic for the same scenario, ``seed`` and command sequence (the sensor
-    noise streams derive from ``seed``, see :class:`SensorModel`; the physics has no noise).
+    noise streams derive from ``seed``, see :class:`~.sensor_model.SensorModel`; the physics has
+    no noise).
     """
 
     def __init__(self, scenario, *, physics_rate=240.0, seed=0, gui=False,
@@ -620,7 +413,8 @@ class DuAxelPlant:
         """What the encoders report: ``(names, positions, velocities)`` with the sensor model.
 
         Steer/roll positions quantised, wheel positions quantised, wheel speeds with noise
-        (:meth:`SensorModel.joints`); exactly :meth:`joint_state` with the ``ideal`` profile.
+        (:meth:`.sensor_model.SensorModel.joints`); exactly :meth:`joint_state` with the
+        ``ideal`` profile.
         """
         names, positions, velocities = self.joint_state()
         positions, velocities = self.sensor_model.joints(names, positions, velocities)
@@ -654,9 +448,10 @@ class DuAxelPlant:
         the contact solver's impulses): the body rate is the rotation from the previous
         sample's orientation to this one's (body frame) over the time between, the linear
         acceleration the base velocity's change over that time, minus gravity, rotated into
-        the body frame: ``R_WB^T (a - g)``. The errors of :class:`SensorModel` are added (none
-        with the ``ideal`` profile). A second call at the same step repeats the means. ``pose``:
-        this step's :meth:`base_pose`, if the caller has it already (queried otherwise).
+        the body frame: ``R_WB^T (a - g)``. The errors of :class:`~.sensor_model.SensorModel`
+        are added (none with the ``ideal`` profile). A second
+        call at the same step repeats the means. ``pose``: this step's :meth:`base_pose`, if
+        the caller has it already (queried otherwise).
         """
         if pose is None:
             pose = self.base_pose()
@@ -727,65 +522,3 @@ class DuAxelPlant:
         """Close the plant."""
         self.close()
 
-
-def quaternion_matrix(q_xyzw):
-    """Rotation matrix (3, 3) of a unit quaternion ``[x, y, z, w]`` (body to world).
-
-    >>> np.round(quaternion_matrix([0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4)]), 9)
-    array([[ 0., -1.,  0.],
-           [ 1.,  0.,  0.],
-           [ 0.,  0.,  1.]])
-    """
-    x, y, z, w = (float(v) for v in q_xyzw)
-    return np.array([
-        1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-        2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-        2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
-    ]).reshape(3, 3)
-
-
-def rotation_between(q_from, q_to):
-    """Rotation vector ``log(q_from^-1 q_to)`` between unit quaternions ``[x, y, z, w]``, rad.
-
-    Axis times angle, in the ``q_from`` body frame.
-
-    >>> half = 0.1 / 2
-    >>> [round(float(v), 12) for v in rotation_between([0, 0, 0, 1], [0, 0, math.sin(half),
-    ...                                                               math.cos(half)])]
-    [0.0, 0.0, 0.1]
-    """
-    x1, y1, z1, w1 = (float(v) for v in q_from)
-    x2, y2, z2, w2 = (float(v) for v in q_to)
-    # q_from conjugate times q_to
-    x = w1 * x2 - x1 * w2 - y1 * z2 + z1 * y2
-    y = w1 * y2 + x1 * z2 - y1 * w2 - z1 * x2
-    z = w1 * z2 - x1 * y2 + y1 * x2 - z1 * w2
-    w = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2
-    if w < 0.0:                      # the shorter way round
-        x, y, z, w = -x, -y, -z, -w
-    norm = math.sqrt(x * x + y * y + z * z)
-    if norm < 1e-15:
-        return np.array([2.0 * x, 2.0 * y, 2.0 * z])
-    angle = 2.0 * math.atan2(norm, w)
-    return np.array([x, y, z]) * (angle / norm)
-
-
-def _perturb_quaternion(q_xyzw, rotation_vector):
-    """Compose a unit quaternion with a small rotation ``exp(rotation_vector)`` in the body frame.
-
-    >>> _perturb_quaternion(np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(3)).tolist()
-    [0.0, 0.0, 0.0, 1.0]
-    """
-    rx, ry, rz = (float(v) for v in rotation_vector)
-    angle = math.sqrt(rx * rx + ry * ry + rz * rz)
-    if angle < 1e-15:
-        return np.asarray(q_xyzw, dtype=float).copy()
-    scale = math.sin(angle / 2) / angle
-    x2, y2, z2, w2 = rx * scale, ry * scale, rz * scale, math.cos(angle / 2)
-    x1, y1, z1, w1 = (float(v) for v in q_xyzw)
-    q = (w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-         w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-         w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-         w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2)
-    norm = math.sqrt(sum(v * v for v in q))
-    return np.array([v / norm for v in q])

@@ -43,7 +43,8 @@ from duaxel_control.interface import COMMAND_TOPIC, NS_PER_S
 from duaxel_control.node_exit import stall_if_requested, TeardownWatchdog, wants_help
 from duaxel_control.parameters import ParameterSpec, at_least, non_negative, one_of, positive
 from duaxel_control.resources import scenario_path, shipped_or_share_path
-from duaxel_control.sim.plant import DuAxelPlant, quaternion_matrix
+from duaxel_control.rotations import quaternion_matrix
+from duaxel_control.sim.plant import DuAxelPlant
 from duaxel_control.sim.scenario import (SENSOR_KEYS, SENSOR_PROFILES, ScenarioError, Sensors,
                                          load_scenario, resolve_scenario)
 
