@@ -9,7 +9,8 @@ events is fixed, so a run is deterministic. One control period ``k`` is:
 
 1. the physics advances to ``t_k`` with the last wheel command;
 2. teleop publishes ``cmd_vel``; the plant publishes ``joint_states``/``imu``/``odom`` stamped
-   ``t_k``; spin until the controller has seen all three;
+   ``t_k`` (but a topic a scenario's sensor dropout holds back); spin until the controller has
+   seen them;
 3. the plant publishes ``/clock = t_k``; the controller's timer fires; spin until the plant has
    received that step's wheel command (the caller then records the period).
 
@@ -380,14 +381,18 @@ class ClosedLoop:
             twist = Twist()
             twist.linear.x, twist.angular.z = float(linear), float(angular)
             self._cmd_pub.publish(twist)
-        sim.publish_sensors()
+        # A scenario's sensor dropout keeps a topic back: wait only for what was published.
+        sensors = sim.publish_sensors()
+        joints_sent, imu_sent = 'joint_states' in sensors, 'imu' in sensors
 
         def inputs_seen():
             stamps = ctl.latest_input_stamps()
-            return (stamps['joint_states'] == stamp and stamps['imu'] == stamp
+            return ((not joints_sent or stamps['joint_states'] == stamp)
+                    and (not imu_sent or stamps['imu'] == stamp)
                     and (not twist_sent or ctl.input_counts()['cmd_vel'] > before)
                     and (not record or (
-                        stamp in self.joint_states and stamp in self.imu
+                        (not joints_sent or stamp in self.joint_states)
+                        and (not imu_sent or stamp in self.imu)
                         and (not twist_sent or self._received(cmd_topic) > recorded[cmd_topic]))))
         self._spin_until(inputs_seen, 'the controller to receive cmd_vel, joint_states and imu')
         received = sim.commands_received + sim.commands_rejected

@@ -22,6 +22,11 @@ noise, Gauss-Markov biases, encoder quantisation; see
 :meth:`~DuAxelPlant.base_pose` and :meth:`~DuAxelPlant.roll_pitch_yaw` are ground truth. Rough
 ground (a ``heightfield`` obstacle) is a pybullet ``GEOM_HEIGHTFIELD`` ringed by four flat slabs
 whose tops are the ground z = 0; ramps and bumps are convex meshes (``meshes.py``).
+
+Faults: the scenario's ``faults:`` (:class:`~.faults.FaultSchedule`, :attr:`DuAxelPlant.faults`)
+on the plant's clock. A push is an external force and torque on the base at its centre of mass,
+world frame, applied before every physics step of its window (pybullet clears external forces
+after each step); the gyro events act in the sensor model; the dropouts in ``duaxel_sim``.
 """
 
 import math
@@ -34,6 +39,7 @@ import pybullet as p
 from duaxel_control.geometry import Geometry
 from duaxel_control.resources import urdf_path
 from duaxel_control.rotations import quaternion_matrix, rotation_between
+from duaxel_control.sim.faults import FaultSchedule
 from duaxel_control.sim.meshes import bump_vertices, prism_indices, ramp_vertices
 from duaxel_control.sim.sensor_model import JOINT_NAMES, PASSIVE_JOINTS, SensorModel, WHEEL_JOINTS
 from duaxel_control.sim.terrain import gaussian_heightfield, height_at
@@ -148,8 +154,12 @@ class DuAxelPlant:
         self.joint_damping = float(joint_damping)
         self.geometry = urdf_geometry(urdf)
         self.seed = seed
-        self.sensor_model = SensorModel(scenario.sensors if sensors is None else sensors, seed)
+        #: The scenario's events (:class:`~.faults.FaultSchedule`), on :attr:`time`.
+        self.faults = FaultSchedule(scenario.faults)
+        self.sensor_model = SensorModel(scenario.sensors if sensors is None else sensors, seed,
+                                        faults=self.faults)
         self._steps = 0
+        self._pushes = False          # no push while the rover settles
         self._commands = np.zeros(4)
 
         self._cid = p.connect(p.GUI if gui else p.DIRECT)
@@ -164,6 +174,7 @@ class DuAxelPlant:
         self._spawn_robot(urdf)
         self.step(round(settle_time * self.physics_rate))
         self._steps = 0
+        self._pushes = self.faults.has_pushes
         # The IMU reports means since its previous sample: the acceleration (velocity change)
         # and the body rate (rotation, a delta-angle output).
         pose = self.base_pose()
@@ -390,12 +401,35 @@ class DuAxelPlant:
                                     physicsClientId=self._cid)
 
     def step(self, n=1):
-        """Advance the physics by ``n`` fixed steps of ``1 / physics_rate`` s."""
+        """Advance the physics by ``n`` fixed steps of ``1 / physics_rate`` s.
+
+        A step that starts while a scenario push acts (:meth:`.faults.FaultSchedule.push`)
+        has its force and torque on the base.
+        """
         cid = self._cid
         n = int(n)
+        if self._pushes:
+            for _ in range(n):
+                self._apply_push()
+                p.stepSimulation(physicsClientId=cid)
+                self._steps += 1
+            return
         for _ in range(n):
             p.stepSimulation(physicsClientId=cid)
         self._steps += max(n, 0)
+
+    def _apply_push(self):
+        """The pushes acting now, as one external force and torque on the base (world frame)."""
+        wrench = self.faults.push(self.time)
+        if wrench is None:
+            return
+        force, torque = wrench
+        cid = self._cid
+        # The base's position is its centre of mass (pybullet's base frame is its inertial one).
+        position, _ = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=cid)
+        p.applyExternalForce(self.robot_id, -1, force, position, p.WORLD_FRAME,
+                             physicsClientId=cid)
+        p.applyExternalTorque(self.robot_id, -1, torque, p.WORLD_FRAME, physicsClientId=cid)
 
     # ------------------------------------------------------------------------------------------
     # state and sensors
@@ -449,7 +483,7 @@ class DuAxelPlant:
         sample's orientation to this one's (body frame) over the time between, the linear
         acceleration the base velocity's change over that time, minus gravity, rotated into
         the body frame: ``R_WB^T (a - g)``. The errors of :class:`~.sensor_model.SensorModel`
-        are added (none with the ``ideal`` profile). A second
+        are added (none with the ``ideal`` profile), and the scenario's gyro faults. A second
         call at the same step repeats the means. ``pose``: this step's :meth:`base_pose`, if
         the caller has it already (queried otherwise).
         """

@@ -12,8 +12,10 @@ is resolved by :meth:`Obstacle.lateral_position` when the plant builds the world
 
 The ``sensors:`` section picks a sensor profile (:data:`SENSOR_PROFILES`; missing = the
 realistic default :data:`DEFAULT_SENSOR_PROFILE`, ``ideal`` = noiseless) plus per-figure
-overrides; the plant (``plant.py``) implements the noise model. A ``heightfield`` obstacle is
+overrides; the sensor model (``sensor_model.py``) implements it. A ``heightfield`` obstacle is
 rough ground (``terrain.py`` generates it); a ``waypoints`` path is a polyline for a follower.
+The ``faults:`` section lists events at simulated times (``faults.py``: pushes, sensor
+dropouts, gyro faults); none without it.
 """
 
 import math
@@ -23,6 +25,8 @@ from pathlib import Path
 import yaml
 
 from duaxel_control.resources import share_path
+from duaxel_control.sim.faults import (AXES, DROPOUT_TOPICS, FAULT_KINDS, GyroBiasStep,
+                                       GyroStuck, Push, SensorDropout)
 
 
 class ScenarioError(ValueError):
@@ -287,7 +291,9 @@ class Scenario:
     """A whole experiment scenario (see the module docstring and ``docs/plant.md``).
 
     ``sensors`` is the sensor model (:class:`Sensors`); ``heightfield`` the rough ground among
-    the ``obstacles`` (or ``None``); ``waypoints`` the path's points for a ``waypoints`` path.
+    the ``obstacles`` (or ``None``); ``waypoints`` the path's points for a ``waypoints`` path;
+    ``faults`` the events of the ``faults:`` section (:mod:`~duaxel_control.sim.faults`), in
+    the file's order.
     """
 
     name: str = 'unnamed'
@@ -300,6 +306,7 @@ class Scenario:
     obstacles: tuple = ()
     source: str | None = None
     sensors: Sensors = field(default_factory=Sensors)
+    faults: tuple = ()
 
     @property
     def heightfield(self):
@@ -556,8 +563,62 @@ def _obstacle(data, where):
     return obstacle
 
 
+_FAULT_KEYS = {
+    'push': {'kind', 'at', 'for', 'force', 'torque'},
+    'sensor_dropout': {'kind', 'at', 'for', 'topic'},
+    'gyro_stuck': {'kind', 'at', 'for', 'axis', 'value'},
+    'gyro_bias_step': {'kind', 'at', 'axis', 'value'},
+}
+
+
+def _vector3(data, key, where):
+    """``[x, y, z]``, three finite numbers (zeros when the key is missing)."""
+    if key not in data:
+        return (0.0, 0.0, 0.0)
+    value, name = data[key], _join(where, key)
+    if not isinstance(value, (list, tuple)) or len(value) != 3:
+        raise ScenarioError(f'{name}: must be a list of 3 numbers [x, y, z], got {_show(value)}')
+    return tuple(_number({f'{name}[{i}]': v}, f'{name}[{i}]', '') for i, v in enumerate(value))
+
+
+def _fault(data, where, duration):
+    """One event of ``faults:``; ``duration`` is the drive's (an event must start within it)."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f'{where}: must be a mapping, got {_show(data)}')
+    kind = _choice(data, 'kind', where, FAULT_KINDS)
+    _check_keys(data, where, _FAULT_KEYS[kind], required=('at',))
+    at = _number(data, 'at', where, non_negative=True)
+    if at >= duration:
+        raise ScenarioError(f'{_join(where, "at")}: {at:g} s is not within the drive '
+                            f'(drive.duration {duration:g} s)')
+    window = {}
+    if 'for' in _FAULT_KEYS[kind]:
+        window['duration'] = _number(data, 'for', where, default=None, positive=True)
+    if kind == 'push':
+        if 'force' not in data and 'torque' not in data:
+            raise ScenarioError(f'{where}: a push needs force [N] or torque [N m] (or both)')
+        return Push(at=at, force=_vector3(data, 'force', where),
+                    torque=_vector3(data, 'torque', where), **window)
+    if kind == 'sensor_dropout':
+        return SensorDropout(at=at, topic=_choice(data, 'topic', where, DROPOUT_TOPICS),
+                             **window)
+    axis = _choice(data, 'axis', where, AXES)
+    value = _number(data, 'value', where)
+    if kind == 'gyro_stuck':
+        return GyroStuck(at=at, axis=axis, value=value, **window)
+    return GyroBiasStep(at=at, axis=axis, value=value)
+
+
+def _faults(data, where, duration):
+    if data is None:
+        return ()
+    if not isinstance(data, list):
+        raise ScenarioError(f'{where}: must be a list of events, got {_show(data)}')
+    return tuple(_fault(item, f'{where}[{i}]', duration) for i, item in enumerate(data))
+
+
 _TOP_KEYS = {'name', 'description', 'ground', 'start', 'path', 'drive', 'controller', 'obstacles',
-             'sensors'}
+             'sensors', 'faults'}
 
 
 def parse_scenario(data, *, source=None, default_name='unnamed'):
@@ -608,6 +669,7 @@ def parse_scenario(data, *, source=None, default_name='unnamed'):
         obstacles=obstacles,
         source=source,
         sensors=_sensors(data.get('sensors'), 'sensors'),
+        faults=_faults(data.get('faults'), 'faults', drive.duration),
     )
 
 

@@ -1,9 +1,10 @@
-"""The rover's sensors as a model: IMU noise and biases, encoder quantisation.
+"""The rover's sensors as a model: IMU noise and biases, encoder quantisation, gyro faults.
 
 :class:`SensorModel` turns the plant's true values into what a rover's IMU and encoders report,
 with the figures of a scenario's :class:`~duaxel_control.sim.scenario.Sensors` (white noise,
-first-order Gauss-Markov biases, quantisation). numpy only: no pybullet, no ROS; the plant
-(``plant.py``) feeds it.
+first-order Gauss-Markov biases, quantisation) and the gyro events of its ``faults:``
+(:class:`~duaxel_control.sim.faults.FaultSchedule`: a stuck channel, a bias step). numpy only:
+no pybullet, no ROS; the plant (``plant.py``) feeds it.
 
 Frames and units: the IMU's rates and specific force in the body frame (base_link), rad/s and
 m/s^2; orientations as unit quaternions ``[x, y, z, w]`` of ``R_WB``
@@ -15,6 +16,7 @@ import math
 import numpy as np
 
 from duaxel_control.rotations import compose_rotation_vector
+from duaxel_control.sim.faults import FaultSchedule
 from duaxel_control.sim.scenario import Sensors
 
 #: Every joint the plant reports, in URDF order.
@@ -52,12 +54,15 @@ class SensorModel:
     ``z <- z exp(-dt / tau) + sqrt(1 - exp(-2 dt / tau)) N(0, 1)`` holds, so the statistics do
     not depend on how often the sensors are read. A figure of 0 draws nothing and adds
     nothing: :data:`~.scenario.SENSOR_PROFILES` ``'ideal'`` is exactly noiseless.
+
+    ``faults`` (a :class:`~.faults.FaultSchedule`) applies its gyro events to the rates last,
+    over the noise: a bias step adds its value, a stuck channel reads its value alone.
     """
 
     _STREAMS = ('orientation', 'orientation_bias', 'gyro', 'gyro_bias', 'accel', 'accel_bias',
                 'wheel_speed')
 
-    def __init__(self, sensors, seed=0):
+    def __init__(self, sensors, seed=0, faults=None):
         """Start the bias states from their stationary distribution N(0, 1) at time 0."""
         streams = np.random.SeedSequence(int(seed)).spawn(len(self._STREAMS))
         self._rng = {name: np.random.default_rng(s) for name, s in zip(self._STREAMS, streams)}
@@ -67,6 +72,7 @@ class SensorModel:
         self._bias_time = 0.0
         self._masks = {}
         self.sensors = sensors
+        self.faults = FaultSchedule() if faults is None else faults
 
     @property
     def sensors(self):
@@ -108,8 +114,16 @@ class SensorModel:
         """The measured ``(orientation, angular velocity, specific force)`` at ``time`` (s).
 
         Orientation: the true ``R_WB`` composed, in the body frame, with the small rotation
-        ``bias + white`` (rad, per axis); rates and specific force: true + bias + white.
+        ``bias + white`` (rad, per axis); rates and specific force: true + bias + white; then
+        the gyro events of :attr:`faults` at ``time``.
         """
+        orientation, angular, force = self._noisy_imu(time, orientation_xyzw, angular_velocity,
+                                                      specific_force)
+        if self.faults.has_gyro_faults:
+            angular = np.array(self.faults.gyro(time, angular))
+        return orientation, angular, force
+
+    def _noisy_imu(self, time, orientation_xyzw, angular_velocity, specific_force):
         s = self._sensors
         if self._ideal:
             return np.asarray(orientation_xyzw, dtype=float), angular_velocity, specific_force

@@ -8,7 +8,8 @@ a rover has no such topic, so nothing on the rover side may use it) and ``/clock
 with the simulated time. The node itself runs on system time: it is the clock source.
 
 The sensor model is the scenario's ``sensors:`` section; the ``sensors.*`` parameters override
-it (at start-up and at run time), see :data:`PARAMETERS`.
+it (at start-up and at run time), see :data:`PARAMETERS`. The scenario's ``faults:`` act on the
+plant's clock; during a ``sensor_dropout`` nothing is published on its topic.
 
 Two modes:
 
@@ -448,17 +449,25 @@ class DuAxelSimNode(Node):
         ``joint_states`` and ``imu`` are the measured values (sensor model on); the IMU
         covariances are the model's: white variance + bias variance, per axis. The ground
         truth is built only while a subscription is matched to it (volatile QoS: a message
-        published to nobody reaches nobody, later subscribers included).
+        published to nobody reaches nobody, later subscribers included). A scenario
+        ``sensor_dropout`` that acts now keeps its topic's message back (the sensor is still
+        read, so the samples after the dropout are those of a run without it).
+
+        Returns the names of the sensor topics published (``'joint_states'``, ``'imu'``).
         """
         stamp = self._stamp
         stamp.sec, stamp.nanosec = divmod(self.sim_time_ns(), NS_PER_S)
         plant = self.plant
+        faults, now = plant.faults, plant.time
+        published = []
         names, positions, velocities = plant.measured_joint_state()
-        joints = self._joint_msg
-        joints.name = names
-        joints.position = positions.tolist()
-        joints.velocity = velocities.tolist()
-        self._joint_pub.publish(joints)
+        if not faults.dropped('joint_states', now):
+            joints = self._joint_msg
+            joints.name = names
+            joints.position = positions.tolist()
+            joints.velocity = velocities.tolist()
+            self._joint_pub.publish(joints)
+            published.append('joint_states')
 
         pose = plant.base_pose()       # once for both the IMU and the ground truth
         reading = plant.imu(pose)
@@ -473,12 +482,14 @@ class DuAxelSimNode(Node):
         a = reading.linear_acceleration
         imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = \
             map(float, a)
-        self._imu_pub.publish(imu)
+        if not faults.dropped('imu', now):
+            self._imu_pub.publish(imu)
+            published.append('imu')
 
         # The ground truth is a pure query (no noise stream advances), and with the volatile
         # QoS a message nobody is matched to reaches no one: skip it then.
         if self._odom_pub.get_subscription_count() == 0:
-            return
+            return published
         rotation = quaternion_matrix(pose.orientation_xyzw)
         odom = self._truth_msg
         position = odom.pose.pose.position
@@ -492,6 +503,7 @@ class DuAxelSimNode(Node):
         twist.linear.x, twist.linear.y, twist.linear.z = map(float, linear)
         twist.angular.x, twist.angular.y, twist.angular.z = map(float, angular)
         self._odom_pub.publish(odom)
+        return published
 
     # ------------------------------------------------------------------------------------------
     # free-run pacing
