@@ -5,7 +5,7 @@
 #   scripts/run.sh experiment [args]   the paper's ramp test, compensation ON vs OFF
 #   scripts/run.sh test [pytest args]  the whole test suite (what CI runs)
 #   scripts/run.sh bench NAME          a benchmark script from benchmarks/ (core, controller, plant,
-#                                      odometry, teardown, soak)
+#                                      odometry, gyro_bias, teardown, soak)
 #   scripts/run.sh python ARGS         the project's interpreter with the ROS environment set
 set -euo pipefail
 
@@ -56,7 +56,7 @@ case "$cmd" in
     exec "$VENV/bin/python" -m pytest "$@" ;;
   bench)
     ensure_venv; ros_env
-    name="${1:?usage: scripts/run.sh bench core|controller|plant|odometry|teardown|soak}"; shift
+    name="${1:?usage: scripts/run.sh bench core|controller|plant|odometry|gyro_bias|teardown|soak}"; shift
     exec "$VENV/bin/python" "$ROOT/benchmarks/bench_${name}.py" "$@" ;;
   python)
     ensure_venv; ros_env

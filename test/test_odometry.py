@@ -388,44 +388,27 @@ def test_the_tracked_disagreement_is_the_rate_of_the_wheels_and_joints_alone():
 
 
 # --- against the simulator's ground truth -------------------------------------------------
-def library_loop(scenario, odometries, seconds=None, measured=False):
+def library_run(scenario, odometries, seconds=None, measured=False):
     """Drive ``scenario`` with the library controller on the pybullet plant; feed odometries.
 
-    ``odometries(geometry, start_pose)`` returns the odometries to update each 50 Hz step from
-    the plant's joint readings (ground truth, or the encoders' with ``measured``) and IMU.
-    Returns their last states and the plant's true ``(position, yaw)`` at the end.
+    ``odometries(geometry, start_pose)`` returns the odometries to update each period from the
+    plant's joint readings (ground truth, or the encoders' with ``measured``) and IMU
+    (:class:`library_rig.LibraryLoop`). Returns their last states and the plant's true
+    ``(position, yaw)`` at the end.
     """
-    pytest.importorskip('pybullet')
-    from duaxel_control.controller import ControllerConfig, DuAxelController, RoverState
+    from library_rig import LibraryLoop
+
     from duaxel_control.sim.plant import DuAxelPlant
 
-    wheels = ('rear_left_wheel_joint', 'rear_right_wheel_joint', 'front_left_wheel_joint',
-              'front_right_wheel_joint')
     with DuAxelPlant(scenario) as plant:
-        geometry = plant.geometry
-        controller = DuAxelController(ControllerConfig(
-            geometry, kp=(scenario.controller or {}).get('kp', 0.1)))
-        estimators = odometries(geometry, (*plant.base_pose().position, *plant.roll_pitch_yaw()))
-        per = 5
-        dt = per / plant.physics_rate
+        loop = LibraryLoop(plant, (scenario.controller or {}).get('kp', 0.1), measured=measured)
+        estimators = odometries(plant.geometry,
+                                (*plant.base_pose().position, *plant.roll_pitch_yaw()))
         seconds = scenario.drive.duration if seconds is None else seconds
-        for _ in range(round(seconds / dt)):
-            names, positions, velocities = (plant.measured_joint_state() if measured
-                                            else plant.joint_state())
-            joint = {n: (q, w) for n, q, w in zip(names, positions, velocities)}
-            imu = plant.imu()
-            tilt, _ = quaternion_to_rpy(*imu.orientation_xyzw)
-            rates = tuple(joint[n][1] for n in wheels)
-            steer_rear, steer_front = joint['rear_steer_joint'][0], joint['front_steer_joint'][0]
-            front_roll = joint['front_roll_joint'][0]
-            args = (dt, rates, steer_rear, steer_front, front_roll, tilt.roll, tilt.pitch,
-                    tuple(imu.angular_velocity))
-            states = [estimator.update(*args) for estimator in estimators]
-            step = controller.step(scenario.drive.linear, scenario.drive.angular,
-                                   RoverState(steer_rear, steer_front, front_roll, tilt.roll,
-                                              tilt.pitch, rates), dt)
-            plant.set_wheel_commands(step.wheel_speeds)
-            plant.step(per)
+        for _ in range(round(seconds / loop.dt)):
+            reading = loop.read()
+            states = [estimator.update(*reading.odometry_args()) for estimator in estimators]
+            loop.drive(scenario.drive.linear, scenario.drive.angular, reading)
         return states, plant.base_pose().position, plant.roll_pitch_yaw()[2]
 
 
@@ -435,58 +418,121 @@ def ground_truth_run(name, sensors='ideal'):
     The library controller drives the pybullet plant through a shipped scenario; both
     odometries run on the plant's joint and IMU readings (sensor profile ``sensors``).
     """
-    pytest.importorskip('pybullet')
     from duaxel_control.resources import scenario_path
     from duaxel_control.sim.scenario import load_scenario, Sensors
 
     scenario = dataclasses.replace(load_scenario(scenario_path(name)),
                                    sensors=Sensors.from_profile(sensors))
-    (state, baseline), truth, _ = library_loop(scenario, lambda geometry, start: (
+    (state, baseline), truth, _ = library_run(scenario, lambda geometry, start: (
         Odometry3D(geometry, pose=start), PlanarOdometry(geometry, pose=start)))
     error = math.dist((state.x, state.y, state.z), truth)
     planar_error = math.dist((baseline.x, baseline.y), truth[:2])
     return error, planar_error, math.dist((state.x, state.y), truth[:2]), state.distance
 
 
+@pytest.mark.sim
 @pytest.mark.parametrize('name', ['ramp_right', 'arc_over_obstacle'])
 def test_the_simulated_rover_is_tracked_to_a_fraction_of_a_percent(name):
-    # Measured: ramp_right 0.07 % (planar 1.4 %), arc_over_obstacle 0.05 % (planar 1.5 %).
     error, planar_error, _, distance = ground_truth_run(name)
     assert distance > 7.0
     assert error / distance < 0.0015
     assert planar_error > 10 * error
 
 
+@pytest.mark.sim
 @pytest.mark.parametrize('name', ['ramp_right', 'arc_over_obstacle'])
 def test_with_a_realistic_imu_the_horizontal_track_stays_within_a_quarter_percent(name):
-    # Measured (VN-100 class, seed 0): horizontal 0.18 % / 0.15 % of distance, planar 1.4 % /
-    # 1.4 %. The height drifts with the IMU's pitch bias (0.5 deg 1 sigma: 0.133 m and 0.148 m
-    # over 8-9 m), a limit no wheel odometry can remove: the wheels measure along the ground,
-    # the IMU says how that ground is tilted.
+    # The height drifts with the IMU's pitch bias (0.5 deg 1 sigma), a limit no wheel odometry
+    # can remove: the wheels measure along the ground, the IMU says how that ground is tilted.
     error, planar_error, horizontal, distance = ground_truth_run(name, sensors='mems_vn100')
     assert horizontal / distance < 0.0025
     assert planar_error > 5 * horizontal
 
 
-def test_over_ten_minutes_of_obstacles_the_wheels_keep_a_wandering_gyro_bias_out_of_the_heading():
-    # obstacle_course, VN-100 class gyro, no start-up calibration (the open-loop drive starts
-    # at once): the bias (4.8e-5 rad/s, 300 s) integrates into the gyro's heading, while the
-    # wheels' own heading error stays bounded on these alternating obstacles. Step 2b follows
-    # the bias from the wheels. Measured here (seed 0, 600 s, the library controller on the
-    # AHRS's tilt): final yaw error 1.90 deg without it, 0.98 deg with it (docs/odometry.md,
-    # "Gyro bias while driving").
-    pytest.importorskip('pybullet')
+#: The replay below: obstacle_course for this long (s), and the injected z gyro bias, a
+#: Gauss-Markov process of this sigma (rad/s: 100 deg/h, a gyro ten times worse in-run than the
+#: VN-100 class) and correlation time (s), tracked (step 2b) with the same time constant; one
+#: realisation per seed.
+REPLAY_SECONDS = 180.0
+REPLAY_BIAS_SIGMA = math.radians(100.0) / 3600.0
+REPLAY_BIAS_TIME = 90.0
+REPLAY_SEEDS = range(8)
+
+
+@pytest.fixture(scope='module')
+def obstacle_course_inputs():
+    """The odometry's inputs over obstacle_course, recorded once, and the true final yaw.
+
+    The library controller drives the plant on the scenario's VN-100 class sensors, encoders
+    as measured, the gyro without its slowly varying bias (the replay injects its own).
+    """
     from duaxel_control.resources import scenario_path
     from duaxel_control.sim.scenario import load_scenario
 
     scenario = load_scenario(scenario_path('obstacle_course'))
     assert scenario.sensors.profile == 'mems_vn100'
-    (with_wheels, gyro_only), _, true_yaw = library_loop(scenario, lambda geometry, start: (
-        Odometry3D(geometry), Odometry3D(geometry, OdometryConfig(
-            gyro_bias_tracking_time=math.inf))), seconds=600.0, measured=True)
-    assert with_wheels.distance > 55.0
-    error = abs(math.remainder(with_wheels.yaw - true_yaw, math.tau))
-    drift = abs(math.remainder(gyro_only.yaw - true_yaw, math.tau))
-    assert drift > math.radians(1.0)                  # the bias did wander into the heading
-    assert error < 0.6 * drift
-    assert with_wheels.gyro_bias[2] != 0.0 and gyro_only.gyro_bias == (0.0, 0.0, 0.0)
+    scenario = dataclasses.replace(scenario, sensors=dataclasses.replace(scenario.sensors,
+                                                                         gyro_bias=0.0))
+    recorder = _Recorder()
+    (_,), truth, true_yaw = library_run(scenario, lambda geometry, start: (recorder,),
+                                        seconds=REPLAY_SECONDS, measured=True)
+    return recorder.inputs, true_yaw, truth
+
+
+class _Recorder:
+    """Stands in for an odometry in :func:`library_run`: keeps each update's arguments."""
+
+    def __init__(self):
+        self.inputs = []
+
+    def update(self, *args):
+        self.inputs.append(args)
+        return None
+
+
+def wandering_bias(seed, steps, dt):
+    """A stationary first-order Gauss-Markov bias (rad/s) sampled every ``dt`` s."""
+    rng = np.random.default_rng(seed)
+    decay = math.exp(-dt / REPLAY_BIAS_TIME)
+    bias = np.empty(steps)
+    bias[0] = REPLAY_BIAS_SIGMA * rng.standard_normal()
+    for k in range(1, steps):
+        bias[k] = decay * bias[k - 1] + REPLAY_BIAS_SIGMA * math.sqrt(
+            1.0 - decay * decay) * rng.standard_normal()
+    return bias
+
+
+def replayed_yaw_error(inputs, bias, true_yaw, config):
+    """|final yaw - true yaw| (rad) of an Odometry3D fed ``inputs`` with ``bias`` on gyro z."""
+    odometry = Odometry3D(GEOMETRY, config)
+    for args, b in zip(inputs, bias):
+        gyro = args[7]
+        state = odometry.update(*args[:7], (gyro[0], gyro[1], gyro[2] + b))
+    return abs(math.remainder(state.yaw - true_yaw, math.tau)), state
+
+
+@pytest.mark.sim
+def test_on_obstacles_the_wheels_keep_a_wandering_gyro_bias_out_of_the_heading(
+        obstacle_course_inputs):
+    # obstacle_course's alternating one-sided obstacles, no start-up calibration (the drive
+    # starts at once): a wandering bias integrates into the gyro's heading, while the wheels'
+    # own heading error stays bounded; step 2b follows the bias from the wheels. Judged over
+    # the bias realisations, as RMS heading errors.
+    inputs, true_yaw, truth = obstacle_course_inputs
+    assert truth[0] > 17.0                                   # six obstacles passed
+    tracked = OdometryConfig(gyro_bias_tracking_time=REPLAY_BIAS_TIME)
+    gyro_only = OdometryConfig(gyro_bias_tracking_time=math.inf)
+    errors, drifts = [], []
+    for seed in REPLAY_SEEDS:
+        bias = wandering_bias(seed, len(inputs), inputs[0][0])
+        error, state = replayed_yaw_error(inputs, bias, true_yaw, tracked)
+        drift, plain = replayed_yaw_error(inputs, bias, true_yaw, gyro_only)
+        assert state.gyro_bias[2] != 0.0 and plain.gyro_bias == (0.0, 0.0, 0.0)
+        errors.append(error)
+        drifts.append(drift)
+    rms_error, rms_drift = (math.sqrt(np.mean(np.square(values))) for values in (errors, drifts))
+    assert rms_drift > math.radians(2.0)                     # the bias did reach the heading
+    assert rms_error < 0.6 * rms_drift
+    # Without a bias the tracking costs little: the wheels' heading error it lets in.
+    clean, _ = replayed_yaw_error(inputs, np.zeros(len(inputs)), true_yaw, tracked)
+    assert clean < math.radians(0.3)

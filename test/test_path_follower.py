@@ -283,11 +283,10 @@ def closed_loop_cross_track(kp, path, goal_tolerance=0.05):
     Returns the ground-truth cross-track errors to the polyline (m), the last command and the
     final ground-truth position.
     """
-    pytest.importorskip('pybullet')
-    from duaxel_control.controller import ControllerConfig, DuAxelController, RoverState
+    from library_rig import LibraryLoop
+
     from duaxel_control.odometry import Odometry3D
     from duaxel_control.resources import scenario_path
-    from duaxel_control.ros_conversions import quaternion_to_rpy
     from duaxel_control.sim.plant import DuAxelPlant
     from duaxel_control.sim.scenario import load_scenario
 
@@ -300,34 +299,19 @@ def closed_loop_cross_track(kp, path, goal_tolerance=0.05):
             best = min(best, math.hypot(point[0] - ax - t * ux, point[1] - ay - t * uy))
         return best
 
-    wheels = ('rear_left_wheel_joint', 'rear_right_wheel_joint', 'front_left_wheel_joint',
-              'front_right_wheel_joint')
     with DuAxelPlant(load_scenario(scenario_path('flat'))) as plant:
-        controller = DuAxelController(ControllerConfig(plant.geometry, kp=kp))
+        loop = LibraryLoop(plant, kp)
         odometry = Odometry3D(plant.geometry,
                               pose=(*plant.base_pose().position, *plant.roll_pitch_yaw()))
         follower = PathFollower(FollowerConfig(kp=kp, cruise_speed=0.2,
                                                goal_tolerance=goal_tolerance))
         assert follower.set_path(path) is None
-        per = 5
-        dt = per / plant.physics_rate
         errors = []
-        for _ in range(round(200 / dt)):
-            names, positions, velocities = plant.joint_state()
-            joint = {n: (q, w) for n, q, w in zip(names, positions, velocities)}
-            imu = plant.imu()
-            tilt, _ = quaternion_to_rpy(*imu.orientation_xyzw)
-            rates = tuple(joint[n][1] for n in wheels)
-            steer = (joint['rear_steer_joint'][0], joint['front_steer_joint'][0])
-            front_roll = joint['front_roll_joint'][0]
-            state = odometry.update(dt, rates, *steer, front_roll, tilt.roll, tilt.pitch,
-                                    tuple(imu.angular_velocity))
+        for _ in range(round(200 / loop.dt)):
+            reading = loop.read()
+            state = odometry.update(*reading.odometry_args())
             command = follower.step((state.x, state.y, state.yaw))
-            step = controller.step(command.linear, command.angular,
-                                   RoverState(*steer, front_roll, tilt.roll, tilt.pitch, rates),
-                                   dt)
-            plant.set_wheel_commands(step.wheel_speeds)
-            plant.step(per)
+            loop.drive(command.linear, command.angular, reading)
             truth = plant.base_pose().position
             errors.append(distance_to_path(truth))
             if command.status != 'following':
@@ -338,24 +322,32 @@ def closed_loop_cross_track(kp, path, goal_tolerance=0.05):
 POLYLINE = [(0.0, 0.0), (3.0, 0.0), (6.0, 1.5), (9.0, 1.5), (12.0, 0.0)]
 
 
-def test_the_simulated_rover_follows_a_polyline_on_its_own_odometry():
-    # Four 27 deg corners, 13.4 m, realistic sensors, the shipped Kp 1 (tau 0.5 s). Measured:
-    # RMS 0.93 cm, max 3.75 cm, stopped 1.4 cm from the goal (4.1 cm when it stopped on
-    # entering the 5 cm goal tolerance).
-    errors, command, truth = closed_loop_cross_track(1.0, POLYLINE)
+@pytest.fixture(scope='module')
+def polyline_runs():
+    """:func:`closed_loop_cross_track` on :data:`POLYLINE` at the shipped Kp 1 and at 0.1, once."""
+    return {kp: closed_loop_cross_track(kp, POLYLINE) for kp in (1.0, 0.1)}
+
+
+def rms(errors):
+    return math.sqrt(sum(e * e for e in errors) / len(errors))
+
+
+@pytest.mark.sim
+def test_the_simulated_rover_follows_a_polyline_on_its_own_odometry(polyline_runs):
+    # Four 27 deg corners, 13.4 m, realistic sensors, the shipped Kp 1 (tau 0.5 s).
+    errors, command, truth = polyline_runs[1.0]
     assert command.status == 'goal_reached'
-    rms = math.sqrt(sum(e * e for e in errors) / len(errors))
-    assert rms < 0.015 and max(errors) < 0.05
+    assert rms(errors) < 0.015 and max(errors) < 0.05
     assert math.dist(truth[:2], POLYLINE[-1]) < 0.03
 
 
-def test_the_papers_sluggish_gain_tracks_worse_and_says_so_at_the_end():
-    # Kp 0.1 (tau 5 s), the paper's gain: the steer lags every corner. Measured: RMS 10.9 cm,
-    # max 23.5 cm, and the rover passes the end 15.5 cm off: 'ended', not 'goal_reached'. The
-    # follower says so instead of circling back (no turn tighter than the passive limit).
-    errors, command, truth = closed_loop_cross_track(0.1, POLYLINE)
-    fast, _, _ = closed_loop_cross_track(1.0, POLYLINE)
-    rms = math.sqrt(sum(e * e for e in errors) / len(errors))
+@pytest.mark.sim
+def test_the_papers_sluggish_gain_tracks_worse_and_says_so_at_the_end(polyline_runs):
+    # Kp 0.1 (tau 5 s), the paper's gain: the steer lags every corner; the rover may pass the
+    # end beside the goal: 'ended', not 'goal_reached'. The follower says so instead of
+    # circling back (no turn tighter than the passive limit).
+    errors, command, truth = polyline_runs[0.1]
+    fast, _, _ = polyline_runs[1.0]
     assert command.status in ('goal_reached', 'ended') and command.linear == 0.0
-    assert rms > 3 * math.sqrt(sum(e * e for e in fast) / len(fast))
-    assert rms < 0.15 and max(errors) < 0.30
+    assert rms(errors) > 3 * rms(fast)
+    assert rms(errors) < 0.15 and max(errors) < 0.30
