@@ -1,8 +1,10 @@
-"""Closed loop, controller + plant over real ROS topics in lockstep: the paper's experiment.
+"""The paper's experiment: closed-loop runs, and the command line that runs and tables them.
 
-Every run here goes through ``duaxel_sim`` (pybullet) and ``duaxel_controller`` on one executor;
-the runs of a scenario differ only in the controller's switches of their mode. The
-thresholds were set from what the physics gives (measured values in the comments), with margin.
+The runs marked ``sim`` go through ``duaxel_sim`` (pybullet) and ``duaxel_controller`` on one
+executor; the runs of a scenario differ only in the controller's switches of their mode. The
+thresholds were set from what the physics gives, with margin. The command line's and the
+tables' tests (unmarked) replace the closed loop with prepared runs (:func:`fake_runs`), except
+one that runs it end to end.
 """
 
 import json
@@ -31,6 +33,7 @@ from duaxel_control.velocity_scaling import VelocityScaler
 
 # Every loop on the session's rclpy context: nodes come and go, the DDS participant stays.
 pytestmark = pytest.mark.usefixtures('closed_loop_on_shared_context')
+sim = pytest.mark.sim
 
 _RUNS = {}
 _IDEAL = Path(tempfile.mkdtemp(prefix='duaxel_ideal_scenarios_'))
@@ -59,6 +62,7 @@ def run(name, compensation, duration=None):
     return _RUNS[key]
 
 
+@sim
 def test_paper_ramp_compensation_on_beats_off_on_heading_and_drift():
     on, off = summarise(run('ramp_right', True)), summarise(run('ramp_right', False))
     assert on['settled_on_flat_ground'] and off['settled_on_flat_ground']
@@ -74,6 +78,7 @@ def test_paper_ramp_compensation_on_beats_off_on_heading_and_drift():
     assert off['final_steer_misalignment_deg'] > 0.3
 
 
+@sim
 def test_paper_ramp_really_rolls_the_front_axel_both_ways():
     record = run('ramp_right', True)
     front_roll = np.array(record['front_roll'])
@@ -84,6 +89,7 @@ def test_paper_ramp_really_rolls_the_front_axel_both_ways():
     assert max(record['s_comp_front_right']) > 1.01
 
 
+@sim
 def test_flat_ground_compensation_is_inert():
     on, off = run('flat', True, duration=20.0), run('flat', False, duration=20.0)
     for key in ('x', 'y', 'yaw', 'steer_rear', 'steer_front'):
@@ -92,6 +98,7 @@ def test_flat_ground_compensation_is_inert():
     assert on['x'][-1] > 1.9  # it did drive: 20 s at 0.1 m/s after the speed ramp
 
 
+@sim
 def test_left_ramp_is_the_mirror_image_of_the_right_ramp():
     for compensation in (True, False):
         right, left = run('ramp_right', compensation), run('ramp_left', compensation)
@@ -101,6 +108,7 @@ def test_left_ramp_is_the_mirror_image_of_the_right_ramp():
             np.testing.assert_allclose(mirrored, right[key], atol=scale, err_msg=key)
 
 
+@sim
 def test_same_seed_gives_the_same_run():
     first = run_scenario(scenario('ramp_right'), 'on', duration=30.0)
     second = run('ramp_right', True)
@@ -109,6 +117,7 @@ def test_same_seed_gives_the_same_run():
         assert first[key] == second[key][:n], key
 
 
+@sim
 def test_diagnostics_report_the_library_values_for_the_recorded_states():
     # The replay reads the body tilt from the recorded orientation, so the controller does too
     # here (tilt_source orientation); the fused tilt's wiring is test_controller_node's.
@@ -163,12 +172,16 @@ def test_diagnostics_report_the_library_values_for_the_recorded_states():
     assert checked >= 150
 
 
+@sim
 def test_experiment_command_writes_table_figures_and_csv(tmp_path, capsys):
+    # End to end through the closed loop, the shortest run: one second, with a bag.
     code = main(['--scenario', 'flat', '--output', str(tmp_path), '--quiet', '--modes', 'on',
-                 '--duration', '4'])
+                 '--duration', '1'])
     assert code == 0
-    for name in ('flat_on.csv', 'summary.md', 'summary.json', 'fig8.png', 'paths.png'):
+    for name in ('flat_on.csv', 'summary.md', 'summary.json', 'fig8.png', 'paths.png',
+                 'bags/flat_on/metadata.yaml'):
         assert (tmp_path / name).stat().st_size > 0, name
+    assert len((tmp_path / 'flat_on.csv').read_text().splitlines()) == 1 + 50
     assert 'final abs(yaw - heading)' in capsys.readouterr().out
 
 
@@ -193,38 +206,79 @@ def test_experiment_command_refuses_an_unknown_mode(capsys):
     assert 'steer-only' in capsys.readouterr().err
 
 
-def test_single_term_modes_switch_exactly_one_compensation_term(tmp_path):
-    main(['--scenario', 'flat', '--output', str(tmp_path), '--quiet', '--no-plots',
-          '--modes', 'steer-only,scaling-only', '--duration', '2'])
+@pytest.fixture
+def fake_runs(monkeypatch):
+    """Replace the closed loop of every job with a prepared run; returns the calls made.
+
+    A run of ``periods`` samples (the job's duration at 50 Hz) on a straight line whose final
+    heading error is ``0.01 (seed + 1)`` rad (``off``: twice that) and lateral offset ``seed``
+    cm, so that means and worst seeds differ. The command line, the jobs, the CSVs, the
+    summaries and the tables are the real ones.
+    """
+    from duaxel_control.sim import jobs
+    from duaxel_control.sim.closed_loop import COLUMNS
+
+    calls = []
+
+    def prepared(path, mode, *, seed, duration, progress=None, bag=None):
+        calls.append((Path(path).stem, mode, seed, duration, bag))
+        periods = round(50 * (duration or 2.0))
+        record = {column: [0.0] * periods for column in COLUMNS}
+        record['t'] = [k / 50 for k in range(periods)]
+        record['x'] = [0.1 * t for t in record['t']]
+        record['all_on_ground'] = [1.0] * periods
+        record['heading_error'] = [0.01 * (seed + 1) * (2 if mode == 'off' else 1)] * periods
+        record['lateral_offset'] = [0.01 * seed] * periods
+        if progress is not None:
+            progress(periods)
+        return record
+
+    monkeypatch.setattr(jobs, 'run_scenario', prepared)
+    return calls
+
+
+def test_single_term_modes_switch_exactly_one_compensation_term(tmp_path, fake_runs):
+    assert main(['--scenario', 'flat', '--output', str(tmp_path), '--quiet', '--no-plots',
+                 '--modes', 'steer-only,scaling-only', '--duration', '2']) == 0
+    assert [call[1] for call in fake_runs] == ['steer-only', 'scaling-only']
     assert (tmp_path / 'flat_steer-only.csv').exists()
     assert (tmp_path / 'flat_scaling-only.csv').exists()
 
 
-def test_seeds_write_mean_worst_and_per_seed(tmp_path):
+def test_seeds_write_mean_worst_and_per_seed(tmp_path, fake_runs):
     assert main(['--scenario', 'flat', '--output', str(tmp_path), '--quiet', '--no-plots',
                  '--no-bags', '--modes', 'on,off', '--seeds', '2', '--duration', '2']) == 0
+    assert sorted((mode, seed) for _, mode, seed, _, _ in fake_runs) == [
+        ('off', 0), ('off', 1), ('on', 0), ('on', 1)]
+    assert all(bag is None for *_, bag in fake_runs)
     summary = json.loads((tmp_path / 'summary.json').read_text())
     assert set(summary) == {'on', 'off'}
     for mode, figures in summary.items():
         assert len(figures['per_seed']) == 2
         for key in ('final_heading_error_deg', 'final_lateral_offset_cm'):
             values = [run[key] for run in figures['per_seed']]
+            assert values[0] != values[1]
             assert figures[key] == pytest.approx(sum(values) / 2)
             assert figures[f'{key}_worst'] == max(values)
         for seed in (0, 1):
-            assert (tmp_path / f'flat_{mode}_seed{seed}.csv').is_file()
+            csv_lines = (tmp_path / f'flat_{mode}_seed{seed}.csv').read_text().splitlines()
+            assert len(csv_lines) == 1 + 100
+    assert summary['off']['final_heading_error_deg_worst'] == pytest.approx(math.degrees(0.04))
     assert not (tmp_path / 'bags').exists()
+    assert 'mean (worst seed)' in (tmp_path / 'summary.md').read_text()
 
 
-def test_a_single_seed_keeps_the_plain_summary(tmp_path):
+def test_a_single_seed_keeps_the_plain_summary(tmp_path, fake_runs):
     assert main(['--scenario', 'flat', '--output', str(tmp_path), '--quiet', '--no-plots',
                  '--no-bags', '--modes', 'off', '--seed', '4', '--duration', '1']) == 0
+    assert fake_runs == [('flat', 'off', 4, 1.0, None)]
     summary = json.loads((tmp_path / 'summary.json').read_text())
     assert 'per_seed' not in summary['off']
     assert summary['off']['settled_on_flat_ground'] is True
+    assert summary['off']['final_lateral_offset_cm'] == pytest.approx(4.0)
 
 
-def test_suite_writes_one_table_and_the_readme_fragment(tmp_path):
+def test_suite_writes_one_table_and_the_readme_fragment(tmp_path, fake_runs):
     scenarios = [scenario('flat'), scenario('ramp_right')]
     rows = run_suite(tmp_path, scenarios=scenarios, modes=('on', 'off'), seeds=(0,),
                      plots=False, show_progress=False, duration=1.0, bags=False)
