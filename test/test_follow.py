@@ -12,8 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from duaxel_control.geometry import Geometry
-from duaxel_control.odometry import Odometry3D, OdometryConfig
+from duaxel_control.odometry import OdometryConfig
 from duaxel_control.sim.closed_loop import (ClosedLoop, controller_values, follower_values,
                                             SHARED_WITH_CONTROLLER)
 from duaxel_control.sim.run import FOLLOW_STANDSTILL, run_scenario, waypoints_of
@@ -21,7 +20,7 @@ from duaxel_control.sim.metrics import summarise
 from duaxel_control.resources import scenario_path
 from duaxel_control.sim.scenario import load_scenario
 
-pytestmark = pytest.mark.usefixtures('closed_loop_on_shared_context')
+pytestmark = [pytest.mark.sim, pytest.mark.usefixtures('closed_loop_on_shared_context')]
 
 #: The worst of seeds 0-4 in follow-on (largest cross-track RMS, max and final position error).
 #: Measured (realistic sensors, roll and pitch from the gyro and accelerometer, the 10 s start-up
@@ -107,19 +106,31 @@ def test_the_top_down_track_starts_standing_and_the_follower_drives_only_after()
     assert x[t > FOLLOW_STANDSTILL + 5.0][0] > 0.5
 
 
-def test_the_start_up_standstill_is_one_full_gyro_bias_window():
-    # The follow modes stand still for one window of the odometry's bias average, so the
-    # start-up estimate is the plain mean of every standstill sample (a shorter window would
-    # forget the first ones): N / sqrt(2 T) = 1.4e-5 rad/s of a VN-100's white noise at 10 s.
-    assert FOLLOW_STANDSTILL == OdometryConfig().gyro_bias_time
-    rng = np.random.default_rng(7)
-    samples = 4.8e-5 + 3.1e-4 * rng.standard_normal((round(FOLLOW_STANDSTILL * 50), 3))
-    odometry = Odometry3D(Geometry(1.2, 1.0, 0.25, 0.15))
-    for gyro in samples:
-        state = odometry.update(0.02, (0.0,) * 4, 0.0, 0.0, 0.0, 0.0, 0.0, tuple(gyro))
-    assert state.standing
+def test_the_follower_drives_once_the_gyro_bias_is_the_mean_of_a_full_standstill_window():
+    # The follow modes stand still for one window of the odometry's bias average before the
+    # follower drives, so the start-up estimate is the mean of every standstill sample with
+    # (nearly) equal weights: a longer standstill would forget the first ones, a shorter one
+    # keep more of the gyro's white noise, either a difference of the order of that noise's
+    # share in the mean, std / sqrt(N). (Nearly: the control periods are 4 or 5 physics steps,
+    # and the average turns exponential for the longer ones in the last 0.4 s.) The controller
+    # reports its estimate on /diagnostics.
+    record = run('follow-on')
+    rate = controller_values(load_scenario(course()), 'follow-on')['control_rate']
+    stamps = sorted(record['imu'])
+    drives_at = stamps[record['follow_start']]         # the first period the follower drove
+    reported = {}
+    for message in record['diagnostics']:
+        values = {kv.key: kv.value for kv in message.status[0].values}
+        if 'odom_gyro_bias_z' in values and 'step_time_ns' in values:
+            reported[int(values['step_time_ns'])] = float(values['odom_gyro_bias_z'])
+    last = max(stamp for stamp in reported if stamp < drives_at)
+    standing = [stamp for stamp in stamps if stamp <= last]
+    assert len(standing) >= OdometryConfig().gyro_bias_time * rate - 1
+    assert (drives_at - last) / 1e9 <= 0.5 + 1e-9              # the last report before it
     # The first sample has no joint history to tell a standstill: the mean of the others.
-    assert state.gyro_bias == pytest.approx(tuple(samples[1:].mean(axis=0)), rel=1e-9)
+    gyro = np.array([record['imu'][stamp].angular_velocity.z for stamp in standing[1:]])
+    noise_in_mean = float(np.std(gyro)) / math.sqrt(len(gyro))
+    assert abs(reported[last] - float(np.mean(gyro))) < 0.05 * noise_in_mean
 
 
 def test_follow_runs_are_deterministic():
