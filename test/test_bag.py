@@ -13,6 +13,8 @@ from duaxel_control.sim.experiment import main
 from duaxel_control.sim.record import BAG_VERSION
 from duaxel_control.sim.run import run_scenario
 
+pytestmark = pytest.mark.sim
+
 PERIODS = 100                       # 2 s at 50 Hz
 #: What the run publishes, with its standard type (the 2 Hz /diagnostics: 4 in 2 s).
 EXPECTED = {

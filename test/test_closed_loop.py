@@ -96,6 +96,7 @@ def drive(closed_loop, periods):
     return rows
 
 
+@pytest.mark.sim
 def test_periods_step_the_physics_to_ceil_of_k_times_rate_ratio():
     with loop(rate=50.0, physics_rate=240.0) as closed_loop:
         steps, stamps = [], []
@@ -115,6 +116,7 @@ def test_periods_step_the_physics_to_ceil_of_k_times_rate_ratio():
             assert counts[topic] == 10, topic
 
 
+@pytest.mark.sim
 def test_same_seed_same_run():
     with loop(seed=3) as first:
         a = drive(first, 60)
@@ -124,6 +126,7 @@ def test_same_seed_same_run():
     assert a[-1]['x'] > a[0]['x']                           # it did move
 
 
+@pytest.mark.sim
 def test_a_missing_node_raises_loop_stalled_naming_the_wait():
     with loop(stall_timeout=0.5) as closed_loop:
         drive(closed_loop, 2)

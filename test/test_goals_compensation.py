@@ -17,7 +17,7 @@ from duaxel_control.resources import share_path
 from duaxel_control.sim.run import run_scenario
 from duaxel_control.sim.metrics import summarise
 
-pytestmark = pytest.mark.usefixtures('closed_loop_on_shared_context')
+pytestmark = [pytest.mark.sim, pytest.mark.usefixtures('closed_loop_on_shared_context')]
 
 _FOLDER = Path(tempfile.mkdtemp(prefix='duaxel_goal_scenarios_'))
 _RUNS = {}

@@ -82,6 +82,7 @@ def test_controller_sends_its_zero_and_exits_within_2_s_when_teardown_stalls(
     check_hard_exit(mode, output)
 
 
+@pytest.mark.sim
 @pytest.mark.parametrize('signum, mode', [(signal.SIGINT, 'gil'), (signal.SIGTERM, 'sleep')],
                          ids=['SIGINT-gil', 'SIGTERM-sleep'])
 def test_sim_exits_within_2_s_when_teardown_stalls(installed_env, tmp_path, context, signum,

@@ -26,6 +26,8 @@ from duaxel_control.controller_node import DuAxelControllerNode
 from duaxel_control.resources import scenario_path
 from duaxel_control.sim.sim_node import DuAxelSimNode
 
+pytestmark = pytest.mark.sim
+
 PHYSICS_RATE = 240.0
 CONTROL_RATE = 50.0
 PERIOD = 1.0 / CONTROL_RATE

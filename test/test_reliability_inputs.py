@@ -654,6 +654,7 @@ def wheel_speeds(sim):
     ([math.nan, 1.0, 1.0, 1.0], 'non-finite wheel speed'),
     ([1.0, 1.0, 1.0, -math.inf], 'non-finite wheel speed'),
 ], ids=['three', 'seven', 'empty', 'nan', 'minus_inf'])
+@pytest.mark.sim
 def test_plant_refuses_bad_commands_with_a_log_line_and_recovers(sim_rig, bad, words):
     sim, send, sensors, logs, executor = sim_rig
     send([2.0] * 4)
@@ -673,6 +674,7 @@ def test_plant_refuses_bad_commands_with_a_log_line_and_recovers(sim_rig, bad, w
     assert np.all(wheel_speeds(sim) > 1.5)
 
 
+@pytest.mark.sim
 def test_plant_stays_finite_under_an_absurd_finite_command(sim_rig):
     sim, send, sensors, _, _ = sim_rig
     for _ in range(5):                                       # 1 s at 1e6 rad/s, re-sent

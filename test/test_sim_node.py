@@ -29,6 +29,8 @@ from duaxel_control.sim.scenario import SENSOR_PROFILES
 from duaxel_control.sim.sim_node import (COMMAND_TOPIC, GROUND_TRUTH_TOPIC, PARAMETERS,
                                          DuAxelSimNode)
 
+pytestmark = pytest.mark.sim
+
 WAIT_S = 15.0  # cap on waiting for discovery / delivery; normally well under a second
 
 

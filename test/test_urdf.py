@@ -153,6 +153,7 @@ def test_only_the_wheels_reach_down_to_the_ground():
     assert LINKS['front_roll_link'].find('collision') is None
 
 
+@pytest.mark.sim
 def test_pybullet_loads_the_urdf_with_the_same_joints():
     client = p.connect(p.DIRECT)
     try:
