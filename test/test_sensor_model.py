@@ -41,3 +41,8 @@ def test_orientation_error_is_a_small_body_rotation_of_the_configured_size():
     # the angle of a 3-axis rotation of sigma per axis: RMS = sqrt(3) sigma
     assert math.sqrt(np.mean(np.square(angles))) == pytest.approx(math.sqrt(3) * 0.002,
                                                                   rel=0.05)
+
+
+def test_sensors_reject_negative_figures():
+    with pytest.raises(ValueError, match='sensors.gyro_bias'):
+        Sensors.from_profile('ideal', gyro_bias=-0.1)
