@@ -6,6 +6,8 @@ import shutil
 import subprocess
 import sys
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -29,13 +31,21 @@ def test_import_layers_hold():
     assert result.returncode == 0, result.stdout + result.stderr
 
 
-def test_import_linter_fails_when_the_core_imports_rclpy(tmp_path):
+@pytest.mark.parametrize('module, forbidden', [
+    ('kinematics', 'rclpy'),                 # the core without ROS
+    ('rotations', 'duaxel_control.sim'),     # the rover side without the simulator
+    ('sim/sensor_model', 'pybullet'),        # the simulator's models without pybullet
+    ('sim/faults', 'duaxel_control.sim.plant'),  # the simulator's layers
+])
+def test_import_linter_fails_when_a_module_imports_what_its_contract_forbids(tmp_path, module,
+                                                                             forbidden):
     # The contracts must be able to fail: the same package with one forbidden import.
     copy = tmp_path / 'duaxel_control'
     shutil.copytree(ROOT / 'duaxel_control', copy,
                     ignore=shutil.ignore_patterns('__pycache__'))
-    kinematics = copy / 'kinematics.py'
-    kinematics.write_text(kinematics.read_text() + '\nimport rclpy  # noqa\n')
+    source = copy / f'{module}.py'
+    source.write_text(source.read_text() + f'\nimport {forbidden}  # noqa\n')
     result = _lint_imports(tmp_path)
     assert result.returncode != 0
-    assert 'duaxel_control.kinematics is not allowed to import rclpy' in result.stdout
+    name = 'duaxel_control.' + module.replace('/', '.')
+    assert f'{name} is not allowed to import {forbidden}' in result.stdout, result.stdout
