@@ -42,8 +42,8 @@ _IDEAL = Path(tempfile.mkdtemp(prefix='duaxel_ideal_scenarios_'))
 def scenario(name):
     """The shipped scenario with ``sensors: {profile: ideal}``.
 
-    The thresholds below were measured with noiseless sensors; the realistic default sensors
-    need the noise-robust compensation of the issue filed for them.
+    The thresholds below hold for noiseless sensors; ``test_goals_compensation.py`` holds the
+    realistic default sensors to the goals.
     """
     path = _IDEAL / f'{name}.yaml'
     if not path.exists():
@@ -66,8 +66,8 @@ def run(name, compensation, duration=None):
 def test_paper_ramp_compensation_on_beats_off_on_heading_and_drift():
     on, off = summarise(run('ramp_right', True)), summarise(run('ramp_right', False))
     assert on['settled_on_flat_ground'] and off['settled_on_flat_ground']
-    # Measured: final |yaw - heading| 0.004 deg ON vs 0.61 deg OFF; final lateral offset
-    # 0.07 cm ON vs 6.4 cm OFF (and still growing OFF, the rover drives a skewed line).
+    # Seed 0: final |yaw - heading| 0.008 deg ON vs 0.609 deg OFF; final lateral offset
+    # 0.02 cm ON vs 6.43 cm OFF (and still growing OFF, the rover drives a skewed line).
     assert on['final_heading_error_deg'] < 0.1
     assert off['final_heading_error_deg'] > 0.3
     assert off['final_heading_error_deg'] > 10 * on['final_heading_error_deg']
