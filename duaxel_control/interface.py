@@ -69,8 +69,11 @@ SIM_TOPICS = (
     Topic('in', COMMAND_TOPIC, 'std_msgs/msg/Float64MultiArray',
           'wheel speeds, rad/s, [rear_left, rear_right, front_left, front_right]'),
     Topic('out', 'joint_states', 'sensor_msgs/msg/JointState',
-          'all seven joints, as the encoders measure them'),
-    Topic('out', 'imu', 'sensor_msgs/msg/Imu', 'frame base_link, with the sensor model'),
+          'all seven joints, as the encoders measure them; nothing during a scenario '
+          'sensor_dropout of it'),
+    Topic('out', 'imu', 'sensor_msgs/msg/Imu',
+          "frame base_link, with the sensor model and the scenario's gyro faults; nothing "
+          'during a sensor_dropout of it'),
     Topic('out', GROUND_TRUTH_TOPIC, 'nav_msgs/msg/Odometry',
           'ground truth, odom -> base_link (a rover has no such topic)'),
     Topic('out', '/clock', 'rosgraph_msgs/msg/Clock',

@@ -22,13 +22,15 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 
-from duaxel_control.sim.plant import JOINT_NAMES
+from duaxel_control.sim.sensor_model import JOINT_NAMES
 from duaxel_control.resources import scenario_path
 from duaxel_control.sim.scenario import ScenarioError
 from duaxel_control.sim.scenario import SENSOR_PROFILES
 from duaxel_control.sim.sim_node import COMMAND_TOPIC, DuAxelSimNode, GROUND_TRUTH_TOPIC
 from duaxel_control.settings import ParameterError
 from duaxel_control.sim.sim_settings import SIM
+
+pytestmark = pytest.mark.sim
 
 WAIT_S = 15.0  # cap on waiting for discovery / delivery; normally well under a second
 

@@ -13,7 +13,8 @@ import pybullet as p
 import pytest
 import yaml
 
-from duaxel_control.sim.plant import JOINT_NAMES, urdf_geometry
+from duaxel_control.sim.plant import urdf_geometry
+from duaxel_control.sim.sensor_model import JOINT_NAMES
 from duaxel_control.resources import share_path, urdf_path
 
 ROOT = ET.parse(str(urdf_path())).getroot()
@@ -152,6 +153,7 @@ def test_only_the_wheels_reach_down_to_the_ground():
     assert LINKS['front_roll_link'].find('collision') is None
 
 
+@pytest.mark.sim
 def test_pybullet_loads_the_urdf_with_the_same_joints():
     client = p.connect(p.DIRECT)
     try:
