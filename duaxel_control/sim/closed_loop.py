@@ -438,52 +438,17 @@ class ClosedLoop:
 
     def sample(self, stamp):
         """Ground truth and controller state now, as a dict of floats (see ``COLUMNS``)."""
-        plant, scenario = self.sim.plant, self.scenario
-        pose = plant.base_pose()
-        _, _, yaw = plant.roll_pitch_yaw()
-        joints = plant.joint_positions()
-        (desired,), (offset,) = path_errors(scenario.path, scenario.start, [pose.position[0]],
-                                            [pose.position[1]])
-        wheels = [plant.link_position(f'{wheel}_wheel') for wheel in WHEELS]
-        # Eq. 10 on the true wheel centres, against the path's tangent at each Axel's middle: on
-        # an arc each Axel points along its own tangent, which is what the nominal steer asks.
-        ground_headings = axel_headings(np.array(wheels))
-        heading = {}
-        for axel, (left, right), ground in zip(('rear', 'front'), (wheels[0:2], wheels[2:4]),
-                                               ground_headings):
-            middle = (left + right) / 2
-            (tangent,), _ = path_errors(scenario.path, scenario.start, [middle[0]], [middle[1]])
-            heading[axel] = float(wrap_angle(float(ground) - tangent))
-        result = self.controller.last_result
-        command = self.controller.last_command
-        contacts = plant.wheel_contacts()
-        row = {
-            't': stamp / NS_PER_S, 'x': float(pose.position[0]), 'y': float(pose.position[1]),
-            'z': float(pose.position[2]),
-            'yaw': float(yaw), 'heading_error': float(wrap_angle(float(yaw) - desired)),
-            'lateral_offset': float(offset), 'front_roll': joints['front_roll_joint'],
-            'steer_rear': joints['rear_steer_joint'], 'steer_front': joints['front_steer_joint'],
-            'rear_axel_heading_error': heading['rear'],
-            'front_axel_heading_error': heading['front'],
-            'all_on_ground': float(all(c.in_contact and not c.on_obstacle for c in contacts)),
-        }
-        nan = math.nan
-        row.update({
-            'steer_target_rear': result.steer_target[0] if result else nan,
-            'steer_target_front': result.steer_target[1] if result else nan,
-            'heading_offset': result.heading_offset if result else nan,
-            'newton_iterations': float(result.newton_iterations) if result else nan,
-        })
-        for i, wheel in enumerate(WHEELS):
-            row[f's_comp_{wheel}'] = result.s_comp[i] if result else nan
-            row[f'cmd_{wheel}'] = float(command[i])
-        return row
+        return sample_row(stamp, self.sim.plant, self.scenario, self.controller.last_result,
+                          self.controller.last_command)
 
     def close(self):
         """Destroy the nodes and, if the loop made it, shut its context down (idempotent)."""
         executor = getattr(self, 'executor', None)
-        if executor is not None and not self._own_context:
-            executor.shutdown()  # a shared context outlives the loop: release its executor
+        if executor is not None:
+            # Stop the executor before the nodes go: while it runs it keeps their endpoints
+            # alive, and the graph would go on showing them to the next loop for seconds.
+            executor.shutdown()
+            self.executor = None
         for node in reversed(self._nodes):
             node.destroy_node()
         self._nodes = []
@@ -497,6 +462,51 @@ class ClosedLoop:
     def __exit__(self, *exc):
         """Close the loop."""
         self.close()
+
+
+def sample_row(stamp, plant, scenario, result, command):
+    """One record row (``COLUMNS``) at ``stamp`` (ns): ground truth and the controller's step.
+
+    ``result`` is the controller's ``StepResult`` (None after a stop), ``command`` the wheel
+    command it published, rad/s.
+    """
+    pose = plant.base_pose()
+    _, _, yaw = plant.roll_pitch_yaw()
+    joints = plant.joint_positions()
+    (desired,), (offset,) = path_errors(scenario.path, scenario.start, [pose.position[0]],
+                                        [pose.position[1]])
+    wheels = [plant.link_position(f'{wheel}_wheel') for wheel in WHEELS]
+    # Eq. 10 on the true wheel centres, against the path's tangent at each Axel's middle: on
+    # an arc each Axel points along its own tangent, which is what the nominal steer asks.
+    ground_headings = axel_headings(np.array(wheels))
+    heading = {}
+    for axel, (left, right), ground in zip(('rear', 'front'), (wheels[0:2], wheels[2:4]),
+                                           ground_headings):
+        middle = (left + right) / 2
+        (tangent,), _ = path_errors(scenario.path, scenario.start, [middle[0]], [middle[1]])
+        heading[axel] = float(wrap_angle(float(ground) - tangent))
+    contacts = plant.wheel_contacts()
+    row = {
+        't': stamp / NS_PER_S, 'x': float(pose.position[0]), 'y': float(pose.position[1]),
+        'z': float(pose.position[2]),
+        'yaw': float(yaw), 'heading_error': float(wrap_angle(float(yaw) - desired)),
+        'lateral_offset': float(offset), 'front_roll': joints['front_roll_joint'],
+        'steer_rear': joints['rear_steer_joint'], 'steer_front': joints['front_steer_joint'],
+        'rear_axel_heading_error': heading['rear'],
+        'front_axel_heading_error': heading['front'],
+        'all_on_ground': float(all(c.in_contact and not c.on_obstacle for c in contacts)),
+    }
+    nan = math.nan
+    row.update({
+        'steer_target_rear': result.steer_target[0] if result else nan,
+        'steer_target_front': result.steer_target[1] if result else nan,
+        'heading_offset': result.heading_offset if result else nan,
+        'newton_iterations': float(result.newton_iterations) if result else nan,
+    })
+    for i, wheel in enumerate(WHEELS):
+        row[f's_comp_{wheel}'] = result.s_comp[i] if result else nan
+        row[f'cmd_{wheel}'] = float(command[i])
+    return row
 
 
 def _publisher(node, topic):

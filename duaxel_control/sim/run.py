@@ -31,7 +31,7 @@ FOLLOW_SETTLE = 1.0
 
 
 def run_scenario(scenario_path, mode='on', *, controller=None, physics_rate=240.0, seed=0,
-                 duration=None, progress=None, bag=None):
+                 duration=None, progress=None, bag=None, loop=None):
     """Drive one scenario closed-loop in one mode; returns the record, a dict ``column -> list``.
 
     Args:
@@ -43,6 +43,10 @@ def run_scenario(scenario_path, mode='on', *, controller=None, physics_rate=240.
         duration: simulated seconds to drive (default: the scenario's ``drive.duration``).
         progress: optional callable ``progress(n_periods)`` called as the run advances.
         bag: optional path of a ROS 2 bag (MCAP) to record every topic of the run into.
+        loop: the loop class: :class:`~duaxel_control.sim.closed_loop.ClosedLoop` (the default:
+            the nodes over real ROS topics) or
+            :class:`~duaxel_control.sim.library_loop.LibraryLoop` (the same logic without a
+            middleware, the same figures; it records no bag).
 
     In the follow modes (:data:`~duaxel_control.sim.closed_loop.FOLLOW_MODES`) the rover stands
     for :data:`FOLLOW_STANDSTILL` s, then ``duaxel_path_follower`` drives the scenario's
@@ -68,7 +72,10 @@ def run_scenario(scenario_path, mode='on', *, controller=None, physics_rate=240.
         follower = dict(follower_values(values), cruise_speed=float(scenario.drive.linear))
     record = {name: [] for name in COLUMNS}
     stamps = []
-    with ClosedLoop(scenario_path, values, physics_rate=physics_rate, seed=seed,
+    loop_class = ClosedLoop if loop is None else loop
+    if bag is not None and loop_class is not ClosedLoop:
+        raise ValueError('only the ROS loop (ClosedLoop) records a bag')
+    with loop_class(scenario_path, values, physics_rate=physics_rate, seed=seed,
                     follower=follower) as loop:
         writer = BagWriter(bag, loop.recorded_topics) if bag is not None else None
         start_z = float(loop.sim.plant.base_pose().position[2])
@@ -92,9 +99,6 @@ def run_scenario(scenario_path, mode='on', *, controller=None, physics_rate=240.
         record['message_counts'] = dict(loop.message_counts)
         record.update(odometry_columns(scenario, values, stamps, loop.odom, loop.joint_states,
                                        loop.imu, start_z))
-        # Stop the executor before the nodes go: while it runs it keeps their endpoints alive, and
-        # the graph would go on showing them to the next run in this process for seconds.
-        loop.executor.shutdown()
     record['bag'] = None if bag is None else Path(bag)
     return record
 

@@ -25,7 +25,6 @@ The command timeout is measured in simulated time, so lockstep runs are determin
 Parameters and topics: ``docs/plant.md``; defaults: ``config/duaxel_sim.yaml``.
 """
 
-import math
 import sys
 import time
 
@@ -44,16 +43,15 @@ from duaxel_control.interface import COMMAND_TOPIC, GROUND_TRUTH_TOPIC, NS_PER_S
 from duaxel_control.node_exit import (node_usage, stall_if_requested, TeardownWatchdog,
                                       wants_help)
 from duaxel_control.ros_parameters import declare_and_watch
-from duaxel_control.resources import scenario_path, shipped_or_share_path
+from duaxel_control.resources import shipped_or_share_path
 from duaxel_control.rotations import quaternion_matrix
-from duaxel_control.sim.plant import DuAxelPlant
-from duaxel_control.sim.scenario import load_scenario, resolve_scenario, ScenarioError
+from duaxel_control.sim.plant_driver import (imu_covariances, MIN_VARIANCE, plant_from_settings,
+                                             PlantDriver)
+from duaxel_control.sim.scenario import ScenarioError
 from duaxel_control.sim.sim_settings import SIM, sensors_from_parameters
 
 NODE_NAME = 'duaxel_sim'
 
-#: Reported variance for a noiseless IMU / ground-truth field (never -1: we provide them all).
-MIN_VARIANCE = 1e-9
 
 #: Parameters of earlier versions and what replaced them (refused with that hint).
 REPLACED_PARAMETERS = {
@@ -71,21 +69,6 @@ def sim_time_msg(nanoseconds):
     (2, 500000001)
     """
     return TimeMsg(sec=int(nanoseconds // NS_PER_S), nanosec=int(nanoseconds % NS_PER_S))
-
-
-def diagonal_covariance(*stddevs):
-    """Row-major 3x3 covariance with ``sum(stddev^2)`` (at least 1e-9) on the diagonal.
-
-    Independent errors (white noise, bias) add their variances; :data:`MIN_VARIANCE` is the
-    floor.
-
-    >>> diagonal_covariance(0.1)[0], diagonal_covariance(0.0)[4], diagonal_covariance(0.1)[1]
-    (0.010000000000000002, 1e-09, 0.0)
-    >>> round(diagonal_covariance(0.3, 0.4)[8], 12)
-    0.25
-    """
-    variance = max(sum(float(s) ** 2 for s in stddevs), MIN_VARIANCE)
-    return [variance, 0.0, 0.0, 0.0, variance, 0.0, 0.0, 0.0, variance]
 
 
 class DuAxelSimNode(Node):
@@ -108,23 +91,14 @@ class DuAxelSimNode(Node):
         values = declare_and_watch(self, SIM, self._on_parameters_changed)
         settings = SIM.build(values)
         plant = settings.plant
-        path = resolve_scenario(plant.scenario) if plant.scenario else \
-            scenario_path('ramp_right')
-        self.scenario = load_scenario(path)
+        self.scenario, self.plant = plant_from_settings(settings)
         self.physics_rate = plant.physics_rate
         self.publish_rate = plant.publish_rate
         self.real_time_factor = plant.real_time_factor
         self.lockstep = plant.lockstep
-        self.command_timeout = plant.command_timeout
-        self.plant = DuAxelPlant(
-            self.scenario, physics_rate=self.physics_rate, seed=plant.seed, gui=plant.gui,
-            wheel_torque_limit=plant.wheel_torque_limit, joint_damping=plant.joint_damping,
-            sensors=sensors_from_parameters(self.scenario.sensors, settings.sensors))
-
-        #: Accepted / rejected wheel command messages.
-        self.commands_received = 0
-        self.commands_rejected = 0
-        self._deadline_step = None  # plant step at which the last command times out
+        #: The ROS-free :class:`~duaxel_control.sim.plant_driver.PlantDriver`: time, commands,
+        #: sensor samples.
+        self.driver = PlantDriver(self.plant, plant.command_timeout)
         self._last_publish_index = -1
 
         self._joint_pub = self.create_publisher(JointState, 'joint_states', 10)
@@ -157,7 +131,7 @@ class DuAxelSimNode(Node):
         if 'real_time_factor' in changed:
             self.real_time_factor = settings.plant.real_time_factor
             self._restart_pacing()
-        self.command_timeout = settings.plant.command_timeout
+        self.driver.command_timeout = settings.plant.command_timeout
         if sensors != self.plant.sensors:
             self.plant.sensors = sensors
 
@@ -165,32 +139,26 @@ class DuAxelSimNode(Node):
     # commands
 
     def _on_command(self, msg):
-        data = np.asarray(msg.data, dtype=float)
-        if data.shape != (4,) or not np.isfinite(data).all():
-            self.commands_rejected += 1
-            problem = (f'expected 4 wheel speeds, got {data.size}' if data.shape != (4,)
-                       else f'non-finite wheel speed in {data.tolist()}')
+        problem = self.driver.command(msg.data)
+        if problem is not None:
             self.get_logger().error(
                 f'{COMMAND_TOPIC}: command rejected ({problem}; order [rear_left, rear_right, '
                 f'front_left, front_right] rad/s); wheels stopped', throttle_duration_sec=1.0)
-            self.plant.set_wheel_commands(np.zeros(4))
-            self._deadline_step = None
-            return
-        self.plant.set_wheel_commands(data)
-        self.commands_received += 1
-        if self.command_timeout > 0:
-            self._deadline_step = self.plant.steps + max(
-                1, math.ceil(self.command_timeout * self.physics_rate - 1e-9))
-        else:
-            self._deadline_step = None
 
-    def _timeout_commands(self):
-        self._deadline_step = None
-        if np.any(self.plant.wheel_commands != 0.0):
-            self.plant.set_wheel_commands(np.zeros(4))
-            self.get_logger().warning(
-                f'no wheel command for {self.command_timeout:g} s (simulated): wheels stopped',
-                throttle_duration_sec=5.0)
+    @property
+    def commands_received(self):
+        """Accepted wheel command messages."""
+        return self.driver.commands_received
+
+    @property
+    def commands_rejected(self):
+        """Rejected wheel command messages."""
+        return self.driver.commands_rejected
+
+    @property
+    def command_timeout(self):
+        """Simulated seconds without a command after which the wheels stop (0 = never)."""
+        return self.driver.command_timeout
 
     # ------------------------------------------------------------------------------------------
     # lockstep API
@@ -200,30 +168,14 @@ class DuAxelSimNode(Node):
 
         The command timeout is applied at the exact step it expires.
         """
-        remaining = int(n_steps)
-        if remaining < 0:
-            raise ValueError(f'advance: n_steps must be >= 0, got {n_steps}')
-        while remaining > 0:
-            chunk = remaining
-            if self._deadline_step is not None:
-                until = self._deadline_step - self.plant.steps
-                if until <= 0:
-                    self._timeout_commands()
-                    continue
-                chunk = min(chunk, until)
-            self.plant.step(chunk)
-            remaining -= chunk
-        if self._deadline_step is not None and self._deadline_step <= self.plant.steps:
-            self._timeout_commands()
+        if self.driver.advance(n_steps):
+            self.get_logger().warning(
+                f'no wheel command for {self.command_timeout:g} s (simulated): wheels stopped',
+                throttle_duration_sec=5.0)
 
     def sim_time_ns(self):
         """The simulated time in integer nanoseconds (exact for integer physics rates)."""
-        steps = self.plant.steps
-        rate = self.physics_rate
-        if rate.is_integer():
-            rate = int(rate)
-            return (steps * 1_000_000_000 + rate // 2) // rate
-        return round(steps * 1e9 / rate)
+        return self.driver.sim_time_ns()
 
     def _build_messages(self):
         """The outgoing messages, kept: each sample writes only the fields that change.
@@ -251,12 +203,8 @@ class DuAxelSimNode(Node):
 
     def _imu_covariances(self, imu, sensors):
         """The model's covariances on ``imu``: white variance + bias variance, per axis."""
-        imu.orientation_covariance = diagonal_covariance(sensors.imu_orientation_noise,
-                                                         sensors.imu_orientation_bias)
-        imu.angular_velocity_covariance = diagonal_covariance(
-            sensors.imu_angular_velocity_noise, sensors.gyro_bias)
-        imu.linear_acceleration_covariance = diagonal_covariance(
-            sensors.imu_linear_acceleration_noise, sensors.accelerometer_bias)
+        (imu.orientation_covariance, imu.angular_velocity_covariance,
+         imu.linear_acceleration_covariance) = imu_covariances(sensors)
         self._imu_sensors = sensors
 
     def publish_clock(self):
@@ -277,36 +225,31 @@ class DuAxelSimNode(Node):
 
         Returns the names of the sensor topics published (``'joint_states'``, ``'imu'``).
         """
+        sample = self.driver.sample()
         stamp = self._stamp
-        stamp.sec, stamp.nanosec = divmod(self.sim_time_ns(), NS_PER_S)
-        plant = self.plant
-        faults, now = plant.faults, plant.time
+        stamp.sec, stamp.nanosec = divmod(sample.stamp_ns, NS_PER_S)
         published = []
-        names, positions, velocities = plant.measured_joint_state()
-        if not faults.dropped('joint_states', now):
+        if 'joint_states' not in sample.dropped:
             joints = self._joint_msg
-            joints.name = names
-            joints.position = positions.tolist()
-            joints.velocity = velocities.tolist()
+            joints.name = sample.joint_names
+            joints.position = sample.positions
+            joints.velocity = sample.velocities
             self._joint_pub.publish(joints)
             published.append('joint_states')
-
-        pose = plant.base_pose()       # once for both the IMU and the ground truth
-        reading = plant.imu(pose)
-        sensors = plant.sensors
         imu = self._imu_msg
+        sensors = self.plant.sensors
         if sensors is not self._imu_sensors:
             self._imu_covariances(imu, sensors)
-        q = reading.orientation_xyzw
-        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = map(float, q)
-        w = reading.angular_velocity
-        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = map(float, w)
-        a = reading.linear_acceleration
+        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = \
+            sample.orientation
+        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = \
+            sample.angular_velocity
         imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = \
-            map(float, a)
-        if not faults.dropped('imu', now):
+            sample.linear_acceleration
+        if 'imu' not in sample.dropped:
             self._imu_pub.publish(imu)
             published.append('imu')
+        pose = sample.pose
 
         # The ground truth is a pure query (no noise stream advances), and with the volatile
         # QoS a message nobody is matched to reaches no one: skip it then.
