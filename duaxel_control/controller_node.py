@@ -47,8 +47,9 @@ from duaxel_control.parameters import CONTROLLER, ParameterError
 from duaxel_control.resources import shipped_or_share_path
 from duaxel_control.ros_parameters import declare_and_watch
 from duaxel_control.ros_conversions import stamp_to_ns
-from duaxel_control.supervisor import (ClockWatch, ERROR, OK, reason_values, result_values,
-                                       shown, StatusLog, summary, WARN)
+from duaxel_control.status import (ERROR, OK, reason_values, result_values, shown, StatusLog,
+                                   summary, WARN)
+from duaxel_control.supervisor import ClockWatch
 
 NODE_NAME = 'duaxel_controller'
 STATUS_NAME = 'duaxel_controller: control'

@@ -32,7 +32,8 @@ from duaxel_control.odometry import Odometry3D
 from duaxel_control.ros_conversions import (finite_twist, imu_sample, select_joints,
                                             stamp_to_ns, Tilt)
 from duaxel_control.speed_limiter import limit_twist
-from duaxel_control.supervisor import ERROR, OK, result_values, short, Supervisor, WARN
+from duaxel_control.status import ERROR, OK, result_values, short, WARN
+from duaxel_control.supervisor import Supervisor
 from duaxel_control.tilt_estimator import ImuOdometryPairing
 
 #: The twist limiters' axes, in ``(linear, angular)`` order.

@@ -9,9 +9,10 @@ from duaxel_control.controller import ControllerConfig, DuAxelController, RoverS
 from duaxel_control.geometry import Geometry
 from duaxel_control.parameters import CONTROLLER
 from duaxel_control.ros_conversions import JointSelection, Tilt
-from duaxel_control.supervisor import (ClockWatch, ERROR, JointLayout, OK, reason_values,
-                                       result_values, StatusLog, summary, Supervisor,
-                                       SupervisorConfig, TrackingMonitor, WARN)
+from duaxel_control.status import (ERROR, OK, reason_values, result_values, StatusLog, summary,
+                                   WARN)
+from duaxel_control.supervisor import (ClockWatch, JointLayout, Supervisor, SupervisorConfig,
+                                       TrackingMonitor)
 
 NS = 1_000_000_000
 PERIOD_NS = NS // 50
