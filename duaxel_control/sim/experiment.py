@@ -172,7 +172,8 @@ def run_scenario(scenario_path, mode='on', *, controller=None, physics_rate=240.
             raise ScenarioError(f'{scenario.name}: mode {mode} follows a path of type '
                                 f'waypoints; this scenario has a {scenario.path.type} path')
         # drive.linear is the cruise speed of a waypoints path (docs/conventions.md).
-        follower = dict(follower_values(values), cruise_speed=float(scenario.drive.linear))
+        follower = dict(follower_values(values), cruise_speed=float(scenario.drive.linear),
+                        **scenario.follower)
     record = {name: [] for name in COLUMNS}
     stamps = []
     with ClosedLoop(scenario_path, values, physics_rate=physics_rate, seed=seed,

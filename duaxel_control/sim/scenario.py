@@ -287,7 +287,8 @@ class Scenario:
     """A whole experiment scenario (see the module docstring and ``docs/plant.md``).
 
     ``sensors`` is the sensor model (:class:`Sensors`); ``heightfield`` the rough ground among
-    the ``obstacles`` (or ``None``); ``waypoints`` the path's points for a ``waypoints`` path.
+    the ``obstacles`` (or ``None``); ``waypoints`` the path's points for a ``waypoints`` path;
+    ``follower`` the path follower's parameter overrides in the follow modes.
     """
 
     name: str = 'unnamed'
@@ -300,6 +301,7 @@ class Scenario:
     obstacles: tuple = ()
     source: str | None = None
     sensors: Sensors = field(default_factory=Sensors)
+    follower: dict = field(default_factory=dict)
 
     @property
     def heightfield(self):
@@ -454,6 +456,28 @@ def _controller(data, where):
     return dict(data)
 
 
+#: Path follower parameters a scenario's ``follower:`` section may not set: ``drive.linear`` is
+#: the cruise speed, and the rest are the controller's (``controller:`` sets them for both).
+FOLLOWER_FIXED = ('cruise_speed', 'wheelbase', 'wheel_separation', 'kp', 'max_steer_angle')
+
+
+def _follower(data, where):
+    if not isinstance(data, dict):
+        raise ScenarioError(f'{where}: must be a mapping of path follower parameter overrides, '
+                            f'got {_show(data)}')
+    for key, value in data.items():
+        if not isinstance(key, str):
+            raise ScenarioError(f'{where}: parameter names must be strings, got {_show(key)}')
+        if key in FOLLOWER_FIXED:
+            source = 'drive.linear' if key == 'cruise_speed' else f'controller.{key}'
+            raise ScenarioError(f'{_join(where, key)}: is set by {source}; remove it from '
+                                f'{where}')
+        if not isinstance(value, (bool, int, float, str)):
+            raise ScenarioError(f'{_join(where, key)}: must be a bool, number or string, '
+                                f'got {_show(value)}')
+    return dict(data)
+
+
 def _sensors(data, where):
     if data is None:
         return Sensors.from_profile(DEFAULT_SENSOR_PROFILE)
@@ -557,7 +581,7 @@ def _obstacle(data, where):
 
 
 _TOP_KEYS = {'name', 'description', 'ground', 'start', 'path', 'drive', 'controller', 'obstacles',
-             'sensors'}
+             'sensors', 'follower'}
 
 
 def parse_scenario(data, *, source=None, default_name='unnamed'):
@@ -608,6 +632,7 @@ def parse_scenario(data, *, source=None, default_name='unnamed'):
         obstacles=obstacles,
         source=source,
         sensors=_sensors(data.get('sensors'), 'sensors'),
+        follower=_follower(data.get('follower') or {}, 'follower'),
     )
 
 
