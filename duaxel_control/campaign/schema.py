@@ -1,0 +1,62 @@
+"""The parameter schemas a campaign validates controller and follower values with.
+
+The one place the campaign asks the nodes' schemas: :func:`parameter_problems` checks a set of
+controller overrides (``duaxel_control.parameters``, what ``duaxel_controller`` accepts at
+start-up) and path follower overrides (``duaxel_control.path_follower_node``) as the run would
+merge them (:func:`~duaxel_control.sim.closed_loop.controller_values` and
+:func:`~duaxel_control.sim.closed_loop.follower_values`, then the overrides).
+"""
+
+from duaxel_control import parameters, path_follower_node
+from duaxel_control.sim.closed_loop import controller_values, follower_values, MODES
+from duaxel_control.sim.scenario import CONTROLLER_SWITCHES, FOLLOWER_FIXED
+
+#: Controller parameters a campaign may set (the mode switches are the modes' own).
+CONTROLLER_NAMES = tuple(name for name in parameters.SPECS if name not in CONTROLLER_SWITCHES)
+#: Path follower parameters a campaign may set (the others come from the drive and controller).
+FOLLOWER_NAMES = tuple(name for name in path_follower_node.SPECS if name not in FOLLOWER_FIXED)
+
+
+def parameter_problems(scenario_controller, controller=None, follower=None, cruise_speed=None):
+    """Reasons the schemas refuse these overrides (empty list = accepted).
+
+    Args:
+        scenario_controller: the base scenario's ``controller:`` overrides.
+        controller: controller overrides ``{ROS name: value}`` on top (the campaign's).
+        follower: path follower overrides ``{ROS name: value}``.
+        cruise_speed: the follower's cruise speed (the scenario's ``drive.linear``); default
+            the follower file's.
+
+    The controller values are checked in every switch combination the modes use, with the
+    rules that span parameters (``kp`` against ``control_rate``, ...).
+
+    >>> parameter_problems({}, {'kp': 0.5}, {'lookahead': 0.6})
+    []
+    >>> parameter_problems({}, {'kp': -1.0})
+    ['kp must be in [0, 10] (m/s)/rad, got -1.0']
+    """
+    from types import SimpleNamespace
+
+    controller = dict(controller or {})
+    follower = dict(follower or {})
+    reasons = []
+    unknown = sorted(set(controller) - set(CONTROLLER_NAMES))
+    if unknown:
+        return [f"unknown controller parameter(s) {', '.join(unknown)}"]
+    unknown = sorted(set(follower) - set(FOLLOWER_NAMES))
+    if unknown:
+        return [f"unknown path follower parameter(s) {', '.join(unknown)} (settable: "
+                f"{', '.join(FOLLOWER_NAMES)})"]
+    scenario = SimpleNamespace(controller={**scenario_controller, **controller})
+    for switches in dict.fromkeys(tuple(sorted(m.items())) for m in MODES.values()):
+        values = {**controller_values(scenario), **dict(switches)}
+        values = {name: parameters.coerce(name, value) for name, value in values.items()}
+        for reason in parameters.check_values({**parameters.default_values(), **values}):
+            if reason not in reasons:
+                reasons.append(reason)
+    if reasons:
+        return reasons
+    values = {**follower_values(controller_values(scenario)), **follower}
+    if cruise_speed is not None:
+        values['cruise_speed'] = float(cruise_speed)
+    return path_follower_node.check_values(values)
