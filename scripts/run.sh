@@ -4,6 +4,7 @@
 #
 #   scripts/run.sh experiment [args]   the paper's ramp test, compensation ON vs OFF
 #   scripts/run.sh test [pytest args]  the whole test suite (what CI runs)
+#   scripts/run.sh campaign run|report|tune|plan ...   campaigns of many runs (docs/campaigns.md)
 #   scripts/run.sh bench NAME          a benchmark script from benchmarks/ (core, controller, plant,
 #                                      odometry, teardown, soak)
 #   scripts/run.sh python ARGS         the project's interpreter with the ROS environment set
@@ -50,6 +51,9 @@ case "$cmd" in
   experiment)
     ensure_venv; ros_env
     exec "$VENV/bin/python" -m duaxel_control.sim.experiment "$@" ;;
+  campaign)
+    ensure_venv; ros_env
+    exec "$VENV/bin/python" -m duaxel_control.campaign.cli "$@" ;;
   test)
     ensure_venv; ros_env
     cd "$ROOT"
@@ -62,5 +66,5 @@ case "$cmd" in
     ensure_venv; ros_env
     exec "$VENV/bin/python" "$@" ;;
   *)
-    sed -n '2,11p' "$0" >&2; exit 2 ;;
+    sed -n '2,12p' "$0" >&2; exit 2 ;;
 esac

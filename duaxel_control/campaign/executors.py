@@ -50,8 +50,15 @@ class LocalExecutor:
         self.domains = list(domains) if domains is not None else domain_ids(2 * jobs + 2)
 
     def describe(self):
-        """One line for the progress bar and the report."""
+        """A few words for the progress bar."""
         return f'local, {self.jobs} worker process{"es" if self.jobs > 1 else ""}'
+
+    def __enter__(self):
+        """Nothing to start: the workers live as long as each :meth:`run`."""
+        return self
+
+    def __exit__(self, *exc):
+        """Nothing to stop."""
 
     def run(self, requests, limit):
         """Yield each request's :class:`~.worker.RunResult` as it finishes."""

@@ -1,0 +1,134 @@
+"""The Ray executor (``--ray local|auto|ADDRESS``): one Ray task per run, streamed back.
+
+The only module that imports Ray. ``local`` starts a Ray instance for the campaign
+(``ray.init(address='local')``, so a stale ``ray_current_cluster`` file of a dead cluster is
+never joined) and stops it after; ``auto`` and an address (``ray://host:10001`` or
+``host:6379``) join a running cluster as ``ray.init`` means them, and leave it running.
+
+Each run is one task (one CPU, ``SPREAD`` over the nodes), returned as it finishes
+(``ray.wait``). A task runs its run exactly as the local executor does: in a
+:class:`~.worker.RunnerProcess` that the task's Ray worker process keeps for the tasks after
+it, so every run is in a child process of its own leased ROS domain and killed at the time
+limit; the result names the Ray node it ran on. A task lost with its node (or its Ray worker)
+is retried by Ray (``max_retries``); one that still does not come back is left out of the
+results, so ``--resume`` runs it again.
+
+Loopback: on this machine (``local``, or an address on 127.0.0.0/8) every Ray socket stays on
+127.0.0.1 (``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0`` and ``_node_ip_address='127.0.0.1'``);
+Ray's default would be the machine's outward address.
+"""
+
+import os
+import sys
+
+from duaxel_control.campaign.executors import domain_ids
+from duaxel_control.campaign.runner import DEFAULT_FUNCTION
+from duaxel_control.campaign.worker import RunnerProcess, RunResult
+
+#: Times Ray resubmits a task whose node or worker process died.
+MAX_RETRIES = 3
+#: Seconds between two looks at the in-flight tasks.
+WAIT_INTERVAL = 1.0
+
+_RUNNERS = {}
+
+
+def _run_in_worker(request, limit, function, domains):
+    """The body of a Ray task: the run in this Ray worker's :class:`RunnerProcess`."""
+    import ray
+
+    key = (function, tuple(domains))
+    runner = _RUNNERS.get(key)
+    if runner is None:
+        runner = _RUNNERS[key] = RunnerProcess(function, domains)
+    result = runner.run(request, limit)
+    node = ray.get_runtime_context().get_node_id()
+    return RunResult(result.run_id, result.status, result.error, result.wall_s, result.metrics,
+                     node, result.domain)
+
+
+def _on_loopback(address):
+    host = address.split('://')[-1].rsplit(':', 1)[0]
+    return address == 'local' or host.startswith('127.') or host == 'localhost'
+
+
+class RayExecutor:
+    """Runs on Ray; see the module docstring.
+
+    ``address``: ``'local'``, ``'auto'`` or a cluster address. ``cpus``: the CPUs of a
+    ``local`` instance (default: the machine's). ``domains``: the ROS domain ids each host's
+    workers lease from (default: :func:`~.executors.domain_ids` of twice the cluster's CPUs,
+    at most 100). ``function``: the run function (``module:function``).
+    """
+
+    name = 'ray'
+
+    def __init__(self, address='local', *, cpus=None, domains=None, function=DEFAULT_FUNCTION):
+        self.address = address
+        self.cpus = cpus
+        self.domains = None if domains is None else list(domains)
+        self.function = function
+        self._started = False
+        self._task = None
+
+    def describe(self):
+        """A few words for the progress bar."""
+        return f'ray {self.address}'
+
+    def __enter__(self):
+        """Start or join Ray."""
+        import ray
+
+        if not ray.is_initialized():
+            options = dict(address=self.address, include_dashboard=False,
+                           log_to_driver=False, configure_logging=False)
+            if _on_loopback(self.address):
+                os.environ['RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER'] = '0'
+                options['_node_ip_address'] = '127.0.0.1'
+            if self.address == 'local':
+                options['num_cpus'] = self.cpus or os.cpu_count()
+            # Workers import the package as the driver does.
+            options['runtime_env'] = {'env_vars': {
+                'PYTHONPATH': os.pathsep.join(p for p in sys.path if p),
+                'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}}
+            ray.init(**options)
+            self._started = True
+        self._task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES, retry_exceptions=False,
+                                scheduling_strategy='SPREAD')(_run_in_worker)
+        if self.domains is None:
+            cpus = int(ray.cluster_resources().get('CPU', 1))
+            self.domains = domain_ids(min(100, 2 * cpus + 2))
+        return self
+
+    def __exit__(self, *exc):
+        """Stop Ray if this executor started it."""
+        import ray
+
+        if self._started:
+            ray.shutdown()
+            self._started = False
+
+    def run(self, requests, limit):
+        """Yield each request's :class:`~.worker.RunResult` as its task finishes."""
+        import ray
+        from ray.exceptions import RayError
+
+        pending = {self._task.remote(request, limit, self.function, self.domains): request
+                   for request in requests}
+        lost = []
+        try:
+            while pending:
+                ready, _ = ray.wait(list(pending), num_returns=1, timeout=WAIT_INTERVAL)
+                for ref in ready:
+                    request = pending.pop(ref)
+                    try:
+                        yield ray.get(ref)
+                    except RayError as error:
+                        # Lost after its retries (node gone): not a result; --resume re-runs it.
+                        lost.append(request.run_id)
+                        print(f'campaign: {request.run_id}: lost on Ray ({type(error).__name__}'
+                              '); not recorded, --resume runs it again', file=sys.stderr)
+        finally:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+        self.lost = lost
