@@ -49,15 +49,20 @@ def execute(spec, runs, executor, store, *, limit, show_progress=True, desc=None
     counts = {'ok': 0, 'failed': 0, 'timeout': 0, 'skipped': len(runs) - len(pending)}
     requests = [RunRequest(run.run_id, scenario_text(run), run.mode, run.seed)
                 for run in pending]
-    with tqdm(total=len(runs), initial=counts['skipped'], unit='run', desc=desc or spec.name,
-              file=sys.stderr, disable=not show_progress, smoothing=0.1, dynamic_ncols=True,
-              mininterval=1.0) as bar:
-        for result in executor.run(requests, limit):
-            store.append(result_row(spec, by_id[result.run_id], result, session))
-            counts[result.status] += 1
-            bar.update(1)
-            if counts['failed'] or counts['timeout']:
-                bar.set_postfix(failed=counts['failed'], timeout=counts['timeout'])
+    started = time.time()
+    try:
+        with tqdm(total=len(runs), initial=counts['skipped'], unit='run',
+                  desc=desc or spec.name, file=sys.stderr, disable=not show_progress,
+                  smoothing=0.1, dynamic_ncols=True, mininterval=1.0) as bar:
+            for result in executor.run(requests, limit):
+                store.append(result_row(spec, by_id[result.run_id], result, session))
+                counts[result.status] += 1
+                bar.update(1)
+                if counts['failed'] or counts['timeout']:
+                    bar.set_postfix(failed=counts['failed'], timeout=counts['timeout'])
+    finally:
+        store.record_session({'session': session, 'executor': executor.describe(),
+                              'started': started, 'ended': time.time(), **counts})
     store.flush()
     return counts
 

@@ -17,6 +17,7 @@ import signal
 import sys
 
 from duaxel_control.campaign.executors import LocalExecutor
+from duaxel_control.campaign.runner import DEFAULT_FUNCTION
 from duaxel_control.campaign.store import StoreError
 from duaxel_control.campaign.values import SpecError
 
@@ -51,6 +52,8 @@ def _executor_arguments(parser):
                         help='ROS domain ids the workers lease from, LO-HI or a,b,c (default: '
                              'ROS_DOMAIN_ID + 1, + 2, ...)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    # The run function (module:function), for tests of the executors and the store.
+    parser.add_argument('--run-function', default=DEFAULT_FUNCTION, help=argparse.SUPPRESS)
 
 
 def _parser():
@@ -84,12 +87,13 @@ def make_executor(args, parser):
         parser.error(f'--jobs: must be >= 1, got {args.jobs}')
     if args.ray is None:
         jobs = args.jobs or 1
-        return LocalExecutor(jobs, domains=args.domains)
+        return LocalExecutor(jobs, domains=args.domains, function=args.run_function)
     if args.jobs is not None and args.ray != 'local':
         parser.error('--jobs goes with --ray local only (a running cluster has its own CPUs)')
     from duaxel_control.campaign.ray_executor import RayExecutor  # Ray only when asked for
 
-    return RayExecutor(args.ray, cpus=args.jobs, domains=args.domains)
+    return RayExecutor(args.ray, cpus=args.jobs, domains=args.domains,
+                       function=args.run_function)
 
 
 def _interrupt(signum, frame):

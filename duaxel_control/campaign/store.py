@@ -2,8 +2,9 @@
 
 Layout of a campaign's output folder ``DIR``::
 
-    campaign.json       name, spec hash, the planned run ids in order (written first)
+    campaign.json       name, spec hash, metrics, the planned run ids in order (written first)
     journal.jsonl       one JSON row per finished run, appended and fsync'ed as it finishes
+    sessions.jsonl      one line per invocation: executor, start and end, runs done
     runs.parquet        every row of the journal, in plan order (rewritten atomically)
     scenarios/<run_id>.yaml
 
@@ -110,6 +111,15 @@ def write_parquet(rows, path):
     os.replace(temporary, path)
 
 
+def read_sessions(directory):
+    """The invocations of a campaign folder (``sessions.jsonl``), oldest first."""
+    path = Path(directory) / 'sessions.jsonl'
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text(encoding='utf-8').splitlines()
+            if line.strip()]
+
+
 def read_rows(directory):
     """Every row of a campaign folder: from the journal if there is one, else the Parquet."""
     directory = Path(directory)
@@ -163,7 +173,8 @@ class ResultStore:
                                  f'another spec (hash {manifest["spec_hash"]}, this spec '
                                  f'{spec.spec_hash}): not resuming it with this one')
         manifest = {'name': spec.name, 'spec_hash': spec.spec_hash, 'kind': kind,
-                    'source': spec.source, 'runs': list(run_ids)}
+                    'source': spec.source, 'metrics': list(spec.metrics),
+                    'runs': list(run_ids)}
         temporary = self.manifest.with_name('campaign.json.tmp')
         temporary.write_text(json.dumps(manifest, indent=1) + '\n', encoding='utf-8')
         os.replace(temporary, self.manifest)
@@ -202,6 +213,11 @@ class ResultStore:
         if self.rows:
             write_parquet(self.ordered_rows(), self.parquet)
         self._written = time.monotonic()
+
+    def record_session(self, entry):
+        """Append one invocation's summary (``sessions.jsonl``: executor, start, end, counts)."""
+        with open(self.directory / 'sessions.jsonl', 'a', encoding='utf-8') as stream:
+            stream.write(json.dumps(entry) + '\n')
 
     def close(self):
         """Write the Parquet file and close the journal."""

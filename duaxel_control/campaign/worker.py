@@ -147,7 +147,8 @@ class RunnerProcess:
                    '--function', self.function,
                    '--domains', ','.join(map(str, self.domains))]
         env = dict(os.environ if self.env is None else self.env)
-        env.setdefault('PYTHONPATH', os.pathsep.join(p for p in sys.path if p))
+        # The child imports what this process can (the package, a test's run function).
+        env['PYTHONPATH'] = os.pathsep.join(p for p in sys.path if p)
         env['MPLBACKEND'] = 'Agg'
         self._process = subprocess.Popen(command, pass_fds=(child.fileno(),), env=env,
                                          stdin=subprocess.DEVNULL, stdout=self._log,
