@@ -18,7 +18,7 @@ import uuid
 from tqdm import tqdm
 
 from duaxel_control.campaign.plan import plan_runs, scenario_text, write_scenarios
-from duaxel_control.campaign.runner import RunRequest
+from duaxel_control.campaign.worker import RunRequest
 from duaxel_control.campaign.store import result_row, ResultStore
 
 #: Simulated seconds a run without ``drive.duration`` drives (the scenario default).

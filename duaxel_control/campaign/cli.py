@@ -17,7 +17,7 @@ import signal
 import sys
 
 from duaxel_control.campaign.executors import LocalExecutor
-from duaxel_control.campaign.runner import DEFAULT_FUNCTION
+from duaxel_control.campaign.worker import DEFAULT_FUNCTION
 from duaxel_control.campaign.store import StoreError
 from duaxel_control.campaign.values import SpecError
 

@@ -75,8 +75,9 @@ class Course:
         return x + extra * math.cos(yaw), y + extra * math.sin(yaw), yaw
 
     def box(self, s_from, s_to, half_width):
-        """Axis-aligned ``(x_min, x_max, y_min, y_max)`` of the band ``half_width`` m either side
-        of the course between ``s_from`` and ``s_to``.
+        """The axis-aligned box ``(x_min, x_max, y_min, y_max)`` around a band of the course.
+
+        The band lies ``half_width`` m either side of the course between ``s_from`` and ``s_to``.
 
         >>> course = nominal_course({'type': 'straight'}, {}, 10.0)
         >>> [round(v, 9) for v in course.box(1.0, 8.0, 2.0)]

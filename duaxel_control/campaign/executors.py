@@ -1,6 +1,6 @@
 """Executors: where a campaign's runs go. One interface, the local process pool behind it here.
 
-An executor has one method, ``run(requests, limit)``: it takes :class:`~.runner.RunRequest` s
+An executor has one method, ``run(requests, limit)``: it takes :class:`~.worker.RunRequest` s
 and yields a :class:`~.worker.RunResult` for each as it finishes (in any order), each run
 under the wall-clock ``limit`` (s). Every executor runs every run in a
 :class:`~.worker.RunnerProcess` (a child process of its own ROS domain, killed at the limit),
@@ -13,8 +13,7 @@ import os
 import queue
 import threading
 
-from duaxel_control.campaign.runner import DEFAULT_FUNCTION
-from duaxel_control.campaign.worker import RunnerProcess
+from duaxel_control.campaign.worker import DEFAULT_FUNCTION, RunnerProcess
 
 
 def domain_ids(count, base=None):

@@ -22,8 +22,7 @@ import os
 import sys
 
 from duaxel_control.campaign.executors import domain_ids
-from duaxel_control.campaign.runner import DEFAULT_FUNCTION
-from duaxel_control.campaign.worker import RunnerProcess, RunResult
+from duaxel_control.campaign.worker import DEFAULT_FUNCTION, RunnerProcess, RunResult
 
 #: Times Ray resubmits a task whose node or worker process died.
 MAX_RETRIES = 3

@@ -10,7 +10,6 @@ Executors never call this directly: a worker process does (:mod:`.worker`), in a
 its own, and measures the run's wall time and outcome around it.
 """
 
-from dataclasses import dataclass
 from pathlib import Path
 import sys
 import tempfile
@@ -20,22 +19,8 @@ from duaxel_control.sim.experiment import RUN_ATTEMPTS, run_scenario, waypoints_
 from duaxel_control.sim.metrics import summarise
 from duaxel_control.sim.scenario import load_scenario
 
-#: The run function workers call unless told otherwise (``module:function``).
-DEFAULT_FUNCTION = 'duaxel_control.campaign.runner:run_one'
-
-
-@dataclass(frozen=True)
-class RunRequest:
-    """What a worker needs for one run: its id, scenario file text, mode and plant seed."""
-
-    run_id: str
-    scenario_text: str
-    mode: str
-    seed: int
-
-
 def run_one(request):
-    """Drive one run; its scalar figures ``{metric: float or bool}``.
+    """Drive one run (a :class:`~.worker.RunRequest`); its figures ``{metric: float or bool}``.
 
     A lockstep run is deterministic, so a run that stalled (a starved middleware, not a
     result) is driven again, as the experiment does, up to ``RUN_ATTEMPTS`` times.

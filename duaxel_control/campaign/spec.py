@@ -83,8 +83,11 @@ _LABEL = re.compile(r'^[A-Za-z0-9_]+$')
 
 @dataclass(frozen=True)
 class Parameters:
-    """Controller or follower overrides: ``grid`` ``{name: values}`` (every combination) and
-    ``sampled`` ``{name: sampler}`` (one draw per terrain; fixed values are samplers too)."""
+    """Controller or follower overrides.
+
+    ``grid`` ``{name: values}`` (every combination) and ``sampled`` ``{name: sampler}`` (one
+    draw per terrain; fixed values are samplers too).
+    """
 
     grid: dict = field(default_factory=dict)
     sampled: dict = field(default_factory=dict)
@@ -108,8 +111,11 @@ class Parameters:
 
 @dataclass(frozen=True)
 class PathSpec:
-    """A sampled path: ``straight`` (``heading``), ``arc`` (``radius`` magnitude and
-    ``direction`` ``both|left|right``) or ``waypoints`` (``points``)."""
+    """A sampled path.
+
+    ``straight`` (``heading``), ``arc`` (``radius`` magnitude and ``direction``
+    ``both|left|right``) or ``waypoints`` (``points``).
+    """
 
     type: str
     heading: object = None
@@ -120,9 +126,12 @@ class PathSpec:
 
 @dataclass(frozen=True)
 class HeightfieldSpec:
-    """A sampled rough patch along the path: ``seed`` (sampler, or ``first`` + member index),
-    ``rms_height``, ``correlation_length``, ``half_width`` (m either side of the path),
-    ``blend`` (sampler or None) and the grid ``cell`` (m)."""
+    """A sampled rough patch along the path.
+
+    ``seed`` (a sampler, or ``first_seed`` + the terrain's index), ``rms_height``,
+    ``correlation_length``, ``half_width`` (m either side of the path), ``blend`` (sampler or
+    None) and the grid ``cell`` (m).
+    """
 
     seed: object
     first_seed: int | None
@@ -135,9 +144,12 @@ class HeightfieldSpec:
 
 @dataclass(frozen=True)
 class ObstacleSpec:
-    """``count`` obstacles of ``type``, each with its fields sampled (``fields``: name ->
-    sampler, with ``x`` the distance along the path and ``yaw`` relative to its tangent) and its
-    lateral place ``lateral`` = ``('side', sampler)`` or ``('y', sampler)``."""
+    """``count`` obstacles of ``type``, each with its fields sampled.
+
+    ``fields``: name -> sampler, with ``x`` the distance along the path and ``yaw`` relative
+    to its tangent; the lateral place ``lateral`` = ``('side', sampler)`` or
+    ``('y', sampler)``.
+    """
 
     type: str
     count: object
@@ -188,9 +200,12 @@ class Case:
 
 @dataclass(frozen=True)
 class TuneSpec:
-    """``campaign tune``: ``parameters`` ``{(section, name): sampler}`` (section
-    ``controller`` or ``follower``), the objective (``statistic`` of ``metric`` over the
-    training runs in ``mode``) and the sampler's ``seed``."""
+    """The ``tune:`` section: what ``campaign tune`` searches and minimises.
+
+    ``parameters`` ``{(section, name): sampler}`` (section ``controller`` or ``follower``), the
+    objective (``statistic`` of ``metric`` over the training runs in ``mode``) and the
+    sampler's ``seed``.
+    """
 
     parameters: dict
     metric: str

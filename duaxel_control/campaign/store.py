@@ -95,8 +95,11 @@ def _column(values):
 
 
 def table(rows):
-    """A ``pyarrow.Table`` of rows (dicts): the key columns first, then every other in order
-    of first appearance; a missing value is null."""
+    """A ``pyarrow.Table`` of rows (dicts).
+
+    The key columns first, then every other in order of first appearance; a missing value is
+    null.
+    """
     names = list(KEY_COLUMNS)
     for row in rows:
         names += [name for name in row if name not in names]

@@ -1,11 +1,11 @@
 """A worker process that runs campaign runs one at a time, in a ROS domain of its own.
 
 Both executors run every run the same way: a :class:`RunnerProcess` owns one child process
-(``python -m duaxel_control.campaign.worker``) and hands it one :class:`~.runner.RunRequest` at
-a time over a socket pair. The parent enforces the per-run time limit: a run that has not
-answered within it is killed with its process (``timeout``), a child that dies mid-run is a
-``failed`` run with the end of its log, and the next run starts a fresh child. Neither stops
-the campaign.
+(``python -m duaxel_control.campaign.worker``) and hands it one :class:`RunRequest` at a time
+over a socket pair; the child calls the run function (default :func:`~.runner.run_one`, the
+closed loop). The parent enforces the per-run time limit: a run that has not answered within
+it is killed with its process (``timeout``), a child that dies mid-run is a ``failed`` run with
+the end of its log, and the next run starts a fresh child. Neither stops the campaign.
 
 ROS domains: the child leases a domain id before its first run, by an exclusive ``flock`` on
 ``<tmp>/duaxel_ros_domains/<id>.lock`` (the first free id of the list it is given), and holds
@@ -30,6 +30,8 @@ import traceback
 
 from multiprocessing.connection import Connection
 
+#: The run function workers call unless told otherwise (``module:function``): the closed loop.
+DEFAULT_FUNCTION = 'duaxel_control.campaign.runner:run_one'
 #: Wall seconds a fresh child may take to import and lease a domain.
 START_TIMEOUT = 120.0
 #: Lines of a dead child's log quoted in the run's error.
@@ -37,10 +39,23 @@ LOG_TAIL = 15
 
 
 @dataclass(frozen=True)
+class RunRequest:
+    """What a worker needs for one run: its id, scenario file text, mode and plant seed."""
+
+    run_id: str
+    scenario_text: str
+    mode: str
+    seed: int
+
+
+@dataclass(frozen=True)
 class RunResult:
-    """The outcome of one run: ``status`` ``ok`` | ``failed`` | ``timeout``, the ``error`` text
-    (empty when ok), the run's ``wall_s`` (s), its ``metrics`` and where it ran (``node``:
-    host, or the Ray node id; ``domain``: the ROS domain)."""
+    """The outcome of one run.
+
+    ``status`` ``ok`` | ``failed`` | ``timeout``, the ``error`` text (empty when ok), the run's
+    ``wall_s`` (s), its ``metrics`` and where it ran (``node``: host, or the Ray node id;
+    ``domain``: the ROS domain).
+    """
 
     run_id: str
     status: str
