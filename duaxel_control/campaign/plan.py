@@ -25,15 +25,13 @@ import copy
 from dataclasses import dataclass
 import math
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import yaml
 
 from duaxel_control.campaign.course import nominal_course, outside
-from duaxel_control.campaign.schema import parameter_problems
+from duaxel_control.campaign.schema import parameter_problems, run_controller_values
 from duaxel_control.campaign.values import SpecError
-from duaxel_control.sim.closed_loop import controller_values
 from duaxel_control.sim.scenario import parse_scenario, ScenarioError
 
 #: Distance along the path (m) before which no terrain starts: the front wheels touch the ground
@@ -75,7 +73,7 @@ class Run:
 
 
 def _geometry(controller):
-    values = controller_values(SimpleNamespace(controller=controller))
+    values = run_controller_values(controller)
     return (float(values['wheelbase']), float(values['wheel_separation']),
             float(values['wheel_radius']), float(values['max_steer_angle']))
 
@@ -113,21 +111,47 @@ def _sample_path(case, rng, data, params, geometry):
     return nominal_course(path, data.get('start') or {}, distance)
 
 
-def _heightfield(case, rng, course, params, window):
-    spec = case.heightfield
+def _fitted_window(course, window, half_width, geometry):
+    """The part of ``window`` whose rough band keeps clear of the wheels at both ends.
+
+    On a curved path the band's axis-aligned box reaches back towards the start (and on
+    towards the end): the window is shortened in 0.05 m steps until the wheels at the start
+    and at the end of the run stand outside it. Returns ``(s0, s1, box)`` or None.
+    """
+    wheelbase, separation, radius, _ = geometry
+    ends = [course.wheel_points(at, wheelbase, separation) for at in (0.0, course.length)]
     s0, s1 = window
+    while s1 - s0 >= MIN_TERRAIN:
+        box = course.box(s0, s1, half_width)
+        start_clear = outside(ends[0], box, radius + WHEEL_MARGIN)
+        end_clear = outside(ends[1], box, radius + WHEEL_MARGIN)
+        if start_clear and end_clear:
+            return s0, s1, box
+        s0 += 0.0 if start_clear else 0.05
+        s1 -= 0.0 if end_clear else 0.05
+    return None
+
+
+def _heightfield(case, rng, course, params, window, geometry):
+    spec = case.heightfield
     seed = spec.first_seed + params['_member'] if spec.seed is None else spec.seed.sample(rng)
     rms = spec.rms_height.sample(rng)
     correlation = spec.correlation_length.sample(rng)
     half_width = spec.half_width.sample(rng)
-    extent = course.box(s0, s1, half_width)
+    fitted = _fitted_window(course, window, half_width, geometry)
+    if fitted is None:
+        raise SpecError(f'{case.where}: terrain {params["_member"]}: a rough band '
+                        f'{half_width:.2f} m either side of this path reaches under the wheels '
+                        'at the start or the end of the run (the path turns back over it): '
+                        'narrow half_width or shorten the drive')
+    s0, s1, extent = fitted
     obstacle = {'type': 'heightfield', 'seed': int(seed), 'rms_height': rms,
                 'correlation_length': correlation, 'extent': list(extent), 'cell': spec.cell}
     if spec.blend is not None:
         obstacle['blend'] = params['blend'] = spec.blend.sample(rng)
     params.update(heightfield_seed=int(seed), rms_height=rms, correlation_length=correlation,
                   half_width=half_width)
-    return obstacle, extent
+    return obstacle
 
 
 def _obstacle_span(kind, fields):
@@ -232,16 +256,7 @@ def sample_terrain(spec, case, member, split='cases'):
                             'its end; lengthen duration or raise speed')
         obstacles = []
         if case.heightfield is not None:
-            field, extent = _heightfield(case, rng, course, params, window)
-            wheelbase, separation, radius, _ = geometry
-            for at, where in ((0.0, 'start'), (course.length, 'end')):
-                wheels = course.wheel_points(at, wheelbase, separation)
-                if not outside(wheels, extent, radius + WHEEL_MARGIN):
-                    raise SpecError(
-                        f'{case.where}: terrain {member}: the rough patch {field["extent"]} '
-                        f'reaches under the wheels at the {where} of the run (the path turns '
-                        'back over it?): narrow half_width or shorten the path')
-            obstacles.append(field)
+            obstacles.append(_heightfield(case, rng, course, params, window, geometry))
         counter = [0]
         for obstacle in case.obstacles:
             obstacles += _obstacles(obstacle, rng, course, params, window, geometry[1],

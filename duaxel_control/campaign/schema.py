@@ -7,14 +7,41 @@ merge them (:func:`~duaxel_control.sim.closed_loop.controller_values` and
 :func:`~duaxel_control.sim.closed_loop.follower_values`, then the overrides).
 """
 
+from functools import lru_cache
+from types import SimpleNamespace
+
 from duaxel_control import parameters, path_follower_node
-from duaxel_control.sim.closed_loop import controller_values, follower_values, MODES
+from duaxel_control.sim.closed_loop import (controller_values, follower_values, MODES,
+                                            SHARED_WITH_CONTROLLER)
 from duaxel_control.sim.scenario import CONTROLLER_SWITCHES, FOLLOWER_FIXED
 
 #: Controller parameters a campaign may set (the mode switches are the modes' own).
 CONTROLLER_NAMES = tuple(name for name in parameters.SPECS if name not in CONTROLLER_SWITCHES)
 #: Path follower parameters a campaign may set (the others come from the drive and controller).
 FOLLOWER_NAMES = tuple(name for name in path_follower_node.SPECS if name not in FOLLOWER_FIXED)
+
+
+@lru_cache(maxsize=1)
+def _controller_file():
+    return parameters.controller_parameters()
+
+
+@lru_cache(maxsize=64)
+def _follower_file(shared):
+    return follower_values(dict(shared))
+
+
+def run_controller_values(overrides, mode=None):
+    """The controller values of a run with these scenario overrides (``controller_values``)."""
+    return controller_values(SimpleNamespace(controller=dict(overrides)), mode,
+                             _controller_file())
+
+
+def run_follower_values(controller):
+    """The follower values of a run driving ``controller`` (``follower_values``)."""
+    shared = tuple((name, controller[name]) for name in SHARED_WITH_CONTROLLER
+                   if name in controller)
+    return dict(_follower_file(shared))
 
 
 def parameter_problems(scenario_controller, controller=None, follower=None, cruise_speed=None):
@@ -35,8 +62,6 @@ def parameter_problems(scenario_controller, controller=None, follower=None, crui
     >>> parameter_problems({}, {'kp': -1.0})
     ['kp must be in [0, 10] (m/s)/rad, got -1.0']
     """
-    from types import SimpleNamespace
-
     controller = dict(controller or {})
     follower = dict(follower or {})
     reasons = []
@@ -47,16 +72,16 @@ def parameter_problems(scenario_controller, controller=None, follower=None, crui
     if unknown:
         return [f"unknown path follower parameter(s) {', '.join(unknown)} (settable: "
                 f"{', '.join(FOLLOWER_NAMES)})"]
-    scenario = SimpleNamespace(controller={**scenario_controller, **controller})
+    overrides = {**scenario_controller, **controller}
     for switches in dict.fromkeys(tuple(sorted(m.items())) for m in MODES.values()):
-        values = {**controller_values(scenario), **dict(switches)}
+        values = {**run_controller_values(overrides), **dict(switches)}
         values = {name: parameters.coerce(name, value) for name, value in values.items()}
         for reason in parameters.check_values({**parameters.default_values(), **values}):
             if reason not in reasons:
                 reasons.append(reason)
     if reasons:
         return reasons
-    values = {**follower_values(controller_values(scenario)), **follower}
+    values = {**run_follower_values(run_controller_values(overrides)), **follower}
     if cruise_speed is not None:
         values['cruise_speed'] = float(cruise_speed)
     return path_follower_node.check_values(values)
