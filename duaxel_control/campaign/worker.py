@@ -194,23 +194,28 @@ class RunnerProcess:
             except RuntimeError as error:
                 return RunResult(request.run_id, 'failed', str(error), 0.0, {})
         start = time.perf_counter()
+        ended = False        # the child closed its end: it died (or is dying) mid-run
         try:
             self._connection.send(request)
             if self._connection.poll(limit):
                 return self._connection.recv()
         except (EOFError, OSError):
-            pass
+            ended = True
         wall = time.perf_counter() - start
+        if ended:
+            try:
+                self._process.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                pass
         alive = self._process.poll() is None
         tail = self._tail()
         self._kill()
-        if alive:
+        if alive and not ended:
             return RunResult(request.run_id, 'timeout',
                              f'no result within the run time limit ({limit:g} s): killed',
                              wall, {}, socket.gethostname(), self.domain or -1)
-        code = self._process_code
         return RunResult(request.run_id, 'failed',
-                         f'worker process died (exit code {code}) during the run'
+                         f'worker process died (exit code {self._process_code}) during the run'
                          + (f'; its last output:\n{tail}' if tail else ''),
                          wall, {}, socket.gethostname(), self.domain or -1)
 
