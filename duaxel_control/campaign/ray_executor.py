@@ -76,13 +76,20 @@ class RayExecutor:
 
     def __enter__(self):
         """Start or join Ray."""
+        loopback = _on_loopback(self.address)
+        if loopback:
+            # Read when Ray is imported (ray_constants.ENABLE_RAY_CLUSTER), and inherited by
+            # every Ray process this one starts.
+            os.environ['RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER'] = '0'
         import ray
+        from ray._private import ray_constants
 
+        if loopback and ray_constants.ENABLE_RAY_CLUSTER:
+            ray_constants.ENABLE_RAY_CLUSTER = False    # Ray was imported before the variable
         if not ray.is_initialized():
             options = dict(address=self.address, include_dashboard=False,
                            log_to_driver=False, configure_logging=False)
-            if _on_loopback(self.address):
-                os.environ['RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER'] = '0'
+            if loopback:
                 options['_node_ip_address'] = '127.0.0.1'
             if self.address == 'local':
                 options['num_cpus'] = self.cpus or os.cpu_count()
