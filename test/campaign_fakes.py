@@ -44,3 +44,12 @@ def flaky(request):
     if '-001-off-s0' in request.run_id:
         os._exit(9)
     return figures(request)
+
+
+def figures_of_gain(request):
+    """:func:`figures` with an offset that is smallest at kp = 1.3 (for tuning tests)."""
+    data = yaml.safe_load(request.scenario_text)
+    kp = float((data.get('controller') or {}).get('kp', 1.0))
+    result = figures(request)
+    result['final_lateral_offset_cm'] = (kp - 1.3) ** 2 + 0.1 * result['final_lateral_offset_cm']
+    return result

@@ -7,7 +7,6 @@ under a wheel track on a 10 s drive, ON and OFF, one seed.
 
 import json
 import math
-import os
 
 import pyarrow.parquet as pq
 import pytest
@@ -33,11 +32,6 @@ SPEC = {
 CIRCUMSTANCES = ('wall_s', 'node', 'domain', 'session', 'finished')
 
 
-def domains(first):
-    base = int(os.environ['ROS_DOMAIN_ID'])
-    return [(base + first + k) % 101 + 1 for k in range(6)]
-
-
 def same(a, b):
     return a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a)
                       and math.isnan(b))
@@ -46,7 +40,7 @@ def same(a, b):
 @pytest.fixture(scope='module')
 def local_campaign(tmp_path_factory):
     output = tmp_path_factory.mktemp('local_campaign')
-    counts = run_campaign(parse_spec(SPEC), output, LocalExecutor(2, domains=domains(80)),
+    counts = run_campaign(parse_spec(SPEC), output, LocalExecutor(2),
                           show_progress=False, report=False)
     assert counts['ok'] == 4, counts
     return output, pq.read_table(output / 'runs.parquet').to_pylist()
@@ -94,7 +88,7 @@ def test_a_two_node_ray_cluster_runs_on_both_nodes_and_gives_the_same_results(
     try:
         cluster.add_node(num_cpus=1, node_ip_address='127.0.0.1')
         cluster.wait_for_nodes()
-        with RayExecutor(cluster.address, domains=domains(90)) as executor:
+        with RayExecutor(cluster.address) as executor:
             counts = run_campaign(parse_spec(SPEC), tmp_path, executor, show_progress=False,
                                   report=False)
             nodes = {node['NodeID'] for node in ray.nodes() if node['Alive']}

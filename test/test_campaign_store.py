@@ -20,9 +20,8 @@ import yaml
 
 from duaxel_control.campaign.campaign import run_campaign
 from duaxel_control.campaign.cli import main
-from duaxel_control.campaign.executors import LocalExecutor
+from duaxel_control.campaign.executors import domain_ids, LocalExecutor
 from duaxel_control.campaign.plan import plan_runs
-from duaxel_control.campaign.report import write_report
 from duaxel_control.campaign.spec import parse_spec
 from duaxel_control.campaign.store import read_journal, ResultStore, StoreError
 from duaxel_control.campaign.worker import lease_domain
@@ -48,16 +47,14 @@ def spec_file(tmp_path, **changes):
     return path
 
 
-def domains(first):
-    """Worker domains of this test session, clear of other tests' ones."""
-    base = int(os.environ['ROS_DOMAIN_ID'])
-    return [(base + first + k) % 101 + 1 for k in range(6)]
+def domains():
+    """The worker domains of this test session: its ROS_DOMAIN_ID + 1, + 2, ..."""
+    return domain_ids(6)
 
 
 def test_every_run_is_recorded_with_the_contract_columns(tmp_path):
     spec = parse_spec({**SPEC, 'run_time_limit': 30})
-    counts = run_campaign(spec, tmp_path, LocalExecutor(2, function='campaign_fakes:figures',
-                                                        domains=domains(10)),
+    counts = run_campaign(spec, tmp_path, LocalExecutor(2, function='campaign_fakes:figures'),
                           show_progress=False)
     assert counts == {'ok': 16, 'failed': 0, 'timeout': 0, 'skipped': 0}
     rows = pq.read_table(tmp_path / 'runs.parquet').to_pylist()
@@ -74,8 +71,7 @@ def test_every_run_is_recorded_with_the_contract_columns(tmp_path):
 def test_a_run_that_raises_hangs_or_dies_is_recorded_and_the_campaign_completes(tmp_path):
     spec = parse_spec(SPEC)
     start = time.monotonic()
-    counts = run_campaign(spec, tmp_path, LocalExecutor(2, function='campaign_fakes:flaky',
-                                                        domains=domains(20)),
+    counts = run_campaign(spec, tmp_path, LocalExecutor(2, function='campaign_fakes:flaky'),
                           show_progress=False)
     wall = time.monotonic() - start
     rows = {r['run_id']: r for r in pq.read_table(tmp_path / 'runs.parquet').to_pylist()}
@@ -101,7 +97,7 @@ def test_a_run_that_raises_hangs_or_dies_is_recorded_and_the_campaign_completes(
 
 def test_a_folder_of_another_campaign_is_refused_and_the_same_one_resumed(tmp_path):
     spec = parse_spec({**SPEC, 'run_time_limit': 30})
-    executor = LocalExecutor(1, function='campaign_fakes:figures', domains=domains(30))
+    executor = LocalExecutor(1, function='campaign_fakes:figures')
     run_campaign(spec, tmp_path, executor, show_progress=False, report=False)
     with pytest.raises(StoreError, match='pass --resume'):
         run_campaign(spec, tmp_path, executor, show_progress=False, report=False)
@@ -115,7 +111,7 @@ def test_a_folder_of_another_campaign_is_refused_and_the_same_one_resumed(tmp_pa
 
 def test_a_torn_last_journal_line_is_dropped_on_resume(tmp_path):
     spec = parse_spec({**SPEC, 'run_time_limit': 30})
-    executor = LocalExecutor(1, function='campaign_fakes:figures', domains=domains(40))
+    executor = LocalExecutor(1, function='campaign_fakes:figures')
     run_campaign(spec, tmp_path, executor, show_progress=False, report=False)
     journal = tmp_path / 'journal.jsonl'
     lines = journal.read_text().splitlines()
@@ -145,7 +141,7 @@ def _worker_processes():
 def test_kill_9_half_way_then_resume_reruns_only_the_runs_in_flight(tmp_path):
     spec = spec_file(tmp_path, run_time_limit=30)
     output = tmp_path / 'out'
-    domain_text = ','.join(map(str, domains(50)))
+    domain_text = ','.join(map(str, domains()))
     command = [sys.executable, '-m', 'duaxel_control.campaign.cli', 'run', str(spec),
                '--output', str(output), '--jobs', '2', '--quiet', '--domains', domain_text,
                '--run-function', 'campaign_fakes:slow_figures']
@@ -184,7 +180,7 @@ def test_kill_9_half_way_then_resume_reruns_only_the_runs_in_flight(tmp_path):
 
 
 def test_domain_leases_are_exclusive_on_the_host():
-    ids = domains(60)[:2]
+    ids = domains()[:2]
     first, hold = lease_domain(ids)
     second, hold2 = lease_domain(ids)
     assert {first, second} == set(ids)
@@ -200,8 +196,8 @@ def test_domain_leases_are_exclusive_on_the_host():
 def test_the_report_has_its_sections_and_figures(tmp_path):
     spec = parse_spec({**SPEC, 'run_time_limit': 30,
                        'metrics': ['final_lateral_offset_cm', 'final_heading_error_deg']})
-    run_campaign(spec, tmp_path, LocalExecutor(2, function='campaign_fakes:figures',
-                                               domains=domains(70)), show_progress=False)
+    run_campaign(spec, tmp_path, LocalExecutor(2, function='campaign_fakes:figures'),
+                 show_progress=False)
     report = (tmp_path / 'report.md').read_text()
     for heading in ('# Campaign `fake`', '## Distributions per family and mode',
                     '## on vs off, paired (same terrain, same seed)', '## Per case',
