@@ -1,0 +1,109 @@
+"""Campaign throughput: runs/hour with the local executor and with Ray, at the same worker count.
+
+The same closed-loop runs (the shipped ``smoke`` campaign, its seeds raised to reach ``--runs``)
+go through :class:`LocalExecutor` (``--jobs`` worker processes) and then through a Ray instance
+started for the purpose with as many CPUs (``--ray local``). Each side's wall time is that of
+the campaign's execution, from the first run submitted to the last result recorded; Ray's own
+start-up is timed apart. Ray's overhead is its wall time over the local one, minus 1 (goal:
+<= 10 %). Both sides must give the same figures for every run, to the bit.
+
+    scripts/run.sh bench campaign [--runs 16] [--jobs 2]
+
+Ends with one JSON line of the figures.
+"""
+
+import argparse
+import json
+import math
+import os
+from pathlib import Path
+import tempfile
+import time
+
+from duaxel_control.campaign.campaign import execute
+from duaxel_control.campaign.executors import LocalExecutor
+from duaxel_control.campaign.plan import plan_runs
+from duaxel_control.campaign.spec import load_spec, parse_spec, resolve_spec
+from duaxel_control.campaign.store import ResultStore
+
+import yaml
+
+#: Columns that say where and when a run ran, not what it gave.
+CIRCUMSTANCES = ('wall_s', 'node', 'domain', 'session', 'finished')
+#: Ray's overhead goal, as a share of the local executor's wall time.
+OVERHEAD_GOAL = 0.10
+
+
+def _spec(runs):
+    data = yaml.safe_load(resolve_spec('smoke').read_text())
+    per_seed = len(plan_runs(load_spec('smoke')))
+    data['seeds'] = max(1, math.ceil(runs / per_seed))
+    return parse_spec(data)
+
+
+def _timed(spec, runs, executor, folder):
+    store = ResultStore(folder)
+    store.open(spec, [r.run_id for r in runs])
+    start = time.perf_counter()
+    counts = execute(spec, runs, executor, store, limit=spec.run_time_limit, show_progress=False)
+    wall = time.perf_counter() - start
+    store.close()
+    return wall, counts, {r['run_id']: r for r in store.ordered_rows()}
+
+
+def _same(a, b):
+    for column in set(a) | set(b):
+        if column in CIRCUMSTANCES:
+            continue
+        x, y = a.get(column), b.get(column)
+        if not (x == y or (isinstance(x, float) and isinstance(y, float) and math.isnan(x)
+                           and math.isnan(y))):
+            return False
+    return True
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--runs', type=int, default=16)
+    parser.add_argument('--jobs', type=int, default=2)
+    args = parser.parse_args()
+    spec = _spec(args.runs)
+    runs = plan_runs(spec)[:args.runs]
+    with tempfile.TemporaryDirectory(prefix='bench_campaign_') as folder:
+        local_wall, local_counts, local_rows = _timed(
+            spec, runs, LocalExecutor(args.jobs), Path(folder) / 'local')
+        from duaxel_control.campaign.ray_executor import RayExecutor
+
+        start = time.perf_counter()
+        with RayExecutor('local', cpus=args.jobs) as executor:
+            ray_start = time.perf_counter() - start
+            ray_wall, ray_counts, ray_rows = _timed(spec, runs, executor,
+                                                    Path(folder) / 'ray')
+    identical = set(local_rows) == set(ray_rows) and all(
+        _same(local_rows[k], ray_rows[k]) for k in local_rows)
+    overhead = ray_wall / local_wall - 1.0
+    figures = {
+        'runs': len(runs), 'jobs': args.jobs,
+        'local_wall_s': local_wall, 'ray_wall_s': ray_wall, 'ray_start_s': ray_start,
+        'local_runs_per_hour': 3600 * len(runs) / local_wall,
+        'ray_runs_per_hour': 3600 * len(runs) / ray_wall,
+        'ray_overhead': overhead, 'overhead_goal': OVERHEAD_GOAL,
+        'goal_met': overhead <= OVERHEAD_GOAL, 'identical_results': identical,
+        'local_ok': local_counts['ok'], 'ray_ok': ray_counts['ok'],
+        'mean_run_wall_s': sum(r['wall_s'] for r in local_rows.values()) / len(local_rows),
+        'load_average_1min': os.getloadavg()[0],
+    }
+    print(f'{len(runs)} closed-loop runs ({spec.name}), {args.jobs} workers each side')
+    print(f"local executor : {local_wall:.1f} s wall -> {figures['local_runs_per_hour']:.0f} "
+          f"runs/hour (mean run {figures['mean_run_wall_s']:.1f} s)")
+    print(f"Ray (--ray local): {ray_wall:.1f} s wall -> {figures['ray_runs_per_hour']:.0f} "
+          f"runs/hour, + {ray_start:.1f} s to start Ray")
+    print(f"Ray overhead {100 * overhead:+.1f} % (goal <= {100 * OVERHEAD_GOAL:.0f} %: "
+          f"{'met' if figures['goal_met'] else 'NOT met'}); per-run results "
+          f"{'identical' if identical else 'DIFFER'} (load average "
+          f"{figures['load_average_1min']:.2f})")
+    print(json.dumps(figures))
+
+
+if __name__ == '__main__':
+    main()
