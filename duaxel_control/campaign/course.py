@@ -97,9 +97,9 @@ def nominal_course(path, start, distance):
     (+ = CCW) tangent to the start yaw; waypoints: the polyline itself (``distance`` is ignored:
     the course ends at the last point).
 
-    >>> arc = nominal_course({'type': 'arc', 'radius': 2.0}, {}, math.pi)   # a half circle
-    >>> [round(v, 3) for v in arc.pose(math.pi)]
-    [0.0, 4.0, 3.142]
+    >>> arc = nominal_course({'type': 'arc', 'radius': 2.0}, {}, math.pi)   # a quarter circle
+    >>> [round(v, 2) for v in arc.pose(math.pi)]      # the tangent: of the last 5 cm chord
+    [2.0, 2.0, 1.56]
     """
     kind = path.get('type', 'straight')
     x0, y0 = float(start.get('x', 0.0)), float(start.get('y', 0.0))

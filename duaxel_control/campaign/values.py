@@ -45,11 +45,20 @@ class Fixed:
 
 
 @dataclass(frozen=True)
-class Uniform:
-    """Uniform on ``[low, high]`` (floats)."""
+class _Range:
+    """A range ``[low, high]``: its extremes are its ends."""
 
     low: float
     high: float
+
+    def extremes(self):
+        """``(low, high)``."""
+        return (self.low, self.high)
+
+
+@dataclass(frozen=True)
+class Uniform(_Range):
+    """Uniform on ``[low, high]`` (floats)."""
 
     def sample(self, rng):
         """One draw, a float in ``[low, high]``.
@@ -60,41 +69,23 @@ class Uniform:
         """
         return float(rng.uniform(self.low, self.high))
 
-    def extremes(self):
-        """``(low, high)``."""
-        return (self.low, self.high)
-
 
 @dataclass(frozen=True)
-class LogUniform:
+class LogUniform(_Range):
     """Log-uniform on ``[low, high]``, ``0 < low <= high``: every decade equally likely."""
-
-    low: float
-    high: float
 
     def sample(self, rng):
         """One draw, ``exp(U(ln low, ln high))``."""
         return float(math.exp(rng.uniform(math.log(self.low), math.log(self.high))))
 
-    def extremes(self):
-        """``(low, high)``."""
-        return (self.low, self.high)
-
 
 @dataclass(frozen=True)
-class IntRange:
+class IntRange(_Range):
     """Every integer of ``low..high`` (inclusive), equally likely."""
-
-    low: int
-    high: int
 
     def sample(self, rng):
         """One draw, an int in ``[low, high]``."""
         return int(rng.integers(self.low, self.high + 1))
-
-    def extremes(self):
-        """``(low, high)``."""
-        return (self.low, self.high)
 
 
 @dataclass(frozen=True)

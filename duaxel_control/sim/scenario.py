@@ -439,21 +439,30 @@ def _drive(data, where):
                  duration=_number(data, 'duration', where, default=60.0, positive=True))
 
 
-def _controller(data, where):
+def _overrides(data, where, what, refused):
+    """A mapping of parameter overrides; ``refused(key)`` is the reason a key may not be set."""
     if not isinstance(data, dict):
-        raise ScenarioError(f'{where}: must be a mapping of controller parameter overrides, '
+        raise ScenarioError(f'{where}: must be a mapping of {what} parameter overrides, '
                             f'got {_show(data)}')
     for key, value in data.items():
         if not isinstance(key, str):
             raise ScenarioError(f'{where}: parameter names must be strings, got {_show(key)}')
-        if key in CONTROLLER_SWITCHES:
-            raise ScenarioError(f'{_join(where, key)}: is a mode switch the experiment sets '
-                                f"per mode ({', '.join(CONTROLLER_SWITCHES)}); remove it "
-                                'from the scenario')
+        reason = refused(key)
+        if reason:
+            raise ScenarioError(f'{_join(where, key)}: {reason}')
         if not isinstance(value, (bool, int, float, str)):
             raise ScenarioError(f'{_join(where, key)}: must be a bool, number or string, '
                                 f'got {_show(value)}')
     return dict(data)
+
+
+def _controller(data, where):
+    def refused(key):
+        if key in CONTROLLER_SWITCHES:
+            return (f"is a mode switch the experiment sets per mode "
+                    f"({', '.join(CONTROLLER_SWITCHES)}); remove it from the scenario")
+        return None
+    return _overrides(data, where, 'controller', refused)
 
 
 #: Path follower parameters a scenario's ``follower:`` section may not set: ``drive.linear`` is
@@ -462,20 +471,12 @@ FOLLOWER_FIXED = ('cruise_speed', 'wheelbase', 'wheel_separation', 'kp', 'max_st
 
 
 def _follower(data, where):
-    if not isinstance(data, dict):
-        raise ScenarioError(f'{where}: must be a mapping of path follower parameter overrides, '
-                            f'got {_show(data)}')
-    for key, value in data.items():
-        if not isinstance(key, str):
-            raise ScenarioError(f'{where}: parameter names must be strings, got {_show(key)}')
+    def refused(key):
         if key in FOLLOWER_FIXED:
             source = 'drive.linear' if key == 'cruise_speed' else f'controller.{key}'
-            raise ScenarioError(f'{_join(where, key)}: is set by {source}; remove it from '
-                                f'{where}')
-        if not isinstance(value, (bool, int, float, str)):
-            raise ScenarioError(f'{_join(where, key)}: must be a bool, number or string, '
-                                f'got {_show(value)}')
-    return dict(data)
+            return f'is set by {source}; remove it from {where}'
+        return None
+    return _overrides(data, where, 'path follower', refused)
 
 
 def _sensors(data, where):
