@@ -29,7 +29,7 @@ from duaxel_control.campaign.store import ResultStore
 import yaml
 
 #: Columns that say where and when a run ran, not what it gave.
-CIRCUMSTANCES = ('wall_s', 'node', 'domain', 'session', 'finished')
+CIRCUMSTANCES = ('wall_s', 'cpu_s', 'node', 'domain', 'session', 'finished')
 #: Ray's overhead goal, as a share of the local executor's wall time.
 OVERHEAD_GOAL = 0.10
 

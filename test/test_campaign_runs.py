@@ -29,7 +29,7 @@ SPEC = {
     ],
 }
 #: Columns that say where and when a run ran, not what it gave.
-CIRCUMSTANCES = ('wall_s', 'node', 'domain', 'session', 'finished')
+CIRCUMSTANCES = ('wall_s', 'cpu_s', 'node', 'domain', 'session', 'finished')
 
 
 def same(a, b):

@@ -38,7 +38,7 @@ SPEC = {
 }
 #: Every column DESIGN's contract names, and the campaign's own.
 COLUMNS = ('campaign', 'spec_hash', 'run_id', 'case', 'family', 'mode', 'seed', 'status',
-           'error', 'wall_s', 'terrain', 'member', 'node', 'scenario')
+           'error', 'wall_s', 'cpu_s', 'terrain', 'member', 'node', 'scenario')
 
 
 def spec_file(tmp_path, **changes):

@@ -18,11 +18,12 @@ Loopback: on this machine (``local``, or an address on 127.0.0.0/8) every Ray so
 Ray's default would be the machine's outward address.
 """
 
+from dataclasses import replace
 import os
 import sys
 
 from duaxel_control.campaign.executors import domain_ids
-from duaxel_control.campaign.worker import DEFAULT_FUNCTION, RunnerProcess, RunResult
+from duaxel_control.campaign.worker import DEFAULT_FUNCTION, RunnerProcess
 
 #: Times Ray resubmits a task whose node or worker process died.
 MAX_RETRIES = 3
@@ -42,8 +43,7 @@ def _run_in_worker(request, limit, function, domains):
         runner = _RUNNERS[key] = RunnerProcess(function, domains)
     result = runner.run(request, limit)
     node = ray.get_runtime_context().get_node_id()
-    return RunResult(result.run_id, result.status, result.error, result.wall_s, result.metrics,
-                     node, result.domain)
+    return replace(result, node=node)
 
 
 def _on_loopback(address):

@@ -136,6 +136,12 @@ def _summary(directory, rows, sessions):
         lines.append(f'Wall time {wall / 60:.1f} min over {len(sessions)} session(s) '
                      f'({executors}): {ran} runs, {3600 * ran / wall:.0f} runs/hour; '
                      f'mean run {np.mean([r["wall_s"] for r in rows]):.1f} s of wall time.')
+    cpu = [r['cpu_s'] for r in rows if isinstance(r.get('cpu_s'), float)
+           and math.isfinite(r['cpu_s'])]
+    if cpu:
+        lines.append(f'CPU time {sum(cpu) / 60:.1f} min over {len(cpu)} runs (mean '
+                     f'{np.mean(cpu):.1f} s a run): on N otherwise idle cores about '
+                     f'{sum(cpu) / 60:.0f} / N min of wall time.')
     families = sorted({(r['family'], r['case']) for r in rows})
     lines += ['', 'Cases: ' + ', '.join(f'`{c}` ({f})' for f, c in families) + '.']
     return lines

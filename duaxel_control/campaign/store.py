@@ -17,9 +17,9 @@ interrupted. A folder holding another campaign (another spec hash) is refused.
 
 A row (:func:`result_row`): ``campaign``, ``spec_hash``, ``run_id``, ``split``, ``case`` (its
 name), ``case_index``, ``family``, ``member``, ``terrain``, ``combo``, ``mode``, ``seed``,
-``status``, ``error``, ``wall_s``, ``node``, ``domain``, ``session`` (which invocation ran it),
-``finished``, ``scenario`` (the file, relative to ``DIR``), every sampled parameter under its
-own name and every scalar metric under its own name.
+``status``, ``error``, ``wall_s``, ``cpu_s``, ``node``, ``domain``, ``session`` (which
+invocation ran it), ``finished``, ``scenario`` (the file, relative to ``DIR``), every sampled
+parameter under its own name and every scalar metric under its own name.
 """
 
 import json
@@ -35,8 +35,8 @@ import pyarrow.parquet as pq
 PARQUET_INTERVAL = 5.0
 #: The columns every row starts with, in this order.
 KEY_COLUMNS = ('campaign', 'spec_hash', 'run_id', 'split', 'case', 'case_index', 'family',
-               'member', 'terrain', 'combo', 'mode', 'seed', 'status', 'error', 'wall_s', 'node',
-               'domain', 'session', 'finished', 'scenario')
+               'member', 'terrain', 'combo', 'mode', 'seed', 'status', 'error', 'wall_s', 'cpu_s',
+               'node', 'domain', 'session', 'finished', 'scenario')
 
 
 class StoreError(RuntimeError):
@@ -50,7 +50,8 @@ def result_row(spec, run, result, session):
         'split': run.split, 'case': run.label, 'case_index': run.case, 'family': run.family,
         'member': run.member, 'terrain': run.terrain, 'combo': run.combo, 'mode': run.mode,
         'seed': run.seed, 'status': result.status, 'error': result.error,
-        'wall_s': float(result.wall_s), 'node': result.node, 'domain': int(result.domain),
+        'wall_s': float(result.wall_s), 'cpu_s': float(result.cpu_s), 'node': result.node,
+        'domain': int(result.domain),
         'session': session, 'finished': time.strftime('%Y-%m-%dT%H:%M:%S%z'),
         'scenario': f'scenarios/{run.run_id}.yaml',
     }

@@ -18,6 +18,7 @@ import argparse
 from dataclasses import dataclass
 import fcntl
 import importlib
+import math
 import os
 from pathlib import Path
 import socket
@@ -53,8 +54,9 @@ class RunResult:
     """The outcome of one run.
 
     ``status`` ``ok`` | ``failed`` | ``timeout``, the ``error`` text (empty when ok), the run's
-    ``wall_s`` (s), its ``metrics`` and where it ran (``node``: host, or the Ray node id;
-    ``domain``: the ROS domain).
+    ``wall_s`` (s), its ``metrics``, where it ran (``node``: host, or the Ray node id;
+    ``domain``: the ROS domain) and the CPU time of its worker process over the run
+    (``cpu_s``, s, every thread: what the run costs on a machine shared with others).
     """
 
     run_id: str
@@ -64,6 +66,7 @@ class RunResult:
     metrics: dict
     node: str = ''
     domain: int = -1
+    cpu_s: float = math.nan
 
 
 def _lock_folder():
@@ -125,15 +128,15 @@ def child_main(argv=None):
         request = connection.recv()
         if request is None:
             return 0
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         try:
             metrics, status, error = function(request), 'ok', ''
         except Exception as exc:     # a run that raises is a failed run, never a dead worker
             metrics, status = {}, 'failed'
             error = ''.join(traceback.format_exception(exc)[-LOG_TAIL:]).strip()
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
         connection.send(RunResult(request.run_id, status, error, wall, metrics,
-                                  socket.gethostname(), domain))
+                                  socket.gethostname(), domain, cpu))
 
 
 class RunnerProcess:
