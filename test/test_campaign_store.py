@@ -179,15 +179,21 @@ def test_kill_9_half_way_then_resume_reruns_only_the_runs_in_flight(tmp_path):
     assert pq.read_table(output / 'runs.parquet').num_rows == 16
 
 
-def test_domain_leases_are_exclusive_on_the_host():
-    ids = domains()[:2]
-    first, hold = lease_domain(ids)
-    second, hold2 = lease_domain(ids)
+def test_domain_leases_are_exclusive_on_the_host(tmp_path):
+    ids = [7, 8]
+    first, hold = lease_domain(ids, folder=tmp_path)
+    second, hold2 = lease_domain(ids, folder=tmp_path)
     assert {first, second} == set(ids)
     with pytest.raises(RuntimeError, match='no free ROS domain'):
-        lease_domain(ids, timeout=0.3)
+        lease_domain(ids, timeout=0.3, folder=tmp_path)
+    # Another process cannot take a held id either (flock is per open file, host-wide).
+    taken = subprocess.run([sys.executable, '-c', (
+        'from duaxel_control.campaign.worker import lease_domain\n'
+        f'lease_domain({ids}, timeout=0.3, folder={str(tmp_path)!r})')],
+        capture_output=True, text=True, env={**os.environ, 'PYTHONPATH': str(ROOT)})
+    assert taken.returncode != 0 and 'no free ROS domain' in taken.stderr
     hold.close()
-    again, hold3 = lease_domain(ids)
+    again, hold3 = lease_domain(ids, folder=tmp_path)
     assert again == first
     hold2.close()
     hold3.close()

@@ -73,13 +73,14 @@ def _lock_folder():
     return Path(tempfile.gettempdir()) / 'duaxel_ros_domains'
 
 
-def lease_domain(domains, timeout=START_TIMEOUT):
+def lease_domain(domains, timeout=START_TIMEOUT, folder=None):
     """Lock the first free ROS domain id of ``domains``; ``(domain, open lock file)``.
 
     The lease lasts as long as the returned file is open (the process's life, for a worker).
-    Raises ``RuntimeError`` if every id stays taken for ``timeout`` s.
+    Raises ``RuntimeError`` if every id stays taken for ``timeout`` s. ``folder``: where the
+    lock files are (default the host's, ``<tmp>/duaxel_ros_domains``).
     """
-    folder = _lock_folder()
+    folder = _lock_folder() if folder is None else Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     deadline = time.monotonic() + timeout
     while True:
