@@ -2,11 +2,11 @@
 
 :func:`run_campaign` is ``campaign run``: the spec is validated and every run planned
 (:mod:`.plan`) before anything runs; each run's scenario is written under ``DIR/scenarios``;
-the runs not yet in the folder's journal go to the executor, longest first, and each result is
-recorded as it arrives (:mod:`.store`) under a progress bar with an ETA. A run that fails or
-times out is recorded so and the campaign goes on. At the end, ``runs.parquet`` and
-``report.md`` (:mod:`.report`) are written. :func:`execute` is the shared middle part, which
-tuning (:mod:`.tune`) uses for its trials too.
+the runs not yet in the folder's journal go to the executor, terrain by terrain across the
+cases, and each result is recorded as it arrives (:mod:`.store`) under a progress bar with an
+ETA. A run that fails or times out is recorded so and the campaign goes on. At the end,
+``runs.parquet`` and ``report.md`` (:mod:`.report`) are written. :func:`execute` is the shared
+middle part, which tuning (:mod:`.tune`) uses for its trials too.
 """
 
 import os
@@ -21,17 +21,9 @@ from duaxel_control.campaign.plan import plan_runs, scenario_text, write_scenari
 from duaxel_control.campaign.worker import RunRequest
 from duaxel_control.campaign.store import result_row, ResultStore
 
-#: Simulated seconds a run without ``drive.duration`` drives (the scenario default).
-DEFAULT_DURATION = 60.0
-
-
 def session_id():
     """A short id of this invocation (which session ran a row)."""
     return f'{time.strftime("%Y%m%dT%H%M%S")}-{os.getpid()}-{uuid.uuid4().hex[:6]}'
-
-
-def _simulated_seconds(run):
-    return float((run.scenario.get('drive') or {}).get('duration', DEFAULT_DURATION))
 
 
 def execute(spec, runs, executor, store, *, limit, show_progress=True, desc=None,
@@ -39,13 +31,15 @@ def execute(spec, runs, executor, store, *, limit, show_progress=True, desc=None
     """Run ``runs`` not yet in ``store`` on ``executor``; record each; returns the counts.
 
     ``store`` is an opened :class:`~.store.ResultStore`; rows of runs it holds are kept, the
-    others are run longest first (by simulated duration), so the last to finish is a short one.
-    Returns ``{'ok': n, 'failed': n, 'timeout': n, 'skipped': n}`` (skipped = already done).
+    others are run terrain by terrain across the cases (the first terrain of every case, then
+    the second, ...), so the runs done by any moment, an interrupted campaign's too, sample
+    every family alike. Returns ``{'ok': n, 'failed': n, 'timeout': n, 'skipped': n}``
+    (skipped = already done).
     """
     session = session or session_id()
     by_id = {run.run_id: run for run in runs}
     pending = sorted((run for run in runs if run.run_id not in store.rows),
-                     key=lambda run: -_simulated_seconds(run))
+                     key=lambda run: (run.member, run.split, run.case))
     counts = {'ok': 0, 'failed': 0, 'timeout': 0, 'skipped': len(runs) - len(pending)}
     requests = [RunRequest(run.run_id, scenario_text(run), run.mode, run.seed)
                 for run in pending]
