@@ -6,12 +6,13 @@ never joined) and stops it after; ``auto`` and an address (``ray://host:10001`` 
 ``host:6379``) join a running cluster as ``ray.init`` means them, and leave it running.
 
 Each run is one task (one CPU, ``SPREAD`` over the nodes), returned as it finishes
-(``ray.wait``). A task runs its run exactly as the local executor does: in a
-:class:`~.worker.RunnerProcess` that the task's Ray worker process keeps for the tasks after
-it, so every run is in a child process of its own leased ROS domain and killed at the time
-limit; the result names the Ray node it ran on. A task lost with its node (or its Ray worker)
-is retried by Ray (``max_retries``); one that still does not come back is left out of the
-results, so ``--resume`` runs it again.
+(``ray.wait``); on entering, one task per CPU starts the Ray worker processes and their
+campaign workers, so the runs do not pay for it. A task runs its run exactly as the local
+executor does: in a :class:`~.worker.RunnerProcess` that the task's Ray worker process keeps
+for the tasks after it, so every run is in a child process of its own leased ROS domain and
+killed at the time limit; the result names the Ray node it ran on. A task lost with its node
+(or its Ray worker) is retried by Ray (``max_retries``); one that still does not come back is
+left out of the results, so ``--resume`` runs it again.
 
 Loopback: on this machine (``local``, or an address on 127.0.0.0/8) every Ray socket stays on
 127.0.0.1 (``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0`` and ``_node_ip_address='127.0.0.1'``);
@@ -33,15 +34,23 @@ WAIT_INTERVAL = 1.0
 _RUNNERS = {}
 
 
+def _runner(function, domains):
+    key = (function, tuple(domains))
+    if key not in _RUNNERS:
+        _RUNNERS[key] = RunnerProcess(function, domains)
+    return _RUNNERS[key]
+
+
+def _warm_worker(function, domains):
+    """A Ray task that starts this Ray worker's :class:`RunnerProcess` ahead of the runs."""
+    _runner(function, domains).start()
+
+
 def _run_in_worker(request, limit, function, domains):
     """The body of a Ray task: the run in this Ray worker's :class:`RunnerProcess`."""
     import ray
 
-    key = (function, tuple(domains))
-    runner = _RUNNERS.get(key)
-    if runner is None:
-        runner = _RUNNERS[key] = RunnerProcess(function, domains)
-    result = runner.run(request, limit)
+    result = _runner(function, domains).run(request, limit)
     node = ray.get_runtime_context().get_node_id()
     return replace(result, node=node)
 
@@ -101,9 +110,13 @@ class RayExecutor:
             self._started = True
         self._task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES, retry_exceptions=False,
                                 scheduling_strategy='SPREAD')(_run_in_worker)
+        cpus = int(ray.cluster_resources().get('CPU', 1))
         if self.domains is None:
-            cpus = int(ray.cluster_resources().get('CPU', 1))
             self.domains = domain_ids(min(100, 2 * cpus + 2))
+        # One worker process per CPU, each with its campaign worker started: the first runs
+        # then pay no start-up (it is the executor's, as Ray's own start is).
+        warm = ray.remote(num_cpus=1, scheduling_strategy='SPREAD')(_warm_worker)
+        ray.get([warm.remote(self.function, self.domains) for _ in range(cpus)])
         return self
 
     def __exit__(self, *exc):

@@ -187,6 +187,14 @@ class RunnerProcess:
             self._kill()
             raise RuntimeError(f'campaign worker died on start-up:\n{tail}') from None
 
+    def start(self):
+        """Start the child now if it is not running (else :meth:`run` starts it).
+
+        Raises ``RuntimeError`` if it does not start.
+        """
+        if self._process is None:
+            self._start()
+
     def run(self, request, limit):
         """Run ``request`` (a :class:`~.runner.RunRequest`); its :class:`RunResult`.
 
