@@ -88,16 +88,16 @@ def _paired_figure(rows, metric, a, b, path):
     for row in rows:
         if row.get('status') == 'ok' and row['mode'] in (a, b) \
                 and isinstance(row.get(metric), float) and math.isfinite(row[metric]):
-            points.setdefault((row['family'], row.get('split'), row['terrain'], row['seed']),
+            points.setdefault((row['case'], row.get('split'), row['terrain'], row['seed']),
                               {})[row['mode']] = row[metric]
     pairs = [(k[0], v[b], v[a]) for k, v in points.items() if a in v and b in v]
     if not pairs:
         return False
     fig, ax = plt.subplots(figsize=(5.2, 5.0))
-    for family in sorted({p[0] for p in pairs}):
-        xs = [p[1] for p in pairs if p[0] == family]
-        ys = [p[2] for p in pairs if p[0] == family]
-        ax.scatter(xs, ys, s=12, alpha=0.7, label=family)
+    for case in dict.fromkeys(p[0] for p in pairs):
+        xs = [p[1] for p in pairs if p[0] == case]
+        ys = [p[2] for p in pairs if p[0] == case]
+        ax.scatter(xs, ys, s=12, alpha=0.7, label=case)
     values = np.array([v for p in pairs for v in p[1:]])
     positive = values[values > 0]
     if positive.size == values.size and positive.size and positive.max() / positive.min() > 50:
@@ -139,9 +139,9 @@ def _summary(directory, rows, sessions):
     cpu = [r['cpu_s'] for r in rows if isinstance(r.get('cpu_s'), float)
            and math.isfinite(r['cpu_s'])]
     if cpu:
-        lines.append(f'CPU time {sum(cpu) / 60:.1f} min over {len(cpu)} runs (mean '
-                     f'{np.mean(cpu):.1f} s a run): on N otherwise idle cores about '
-                     f'{sum(cpu) / 60:.0f} / N min of wall time.')
+        lines.append(f"CPU time of the runs' worker processes: mean {np.mean(cpu):.1f} s a run "
+                     f'({len(cpu)} runs measured), {len(rows) * np.mean(cpu) / 60:.1f} min for '
+                     'all of them.')
     families = sorted({(r['family'], r['case']) for r in rows})
     lines += ['', 'Cases: ' + ', '.join(f'`{c}` ({f})' for f, c in families) + '.']
     return lines
@@ -157,18 +157,23 @@ def _paired_section(rows, metrics, figures, directory):
                   f'A pair is a win for `{a}` when its error is smaller (ties count half). '
                   '95 % intervals: bootstrap over terrains (the seeds of a terrain resampled '
                   'together), 2000 resamples, seeded.', '',
-                  f'| metric | family | pairs (terrains) | {a} win rate [95 % CI] | median {a} '
+                  f'| metric | runs | pairs (terrains) | {a} win rate [95 % CI] | median {a} '
                   f'| median {b} | p95 {a} | p95 {b} | median gain {b} - {a} [95 % CI] |',
                   '|---|---|---|---|---|---|---|---|---|']
+        families = sorted({r['family'] for r in rows})
+        cases = list(dict.fromkeys(r['case'] for r in rows))
+        groups = [('**all**', rows)]
+        if len(families) > 1:
+            groups += [(f, [r for r in rows if r['family'] == f]) for f in families]
+        if len(cases) > 1:
+            groups += [(f'case `{c}`', [r for r in rows if r['case'] == c]) for c in cases]
         for metric in metrics:
-            families = [None] + sorted({r['family'] for r in rows})
-            for family in families:
-                mine = rows if family is None else [r for r in rows if r['family'] == family]
+            for label, mine in groups:
                 result = paired(mine, metric, a, b)
-                if result is None or (family is not None and len(families) == 2):
+                if result is None:
                     continue
                 lines.append(
-                    f'| {metric} | {family or "**all**"} | {result.pairs} ({result.terrains}) '
+                    f'| {metric} | {label} | {result.pairs} ({result.terrains}) '
                     f'| {100 * result.win_rate:.0f} % [{100 * result.win_ci[0]:.0f}, '
                     f'{100 * result.win_ci[1]:.0f}] | {_fmt(result.median_a)} | '
                     f'{_fmt(result.median_b)} | {_fmt(result.p95_a)} | {_fmt(result.p95_b)} | '
