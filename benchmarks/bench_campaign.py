@@ -3,9 +3,10 @@
 The same closed-loop runs (the shipped ``smoke`` campaign, its seeds raised to reach ``--runs``)
 go through :class:`LocalExecutor` (``--jobs`` worker processes) and then through a Ray instance
 started for the purpose with as many CPUs (``--ray local``). Each side's wall time is that of
-the campaign's execution, from the first run submitted to the last result recorded; Ray's own
-start-up is timed apart. Ray's overhead is its wall time over the local one, minus 1 (goal:
-<= 10 %). Both sides must give the same figures for every run, to the bit.
+the campaign's execution, from the first run submitted to the last result recorded; each side's
+start-up (the local worker processes; Ray and its warmed workers) is timed apart. Ray's
+overhead is its wall time over the local one, minus 1 (goal: <= 10 %). Both sides must give
+the same figures for every run, to the bit.
 
     scripts/run.sh bench campaign [--runs 16] [--jobs 2]
 
@@ -70,8 +71,11 @@ def main():
     spec = _spec(args.runs)
     runs = plan_runs(spec)[:args.runs]
     with tempfile.TemporaryDirectory(prefix='bench_campaign_') as folder:
-        local_wall, local_counts, local_rows = _timed(
-            spec, runs, LocalExecutor(args.jobs), Path(folder) / 'local')
+        start = time.perf_counter()
+        with LocalExecutor(args.jobs) as executor:
+            local_start = time.perf_counter() - start
+            local_wall, local_counts, local_rows = _timed(spec, runs, executor,
+                                                          Path(folder) / 'local')
         from duaxel_control.campaign.ray_executor import RayExecutor
 
         start = time.perf_counter()
@@ -84,7 +88,8 @@ def main():
     overhead = ray_wall / local_wall - 1.0
     figures = {
         'runs': len(runs), 'jobs': args.jobs,
-        'local_wall_s': local_wall, 'ray_wall_s': ray_wall, 'ray_start_s': ray_start,
+        'local_wall_s': local_wall, 'ray_wall_s': ray_wall, 'local_start_s': local_start,
+        'ray_start_s': ray_start,
         'local_runs_per_hour': 3600 * len(runs) / local_wall,
         'ray_runs_per_hour': 3600 * len(runs) / ray_wall,
         'ray_overhead': overhead, 'overhead_goal': OVERHEAD_GOAL,
@@ -95,7 +100,8 @@ def main():
     }
     print(f'{len(runs)} closed-loop runs ({spec.name}), {args.jobs} workers each side')
     print(f"local executor : {local_wall:.1f} s wall -> {figures['local_runs_per_hour']:.0f} "
-          f"runs/hour (mean run {figures['mean_run_wall_s']:.1f} s)")
+          f"runs/hour (mean run {figures['mean_run_wall_s']:.1f} s), + {local_start:.1f} s to "
+          'start its workers')
     print(f"Ray (--ray local): {ray_wall:.1f} s wall -> {figures['ray_runs_per_hour']:.0f} "
           f"runs/hour, + {ray_start:.1f} s to start Ray")
     print(f"Ray overhead {100 * overhead:+.1f} % (goal <= {100 * OVERHEAD_GOAL:.0f} %: "

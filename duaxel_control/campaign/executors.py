@@ -5,7 +5,8 @@ and yields a :class:`~.worker.RunResult` for each as it finishes (in any order),
 under the wall-clock ``limit`` (s). Every executor runs every run in a
 :class:`~.worker.RunnerProcess` (a child process of its own ROS domain, killed at the limit),
 so the campaign's code path and the per-run results are the same whichever runs them.
-:class:`LocalExecutor` is ``--jobs N``: N worker processes on this machine, nothing to start.
+:class:`LocalExecutor` is ``--jobs N``: N worker processes on this machine, nothing to start
+(they live as long as the executor's ``with`` block, so a tuning run's trials share them).
 The Ray executor (``--ray``) is :mod:`.ray_executor`, the only module that imports Ray.
 """
 
@@ -47,20 +48,42 @@ class LocalExecutor:
         self.jobs = jobs
         self.function = function
         self.domains = list(domains) if domains is not None else domain_ids(2 * jobs + 2)
+        self._runners = None
 
     def describe(self):
         """A few words for the progress bar."""
         return f'local, {self.jobs} worker process{"es" if self.jobs > 1 else ""}'
 
     def __enter__(self):
-        """Nothing to start: the workers live as long as each :meth:`run`."""
+        """Start the worker processes (in parallel); they serve every :meth:`run` until exit."""
+        self._runners = [RunnerProcess(self.function, self.domains) for _ in range(self.jobs)]
+        starters = [threading.Thread(target=self._start, args=(runner,), daemon=True)
+                    for runner in self._runners]
+        for starter in starters:
+            starter.start()
+        for starter in starters:
+            starter.join()
         return self
 
     def __exit__(self, *exc):
-        """Nothing to stop."""
+        """Stop the worker processes."""
+        for runner in self._runners or ():
+            runner.close()
+        self._runners = None
+
+    @staticmethod
+    def _start(runner):
+        try:
+            runner.start()
+        except RuntimeError:
+            pass            # the first run says so (a failed run with the reason)
 
     def run(self, requests, limit):
-        """Yield each request's :class:`~.worker.RunResult` as it finishes."""
+        """Yield each request's :class:`~.worker.RunResult` as it finishes.
+
+        Inside a ``with`` block the executor's worker processes serve the runs; outside it,
+        workers are started for this call and stopped after it.
+        """
         requests = list(requests)
         if not requests:
             return
@@ -69,27 +92,34 @@ class LocalExecutor:
             todo.put(request)
         done = queue.SimpleQueue()
         stop = threading.Event()
-        runners = [RunnerProcess(self.function, self.domains)
-                   for _ in range(min(self.jobs, len(requests)))]
+        own = self._runners is None
+        runners = ([RunnerProcess(self.function, self.domains) for _ in range(self.jobs)]
+                   if own else self._runners)[:len(requests)]
         workers = [threading.Thread(target=self._work, args=(runner, todo, done, stop, limit),
                                     daemon=True)
                    for runner in runners]
         for worker in workers:
             worker.start()
+        finished = 0
         try:
             for _ in requests:
                 result = done.get()
                 if isinstance(result, BaseException):
                     raise result
+                finished += 1
                 yield result
         finally:
             stop.set()
-            for runner in runners:
-                runner.terminate()      # a run in progress is not waited for
+            if finished < len(requests):
+                for runner in runners:
+                    runner.terminate()      # a run in progress is not waited for
             for _ in workers:
                 todo.put(None)
             for worker in workers:
                 worker.join()
+            if own or finished < len(requests):
+                for runner in runners:
+                    runner.close()
 
     @staticmethod
     def _work(runner, todo, done, stop, limit):
@@ -101,5 +131,3 @@ class LocalExecutor:
                 done.put(runner.run(request, limit))
         except BaseException as error:   # pragma: no cover - reported to the caller
             done.put(error)
-        finally:
-            runner.close()
