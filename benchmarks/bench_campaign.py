@@ -1,14 +1,15 @@
 """Campaign throughput: runs/hour with the local executor and with Ray, at the same worker count.
 
-The same closed-loop runs (the shipped ``smoke`` campaign, its seeds raised to reach ``--runs``)
-go through :class:`LocalExecutor` (``--jobs`` worker processes) and then through a Ray instance
-started for the purpose with as many CPUs (``--ray local``). Each side's wall time is that of
-the campaign's execution, from the first run submitted to the last result recorded; each side's
-start-up (the local worker processes; Ray and its warmed workers) is timed apart. Ray's
+The same closed-loop runs (the first ``--runs`` of a shipped campaign, default the reference
+``rough_terrain``: 25-30 s drives over rough ground, as a campaign's runs are) go through
+:class:`LocalExecutor` (``--jobs`` worker processes) and then through a Ray instance started for
+the purpose with as many CPUs (``--ray local``). Each side's wall time is that of the campaign's
+execution, from the first run submitted to the last result recorded; each side's start-up (the
+local worker processes; Ray and its warmed workers) is timed apart. Ray's
 overhead is its wall time over the local one, minus 1 (goal: <= 10 %). Both sides must give
 the same figures for every run, to the bit.
 
-    scripts/run.sh bench campaign [--runs 16] [--jobs 2]
+    scripts/run.sh bench campaign [--runs 12] [--jobs 2] [--spec rough_terrain]
 
 Ends with one JSON line of the figures.
 """
@@ -24,10 +25,8 @@ import time
 from duaxel_control.campaign.campaign import execute
 from duaxel_control.campaign.executors import LocalExecutor
 from duaxel_control.campaign.plan import plan_runs
-from duaxel_control.campaign.spec import load_spec, parse_spec, resolve_spec
+from duaxel_control.campaign.spec import load_spec
 from duaxel_control.campaign.store import ResultStore
-
-import yaml
 
 #: Columns that say where and when a run ran, not what it gave.
 CIRCUMSTANCES = ('wall_s', 'cpu_s', 'node', 'domain', 'session', 'finished')
@@ -35,11 +34,9 @@ CIRCUMSTANCES = ('wall_s', 'cpu_s', 'node', 'domain', 'session', 'finished')
 OVERHEAD_GOAL = 0.10
 
 
-def _spec(runs):
-    data = yaml.safe_load(resolve_spec('smoke').read_text())
-    per_seed = len(plan_runs(load_spec('smoke')))
-    data['seeds'] = max(1, math.ceil(runs / per_seed))
-    return parse_spec(data)
+def _runs(name, count):
+    spec = load_spec(name)
+    return spec, plan_runs(spec)[:count]
 
 
 def _timed(spec, runs, executor, folder):
@@ -65,11 +62,11 @@ def _same(a, b):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--runs', type=int, default=16)
+    parser.add_argument('--runs', type=int, default=12)
     parser.add_argument('--jobs', type=int, default=2)
+    parser.add_argument('--spec', default='rough_terrain')
     args = parser.parse_args()
-    spec = _spec(args.runs)
-    runs = plan_runs(spec)[:args.runs]
+    spec, runs = _runs(args.spec, args.runs)
     with tempfile.TemporaryDirectory(prefix='bench_campaign_') as folder:
         start = time.perf_counter()
         with LocalExecutor(args.jobs) as executor:
