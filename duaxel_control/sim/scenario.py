@@ -293,7 +293,7 @@ class Scenario:
     ``sensors`` is the sensor model (:class:`Sensors`); ``heightfield`` the rough ground among
     the ``obstacles`` (or ``None``); ``waypoints`` the path's points for a ``waypoints`` path;
     ``faults`` the events of the ``faults:`` section (:mod:`~duaxel_control.sim.faults`), in
-    the file's order.
+    the file's order; ``follower`` the path follower's parameter overrides in the follow modes.
     """
 
     name: str = 'unnamed'
@@ -307,6 +307,7 @@ class Scenario:
     source: str | None = None
     sensors: Sensors = field(default_factory=Sensors)
     faults: tuple = ()
+    follower: dict = field(default_factory=dict)
 
     @property
     def heightfield(self):
@@ -444,21 +445,44 @@ def _drive(data, where):
                  duration=_number(data, 'duration', where, default=60.0, positive=True))
 
 
-def _controller(data, where):
+def _overrides(data, where, what, refused):
+    """A mapping of parameter overrides; ``refused(key)`` is the reason a key may not be set."""
     if not isinstance(data, dict):
-        raise ScenarioError(f'{where}: must be a mapping of controller parameter overrides, '
+        raise ScenarioError(f'{where}: must be a mapping of {what} parameter overrides, '
                             f'got {_show(data)}')
     for key, value in data.items():
         if not isinstance(key, str):
             raise ScenarioError(f'{where}: parameter names must be strings, got {_show(key)}')
-        if key in CONTROLLER_SWITCHES:
-            raise ScenarioError(f'{_join(where, key)}: is a mode switch the experiment sets '
-                                f"per mode ({', '.join(CONTROLLER_SWITCHES)}); remove it "
-                                'from the scenario')
+        reason = refused(key)
+        if reason:
+            raise ScenarioError(f'{_join(where, key)}: {reason}')
         if not isinstance(value, (bool, int, float, str)):
             raise ScenarioError(f'{_join(where, key)}: must be a bool, number or string, '
                                 f'got {_show(value)}')
     return dict(data)
+
+
+def _controller(data, where):
+    def refused(key):
+        if key in CONTROLLER_SWITCHES:
+            return (f"is a mode switch the experiment sets per mode "
+                    f"({', '.join(CONTROLLER_SWITCHES)}); remove it from the scenario")
+        return None
+    return _overrides(data, where, 'controller', refused)
+
+
+#: Path follower parameters a scenario's ``follower:`` section may not set: ``drive.linear`` is
+#: the cruise speed, and the rest are the controller's (``controller:`` sets them for both).
+FOLLOWER_FIXED = ('cruise_speed', 'wheelbase', 'wheel_separation', 'kp', 'max_steer_angle')
+
+
+def _follower(data, where):
+    def refused(key):
+        if key in FOLLOWER_FIXED:
+            source = 'drive.linear' if key == 'cruise_speed' else f'controller.{key}'
+            return f'is set by {source}; remove it from {where}'
+        return None
+    return _overrides(data, where, 'path follower', refused)
 
 
 def _sensors(data, where):
@@ -618,7 +642,7 @@ def _faults(data, where, duration):
 
 
 _TOP_KEYS = {'name', 'description', 'ground', 'start', 'path', 'drive', 'controller', 'obstacles',
-             'sensors', 'faults'}
+             'sensors', 'faults', 'follower'}
 
 
 def parse_scenario(data, *, source=None, default_name='unnamed'):
@@ -670,6 +694,7 @@ def parse_scenario(data, *, source=None, default_name='unnamed'):
         source=source,
         sensors=_sensors(data.get('sensors'), 'sensors'),
         faults=_faults(data.get('faults'), 'faults', drive.duration),
+        follower=_follower(data.get('follower') or {}, 'follower'),
     )
 
 
