@@ -225,8 +225,7 @@ class ClosedLoop:
         # between. rcl's timer fires first one period after it starts (simulated time 0), then
         # at each multiple of the period the clock reaches (missed ones skipped).
         self.follower.step_timer.cancel()
-        self._follower_period_ns = round(NS_PER_S / self.follower.get_parameter('rate').value)
-        self._follower_due_ns = self._follower_period_ns
+        self._follower_timer = RateTimer(self.follower.get_parameter('rate').value)
         self._plan_pub = self.teleop.create_publisher(Path, 'plan', 10)
 
     def _send_plan(self):
@@ -336,10 +335,8 @@ class ClosedLoop:
 
     @property
     def steps_per_period(self):
-        """Physics steps from period k to k + 1 (time of period k is ceil(k * rate / f))."""
-        k = self._period
-        return (math.ceil((k + 1) * self.physics_rate / self.control_rate)
-                - math.ceil(k * self.physics_rate / self.control_rate))
+        """Physics steps from this period to the next (:func:`period_steps`)."""
+        return period_steps(self._period, self.physics_rate, self.control_rate)
 
     def run_period(self, linear=0.0, angular=0.0, *, follow=False):
         """Advance one control period with the twist ``(linear m/s, angular rad/s)`` commanded.
@@ -366,7 +363,7 @@ class ClosedLoop:
                         for topic in (cmd_topic, '/clock', command_topic)}
         twist_sent = True
         if follow:
-            twist_sent = self._follower_due()
+            twist_sent = self._follower_timer.due(self.follower.get_clock().now().nanoseconds)
             if twist_sent:
                 self.follower.step()
         else:
@@ -418,15 +415,6 @@ class ClosedLoop:
                              'the heading_offset of this control step')
         return stamp
 
-    def _follower_due(self):
-        """Whether the follower's rate timer fires now (its clock: the last ``/clock``)."""
-        now = self.follower.get_clock().now().nanoseconds
-        if now < self._follower_due_ns:
-            return False
-        period = self._follower_period_ns
-        self._follower_due_ns += ((now - self._follower_due_ns) // period + 1) * period
-        return True
-
     @property
     def _command_topic(self):
         return '/' + COMMAND_TOPIC.lstrip('/')
@@ -462,6 +450,40 @@ class ClosedLoop:
     def __exit__(self, *exc):
         """Close the loop."""
         self.close()
+
+
+def period_steps(k, physics_rate, control_rate):
+    """Physics steps from control period ``k`` to ``k + 1``; period k is at ceil(k rate / f).
+
+    >>> [period_steps(k, 240.0, 50.0) for k in range(5)]
+    [5, 5, 5, 5, 4]
+    """
+    return (math.ceil((k + 1) * physics_rate / control_rate)
+            - math.ceil(k * physics_rate / control_rate))
+
+
+class RateTimer:
+    """When a node's rate timer fires on a lockstep clock, as rcl fires it.
+
+    The first time is one period after the clock's start (0), then every multiple of the
+    period the clock reaches; periods the clock skipped over are missed, not made up.
+
+    >>> timer = RateTimer(20.0)
+    >>> [timer.due(t * 10**7) for t in (0, 4, 5, 6, 10, 25)]
+    [False, False, True, False, True, True]
+    """
+
+    def __init__(self, rate_hz):
+        self.period_ns = round(NS_PER_S / rate_hz)
+        self._due_ns = self.period_ns
+
+    def due(self, now_ns):
+        """Whether the timer fires at ``now_ns`` (the node's clock); advances it if so."""
+        if now_ns < self._due_ns:
+            return False
+        period = self.period_ns
+        self._due_ns += ((now_ns - self._due_ns) // period + 1) * period
+        return True
 
 
 def sample_row(stamp, plant, scenario, result, command):

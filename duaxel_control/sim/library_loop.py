@@ -22,7 +22,6 @@ One control period ``k``, as in the ROS loop:
    ``odom`` and ``heading_offset`` the follower (received at ``t_k``).
 """
 
-import math
 from types import SimpleNamespace
 
 from duaxel_control.controller_runtime import ControllerRuntime
@@ -30,7 +29,7 @@ from duaxel_control.follower_runtime import FollowerRuntime
 from duaxel_control.interface import NS_PER_S
 from duaxel_control.parameters import CONTROLLER, FOLLOWER, flatten_parameters
 from duaxel_control.settings import ParameterError
-from duaxel_control.sim.closed_loop import control_rate_of, sample_row
+from duaxel_control.sim.closed_loop import control_rate_of, period_steps, RateTimer, sample_row
 from duaxel_control.sim.plant_driver import imu_covariances, plant_from_settings, PlantDriver
 from duaxel_control.sim.sim_settings import SIM
 
@@ -94,10 +93,7 @@ class LibraryLoop:
     def _build_follower(self, values):
         settings = _settings(FOLLOWER, flatten_parameters(values), 'duaxel_path_follower')
         self.follower = FollowerRuntime(settings)
-        # rcl's timer fires first one period after it starts (simulated time 0), then at each
-        # multiple of the period the clock reaches (missed ones skipped).
-        self._follower_period_ns = round(NS_PER_S / settings.node.rate)
-        self._follower_due_ns = self._follower_period_ns
+        self._follower_timer = RateTimer(settings.node.rate)
         frame = settings.node.odom_frame_id
         poses = [_Message(header=_Message(frame_id=frame), pose=_Message(
             position=_Message(x=float(x), y=float(y), z=0.0),
@@ -109,13 +105,6 @@ class LibraryLoop:
             raise ValueError(f'{self.scenario.name}: the path follower refused the scenario '
                              f'path: {reason}')
 
-    @property
-    def steps_per_period(self):
-        """Physics steps from period k to k + 1 (time of period k is ceil(k * rate / f))."""
-        k = self._period
-        return (math.ceil((k + 1) * self.physics_rate / self.control_rate)
-                - math.ceil(k * self.physics_rate / self.control_rate))
-
     def run_period(self, linear=0.0, angular=0.0, *, follow=False):
         """Advance one control period (see the module docstring); the period's stamp (ns).
 
@@ -125,12 +114,12 @@ class LibraryLoop:
         if follow and self.follower is None:
             raise ValueError('run_period(follow=True) needs a loop built with follower=')
         sim, controller = self.sim, self.controller
-        sim.advance(self.steps_per_period)
+        sim.advance(period_steps(self._period, self.physics_rate, self.control_rate))
         self._period += 1
         received = self._clock_ns
         if not follow:
             controller.receive_twist(received, float(linear), float(angular))
-        elif self._follower_due():
+        elif self._follower_timer.due(received):
             command = self.follower.step(received)
             controller.receive_twist(received, float(command.linear), float(command.angular))
         sample = sim.sample()
@@ -160,15 +149,6 @@ class LibraryLoop:
         if self.follower is not None:
             self.follower.receive_heading_offset(output.heading_offset)
         return stamp
-
-    def _follower_due(self):
-        """Whether the follower's rate timer fires now (its clock: the last ``/clock``)."""
-        now = self._clock_ns
-        if now < self._follower_due_ns:
-            return False
-        period = self._follower_period_ns
-        self._follower_due_ns += ((now - self._follower_due_ns) // period + 1) * period
-        return True
 
     # --- the messages the nodes would exchange ----------------------------------------------
     def _joint_state(self, sample):
