@@ -1,7 +1,10 @@
 # Parameters of the duaxel_controller node (ros2 run duaxel_control duaxel_controller
 #   --ros-args --params-file $(ros2 pkg prefix --share duaxel_control)/config/duaxel_controller.yaml).
-# Geometry must match urdf/duaxel.urdf (test_urdf.py checks it).
-duaxel_controller:
+# Every parameter's meaning, unit and range: duaxel_controller --help.
+# Geometry must match urdf/duaxel.urdf (the package's tests check it).
+# /**/duaxel_controller: the node of that name in any namespace (-r __ns:=/rover2 too); a section
+# keyed duaxel_controller: would apply to /duaxel_controller only.
+/**/duaxel_controller:
   ros__parameters:
     # --- geometry [m] (paper Table 1) ---
     wheelbase: 1.2          # L, between the two steering joints

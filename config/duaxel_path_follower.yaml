@@ -1,9 +1,12 @@
 # Parameters of the duaxel_path_follower node (ros2 run duaxel_control duaxel_path_follower
-#   --ros-args --params-file config/duaxel_path_follower.yaml).
+#   --ros-args --params-file <share>/config/duaxel_path_follower.yaml, where <share> is
+#   $(ros2 pkg prefix --share duaxel_control)).
+# Every parameter's meaning, unit and range: duaxel_path_follower --help.
 # The rover's geometry and steering gain must match config/duaxel_controller.yaml: they set the
 # passive turn limit R_min = wheelbase / (2 tan(max_steer_angle)) and the steer settling time
 # wheel_separation / (2 kp) that lengthens the lookahead.
-duaxel_path_follower:
+# /**/duaxel_path_follower: the node of that name in any namespace.
+/**/duaxel_path_follower:
   ros__parameters:
     # --- pursuit ---
     cruise_speed: 0.3               # m/s on a straight path

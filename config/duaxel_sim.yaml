@@ -1,8 +1,10 @@
-# Parameters of the duaxel_sim node (ros2 run duaxel_control duaxel_sim
-#   --ros-args --params-file config/duaxel_sim.yaml). Descriptions: docs/plant.md.
-# The rover geometry is not here: it lives in urdf/duaxel.urdf (checked against
-# config/duaxel_controller.yaml by test/test_urdf.py).
-duaxel_sim:
+# Parameters of the duaxel_sim node (ros2 run duaxel_control duaxel_sim --ros-args
+#   --params-file $(ros2 pkg prefix --share duaxel_control)/config/duaxel_sim.yaml).
+# Every parameter's meaning, unit and range: duaxel_sim --help.
+# The rover geometry is not here: it lives in urdf/duaxel.urdf (the package's tests check it
+# against config/duaxel_controller.yaml).
+# /**/duaxel_sim: the node of that name in any namespace.
+/**/duaxel_sim:
   ros__parameters:
     scenario: ""                  # scenario YAML or shipped name (ramp_left); "" = ramp_right
     physics_rate: 240.0           # [Hz] fixed physics step 1/physics_rate

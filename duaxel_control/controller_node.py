@@ -45,7 +45,7 @@ from duaxel_control.node_runner import run_until_stopped
 from duaxel_control.odometry_publisher import OdometryPublisher
 from duaxel_control.parameters import CONTROLLER, ParameterError
 from duaxel_control.resources import shipped_or_share_path
-from duaxel_control.ros_parameters import declare_and_watch
+from duaxel_control.ros_parameters import declare_and_watch, node_arguments
 from duaxel_control.ros_conversions import stamp_to_ns
 from duaxel_control.supervisor import (ClockWatch, ERROR, OK, reason_values, result_values,
                                        shown, StatusLog, summary, WARN)
@@ -87,7 +87,8 @@ class DuAxelControllerNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         try:
-            self._values = declare_and_watch(self, CONTROLLER, self._on_parameters_changed)
+            self._values = declare_and_watch(self, CONTROLLER, self._on_parameters_changed,
+                                             arguments=node_arguments(kwargs))
         except ParameterError:
             self.destroy_node()
             raise

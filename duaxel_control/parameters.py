@@ -21,6 +21,7 @@ import math
 from duaxel_control.controller import ControllerConfig
 from duaxel_control.geometry import Geometry
 from duaxel_control.odometry import OdometryConfig
+from duaxel_control.parameter_files import flatten_parameters, node_parameters
 from duaxel_control.path_follower import FollowerConfig
 from duaxel_control.settings import (check_fields, ParameterError, ParameterSchema,
                                      parameter_specs, setting)
@@ -228,50 +229,6 @@ FOLLOWER = ParameterSchema('duaxel_path_follower', FollowerSettings)
 #: The follower's parameters that must be the controller's (the same names in both files).
 SHARED_WITH_CONTROLLER = tuple(spec.name for spec in parameter_specs(FollowerConfig)
                                if spec.name in CONTROLLER.by_name)
-
-
-def flatten_parameters(tree, prefix=''):
-    """YAML nesting to ROS names: ``{'linear': {'x': {'a': 1}}}`` -> ``{'linear.x.a': 1}``.
-
-    >>> flatten_parameters({'kp': 0.1, 'linear': {'x': {'max_velocity': 1.0}}})
-    {'kp': 0.1, 'linear.x.max_velocity': 1.0}
-    """
-    flat = {}
-    for key, value in tree.items():
-        name = f'{prefix}{key}'
-        if isinstance(value, dict):
-            flat.update(flatten_parameters(value, name + '.'))
-        else:
-            flat[name] = value
-    return flat
-
-
-def node_parameters(path, node_name):
-    """The parameters a ROS 2 parameters file sets for ``node_name``, ``{ROS name: value}``.
-
-    The file's sections apply as rcl applies them: ``/**`` (every node), then the node's
-    bare name, then its fully qualified ``/name``, later ones winning. Raises ``ValueError``
-    naming the file when no section applies or the layout is not that of a parameters file.
-    """
-    import yaml  # here: the nodes get their files through rcl, not through this function
-
-    with open(path, encoding='utf-8') as stream:
-        document = yaml.safe_load(stream)
-    if not isinstance(document, dict):
-        raise ValueError(f'{path}: not a ROS 2 parameters file (a mapping of node names)')
-    values, found = {}, False
-    for key in ('/**', node_name, '/' + node_name):
-        section = document.get(key)
-        if section is None:
-            continue
-        found = True
-        try:
-            values.update(flatten_parameters(section['ros__parameters']))
-        except (KeyError, TypeError, AttributeError) as error:
-            raise ValueError(f'{path}: expected {key}: ros__parameters: a mapping') from error
-    if not found:
-        raise ValueError(f'{path}: no section for {node_name} (expected /**: or {node_name}:)')
-    return values
 
 
 def controller_parameters(path=None):

@@ -37,7 +37,7 @@ from duaxel_control.node_exit import node_usage, wants_help
 from duaxel_control.node_runner import run_until_stopped
 from duaxel_control.parameters import FOLLOWER, ParameterError
 from duaxel_control.resources import shipped_or_share_path
-from duaxel_control.ros_parameters import declare_and_watch
+from duaxel_control.ros_parameters import declare_and_watch, node_arguments
 
 NODE_NAME = 'duaxel_path_follower'
 STATUS_NAME = 'duaxel_path_follower: path'
@@ -71,7 +71,8 @@ class PathFollowerNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         try:
-            values = declare_and_watch(self, FOLLOWER, self._on_parameters_changed)
+            values = declare_and_watch(self, FOLLOWER, self._on_parameters_changed,
+                                       arguments=node_arguments(kwargs))
         except ParameterError as error:
             self.get_logger().error(str(error))
             self.destroy_node()

@@ -4,18 +4,21 @@
 ROS; :func:`declare_and_watch`, used by every node of the package, declares a schema's
 parameters with the ``rcl_interfaces/ParameterDescriptor`` that ``ros2 param describe`` shows,
 reports every invalid override at once naming the parameter, warns about overrides that name
-no parameter (a typo rclpy would silently ignore), and validates every run-time change before
-handing it to the node.
+no parameter (a typo rclpy would silently ignore) and about a ``--params-file`` with no section
+for the node (a namespaced node, a file keyed by the bare node name: rclpy silently uses the
+defaults), and validates every run-time change before handing it to the node.
 """
 
 from array import array
 import math
+import sys
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.parameter import Parameter
 
+from duaxel_control.parameter_files import params_files, unmatched_sections
 from duaxel_control.settings import ParameterError
 
 #: Parameters every node has that are rclpy's, not the schema's.
@@ -47,14 +50,48 @@ def _plain(value):
     return list(value) if isinstance(value, (list, tuple, array)) else value
 
 
-def declare(node, schema):
+def node_arguments(node_kwargs):
+    """The command line a node's parameters come from: the global ROS arguments, then its own.
+
+    ``node_kwargs`` are the keyword arguments given to ``rclpy.node.Node``: its ``cli_args``,
+    and the global arguments (``sys.argv``, what ``rclpy.init()`` parses when given none)
+    unless ``use_global_arguments`` is false.
+    """
+    own = list(node_kwargs.get('cli_args') or ())
+    return (list(sys.argv) if node_kwargs.get('use_global_arguments', True) else []) + own
+
+
+def warn_unmatched_params_files(node, arguments):
+    """WARN for each ``--params-file`` of ``arguments`` with no section for ``node``; the texts.
+
+    rclpy takes from a file only the sections whose key matches the node's fully qualified
+    name (:func:`~duaxel_control.parameter_files.section_applies`); any other file is ignored
+    without a word, and the node runs on its defaults.
+    """
+    name = node.get_fully_qualified_name()
+    warnings = []
+    for path in params_files(arguments):
+        keys = unmatched_sections(path, name)
+        if keys is None:
+            continue
+        warnings.append(
+            f"--params-file {path} has no section for {name} (its sections: "
+            f"{', '.join(keys) or 'none'}): none of its parameters apply, the node runs on "
+            f'its defaults; key the section /**/{node.get_name()}: (any namespace) or {name}:')
+        node.get_logger().warning(warnings[-1])
+    return warnings
+
+
+def declare(node, schema, arguments=()):
     """Declare every parameter of ``schema`` on ``node``; its ``{name: value}``.
 
     An integer given for a double parameter (``-p kp:=1``, ``kp: 1`` in a file) is taken as
     that double. Raises :class:`~duaxel_control.settings.ParameterError` listing every invalid
-    override and every rule the values break; overrides naming no parameter of the schema are
-    logged as a warning.
+    override and every rule the values break; overrides naming no parameter of the schema, and
+    each ``--params-file`` in ``arguments`` (:func:`node_arguments`) without a section for the
+    node, are logged as warnings.
     """
+    warn_unmatched_params_files(node, arguments)
     overrides = getattr(node, '_parameter_overrides', {})
     for spec in schema.specs:
         given = overrides.get(spec.name)
@@ -86,15 +123,18 @@ def declare(node, schema):
     return values
 
 
-def declare_and_watch(node, schema, on_change):
+def declare_and_watch(node, schema, on_change, arguments=()):
     """:func:`declare` the parameters, then validate every run-time change; the values.
+
+    ``arguments``: the node's command line (:func:`node_arguments`), for the warning about a
+    ``--params-file`` without a section for the node.
 
     A change is refused (with the reason, as ``ros2 param set`` shows it, and a WARN) when it
     touches a read-only parameter or the schema refuses the new set; otherwise
     ``on_change(values, changed)`` takes the whole new ``{name: value}`` set and the changed
     names, and the change is logged. ``on_change`` may refuse it by raising ``ValueError``.
     """
-    state = {'values': declare(node, schema)}
+    state = {'values': declare(node, schema, arguments)}
 
     def coerce(parameters):
         coerced = []

@@ -16,6 +16,7 @@ from rclpy.parameter import parameter_dict_from_yaml_file
 import yaml
 
 from duaxel_control.interface import COMMAND_TOPIC, WHEELS
+from duaxel_control.parameters import controller_parameters as shipped_controller_parameters
 from duaxel_control.resources import share_path, urdf_path
 
 SYSTEM = 'DuAxelSystem'
@@ -46,7 +47,7 @@ def ros2_control_yaml():
 
 @pytest.fixture(scope='module')
 def controller_parameters():
-    return load_yaml('config', 'duaxel_controller.yaml')['duaxel_controller']['ros__parameters']
+    return shipped_controller_parameters()
 
 
 def system_block(urdf_root):

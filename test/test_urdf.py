@@ -11,11 +11,11 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pybullet as p
 import pytest
-import yaml
 
 from duaxel_control.sim.plant import urdf_geometry
 from duaxel_control.sim.sensor_model import JOINT_NAMES
-from duaxel_control.resources import share_path, urdf_path
+from duaxel_control.parameters import controller_parameters
+from duaxel_control.resources import urdf_path
 
 ROOT = ET.parse(str(urdf_path())).getroot()
 JOINTS = {j.get('name'): j for j in ROOT.findall('joint')}  # not <ros2_control>'s
@@ -35,8 +35,7 @@ def origin(joint_name):
 
 @pytest.fixture(scope='module')
 def controller_geometry():
-    with open(share_path('config', 'duaxel_controller.yaml'), encoding='utf-8') as f:
-        return yaml.safe_load(f)['duaxel_controller']['ros__parameters']
+    return controller_parameters()
 
 
 def test_geometry_matches_the_controller_parameters(controller_geometry):

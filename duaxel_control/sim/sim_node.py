@@ -42,7 +42,7 @@ from std_msgs.msg import Float64MultiArray
 from duaxel_control.interface import COMMAND_TOPIC, GROUND_TRUTH_TOPIC, NS_PER_S, SIM_TOPICS
 from duaxel_control.node_exit import (node_usage, stall_if_requested, TeardownWatchdog,
                                       wants_help)
-from duaxel_control.ros_parameters import declare_and_watch
+from duaxel_control.ros_parameters import declare_and_watch, node_arguments
 from duaxel_control.resources import shipped_or_share_path
 from duaxel_control.rotations import quaternion_matrix
 from duaxel_control.sim.plant_driver import (imu_covariances, MIN_VARIANCE, plant_from_settings,
@@ -88,7 +88,8 @@ class DuAxelSimNode(Node):
                 raise InvalidParameterValueException(
                     old, overrides[old].value, f"was replaced by {new} (and the scenario's "
                     'sensors: section); see docs/plant.md')
-        values = declare_and_watch(self, SIM, self._on_parameters_changed)
+        values = declare_and_watch(self, SIM, self._on_parameters_changed,
+                                   arguments=node_arguments(kwargs))
         settings = SIM.build(values)
         plant = settings.plant
         self.scenario, self.plant = plant_from_settings(settings)
