@@ -49,6 +49,7 @@
     diagnostics_rate: 2.0       # Hz, /diagnostics (read-only)
     cmd_vel_timeout: 0.5        # s, then brake to zero through the deceleration limits
     sensor_timeout: 0.5         # s, then zero wheel commands at once + ERROR
+    sensor_startup_grace: 5.0   # s after the first step: none received yet is a WARN, then ERROR
     sensor_freshness: stamp     # stamp | arrival (age of joint_states/imu by header stamp too)
     fault_hold_time: 0.5        # s, shortest stop after an unusable joint_states/imu
     max_tilt: 0.8               # rad, body tilt beyond which the rover stops (ERROR tipping)

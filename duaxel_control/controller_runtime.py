@@ -9,7 +9,8 @@ the order of a control period:
   body rates and accelerometer also feed the tilt filter
   (:class:`~duaxel_control.tilt_estimator.ImuOdometryPairing`);
 - one **control step** (:meth:`ControllerRuntime.step`): the supervisor's faults (stop at
-  once), the commanded twist through the speed limiters, the 3D odometry
+  once, ERROR) and the inputs it still waits for at start-up (stopped, WARN), the commanded
+  twist through the speed limiters, the 3D odometry
   (:class:`~duaxel_control.odometry.Odometry3D`), the library step
   (:class:`~duaxel_control.controller.DuAxelController`), the status.
 
@@ -192,9 +193,10 @@ class ControllerRuntime:
         log = []
         dt = self._advance_clock(now_ns, log)
         supervisor = self.supervisor
-        faults = supervisor.faults(now_ns)
-        if faults:
-            return self._stop('wheels stopped: ' + '; '.join(faults), log)
+        faults, waiting = supervisor.faults(now_ns), supervisor.waiting(now_ns)
+        if faults or waiting:
+            return self._stop('wheels stopped: ' + '; '.join(faults + waiting), log,
+                              level=ERROR if faults else WARN)
 
         desired, fresh, cmd_age = supervisor.command(now_ns)
         # After a gap (a fault stop, a paused sim) the limiters ramp from rest instead of
@@ -285,8 +287,8 @@ class ControllerRuntime:
             self.tilt.odometry_step(now_ns, odometry.linear)
         return odometry
 
-    def _stop(self, reason, log, odometry=None):
-        """Zero command, limiters and library history reset, ERROR ``reason``."""
+    def _stop(self, reason, log, odometry=None, level=ERROR):
+        """Zero command, limiters and library history reset, ``reason`` at ``level``."""
         for limiter in self.limiters.values():
             limiter.reset()
         self.controller.reset()
@@ -294,7 +296,7 @@ class ControllerRuntime:
         self.last_result = None
         self.last_twist = (0.0, 0.0)
         self.last_command = ZERO_COMMAND
-        return ControlOutput(ZERO_COMMAND, 0.0, odometry, None, ERROR, reason, tuple(log))
+        return ControlOutput(ZERO_COMMAND, 0.0, odometry, None, level, reason, tuple(log))
 
     def zero(self):
         """Forget the limiters' speeds and command zero (the shutdown path)."""

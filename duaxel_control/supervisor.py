@@ -15,6 +15,9 @@ Rules (``docs/reliability.md`` lists the case behind each):
 - an input is *stale* when its last arrival is older than its timeout or, with
   ``sensor_freshness: stamp``, when its header stamp is (a frozen or far-past stamp; a stamp
   far in the future means the clocks disagree);
+- an input not received yet is, for ``sensor_startup_grace`` after the first control step, a
+  WARN "waiting for joint_states, imu" (wheels stopped: drivers start after the controller),
+  then the ERROR of a missing input;
 - an *unusable* input (a refused reading, a tipping rover, an IMU without orientation) stops
   the wheels and the stop holds ``fault_hold_time`` after the last unusable message, so
   garbage interleaved with good data gives a stop, not stop-and-go;
@@ -156,6 +159,12 @@ class SupervisorConfig:
         'stamp) after which the wheels are stopped at once and an ERROR shown, s, above one '
         'control period. Too long drives blind on stale steer angles.', unit='s', low=0.0,
         high=10.0, low_open=True)
+    sensor_startup_grace: float = setting(
+        5.0, 'Time after the first control step during which a joint_states or imu not received '
+        "yet is a WARN 'waiting for joint_states, imu' rather than an ERROR, s (the wheels stay "
+        'stopped either way); 0 = an ERROR from the first step. Waiting for drivers that start '
+        'with or after the controller is not a fault; too long hides a driver that never comes.',
+        unit='s', low=0.0, high=60.0)
     sensor_freshness: str = setting(
         'stamp', "How the age of joint_states and imu is judged: 'stamp' (arrival and header "
         "stamp against the node clock: a frozen or far-past stamp is stale) or 'arrival' "
@@ -276,6 +285,11 @@ class Supervisor:
         self._hold_reason = None
         #: A warning about the ROS graph (e.g. a cmd_vel publisher of the other type), or None.
         self.graph_warning = None
+        #: ``{input name: text}``: why an input may not arrive, from the ROS graph (a publisher
+        #: whose QoS the subscription cannot match); said instead of the generic hint.
+        self.input_hints = {}
+        self._first_step_ns = None              # the first faults() call: the grace's start
+        self._grace_over = False                # a clock jump ends the start-up grace
         self.tracking = TrackingMonitor(config)
         self.configure(config, control, limits)
 
@@ -371,23 +385,65 @@ class Supervisor:
             if warning and warning[1] > now_ns:
                 setattr(self, name, None)
         self._hold_until_ns = None
+        self._grace_over = True
         self.tracking.reset()
 
     # --- per step ---------------------------------------------------------------------------
+    def _in_grace(self, now_ns):
+        """Seconds left of the start-up grace at ``now_ns``, or None once it is over."""
+        if self._first_step_ns is None:
+            self._first_step_ns = now_ns
+            for data in (self.joints, self.imu):
+                # Arrived at node time 0: before the clock ran (use_sim_time, no /clock yet),
+                # so of unknown age by arrival; it counts from the first step (its stamp is
+                # still judged).
+                if data.received_ns == 0:
+                    data.received_ns = now_ns
+        left = self.config.sensor_startup_grace - (now_ns - self._first_step_ns) / NS_PER_S
+        return None if self._grace_over or left <= 0.0 else left
+
+    def _awaited(self, now_ns):
+        """The inputs never received while the start-up grace lasts, and the seconds left."""
+        left = self._in_grace(now_ns)
+        if left is None:
+            return (), None
+        return tuple(d for d in (self.joints, self.imu) if d.count == 0), left
+
+    def waiting(self, now_ns):
+        """The WARN reasons of inputs not received yet within the start-up grace (or empty).
+
+        Their wheels stay stopped as for a fault; :meth:`faults` leaves them out until
+        ``sensor_startup_grace`` after the first step has passed.
+        """
+        awaited, left = self._awaited(now_ns)
+        if not awaited:
+            return []
+        names = ', '.join(d.name for d in awaited)
+        topics = ', '.join(self.topics.get(d.name, d.name) for d in awaited)
+        return [f'waiting for {names} ({topics}): an ERROR in {left:.1f} s (sensor_startup_grace '
+                f'{self.config.sensor_startup_grace:g} s)'] + [
+                    self.input_hints[d.name] for d in awaited if d.name in self.input_hints]
+
     def faults(self, now_ns):
-        """Reasons the wheels must stop now (empty: the sensors may be driven on)."""
+        """Reasons the wheels must stop now (empty: the sensors may be driven on).
+
+        An input not received yet is left to :meth:`waiting` during the start-up grace.
+        """
         timeout = self.config.sensor_timeout
         by_stamp = self.config.sensor_freshness == 'stamp'
+        awaited, _ = self._awaited(now_ns)
         faults = []
         for data in (self.joints, self.imu):
             name, source = data.name, SOURCES[data.name]
             age = data.age(now_ns)
             stamp_age = data.stamp_age(now_ns)
+            if data in awaited:
+                continue
             if age is None:
                 since = ' since the clock jumped back' if data.count else ''
                 topic = self.topics.get(name, name)
-                faults.append(f'no {name} received yet{since}: check that {source} '
-                              f'publishes {topic}')
+                hint = self.input_hints.get(name, f'check that {source} publishes {topic}')
+                faults.append(f'no {name} received yet{since}: {hint}')
             elif age > timeout:
                 faults.append(f'no {name} for {age:.1f} s (sensor_timeout {timeout:g} s): '
                               f'check {source}')
@@ -453,6 +509,7 @@ class Supervisor:
                             'the teleop link')
         if self.graph_warning:
             warnings.append(self.graph_warning)
+        warnings += self.input_hints.values()       # a publisher the inputs cannot match
         for level, reason in tracking:
             (errors if level == ERROR else warnings).append(reason)
         if errors:

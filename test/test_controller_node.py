@@ -184,13 +184,21 @@ def test_sensor_timeout_stops_at_once_with_an_error_and_recovers_with_a_ramp(rig
     assert np.all(rig.commands[-1] > 0.0)
 
 
-def test_no_sensor_data_at_start_gives_zero_commands_and_an_error(rig_factory):
-    rig = rig_factory()
+def test_no_sensor_data_at_start_is_awaited_with_the_wheels_stopped_then_an_error(rig_factory):
+    rig = rig_factory(sensor_startup_grace=0.1)
     rig.publish(joints=False, imu=False, cmd=(0.5, 0.0))
+    np.testing.assert_array_equal(rig.tick(), np.zeros(4))
+    level, message = rig.controller.status
+    assert level == DiagnosticStatus.WARN
+    assert message.startswith('wheels stopped: waiting for joint_states, imu (/joint_states, '
+                              '/imu): an ERROR in 0.1 s (sensor_startup_grace 0.1 s)')
+    rig.run(4, joints=False, imu=False, cmd=(0.5, 0.0))             # 0.1 s after the first step
     np.testing.assert_array_equal(rig.tick(), np.zeros(4))
     level, message = rig.controller.status
     assert level == DiagnosticStatus.ERROR and 'no joint_states received yet' in message
     assert 'no imu received yet' in message
+    assert rig.wait_for_log('waiting for joint_states, imu', Log.WARN)
+    assert len([m for m in rig.logs if 'waiting for' in m.msg]) == 1     # one line, not one a step
 
 
 # --- bad inputs ---------------------------------------------------------------------------
@@ -576,7 +584,7 @@ def test_ros2_param_load_of_a_dump_succeeds_and_logs_only_changes(rig_factory, t
 
 
 def test_diagnostic_texts_fit_ros2_topic_echo(rig_factory):
-    rig = rig_factory()
+    rig = rig_factory(sensor_startup_grace=0.0)
     rig.publish(joints=False, imu=False, cmd=(0.5, 0.0))
     rig.tick()                                        # two long faults at once
     status = rig.wire_status()

@@ -55,8 +55,55 @@ def test_fresh_inputs_give_no_fault_and_stale_ones_name_the_timeout():
 
 
 def test_nothing_received_names_the_topic_to_check():
-    supervisor = supervisor_of(topics={'joint_states': '/rover/joint_states'})
+    supervisor = supervisor_of(topics={'joint_states': '/rover/joint_states'},
+                               sensor_startup_grace=0.0)
     assert 'publishes /rover/joint_states' in supervisor.faults(0)[0]
+
+
+def test_inputs_not_received_yet_are_awaited_for_the_start_up_grace_then_a_fault():
+    supervisor = supervisor_of(topics={'joint_states': '/rover2/joint_states',
+                                       'imu': '/rover2/imu'})     # 5 s by default
+    start = ns(100.0)                  # the first step, not the clock's zero, starts the grace
+    assert supervisor.faults(start) == []
+    assert supervisor.waiting(start) == [
+        'waiting for joint_states, imu (/rover2/joint_states, /rover2/imu): an ERROR in 5.0 s '
+        '(sensor_startup_grace 5 s)']
+    supervisor.receive_sensor('joint_states', start + ns(1.0), start + ns(1.0), JOINTS, None)
+    assert supervisor.waiting(start + ns(1.0))[0].startswith('waiting for imu (/rover2/imu): '
+                                                             'an ERROR in 4.0 s')
+    assert supervisor.faults(start + ns(1.0)) == []
+    later = start + ns(5.0)
+    supervisor.receive_sensor('joint_states', later, later, JOINTS, None)
+    assert supervisor.waiting(later) == []
+    (fault,) = supervisor.faults(later)
+    assert fault.startswith('no imu received yet: check that the IMU driver publishes /rover2/imu')
+
+
+def test_the_start_up_grace_covers_only_inputs_never_received():
+    supervisor = supervisor_of()
+    feed(supervisor, 0.5)
+    (joints, imu) = supervisor.faults(ns(1.5))              # stale within the grace: a fault
+    assert 'no joint_states for 1.0 s' in joints and supervisor.waiting(ns(1.5)) == []
+    jumped = supervisor_of()
+    jumped.faults(ns(10.0))
+    jumped.clock_jumped_back(ns(1.0))                          # a simulation reset
+    assert len(jumped.faults(ns(1.0))) == 2 and jumped.waiting(ns(1.0)) == []
+
+
+def test_a_reading_that_arrived_before_the_clock_ran_counts_from_the_first_step():
+    # use_sim_time: a joint_states received before the first /clock arrives at node time 0.
+    supervisor = supervisor_of()
+    feed(supervisor, 0.0, stamp=ns(3.28))
+    assert supervisor.faults(ns(3.3)) == [] and supervisor.waiting(ns(3.3)) == []
+    assert 'no joint_states for 0.6 s' in supervisor.faults(ns(3.9))[0]
+
+
+def test_a_publisher_the_subscription_cannot_match_is_named_instead_of_the_generic_hint():
+    supervisor = supervisor_of(sensor_startup_grace=1.0)
+    hint = 'imu publisher /imu_driver offers BEST_EFFORT: set sensor_qos: best_effort'
+    supervisor.input_hints = {'imu': hint}
+    assert supervisor.waiting(0)[1:] == [hint]
+    assert supervisor.faults(ns(1.0))[1] == f'no imu received yet: {hint}'
 
 
 @pytest.mark.parametrize('stamp_age, words', [
