@@ -11,6 +11,7 @@ import os
 from pathlib import Path
 import signal
 import subprocess
+import sys
 import time
 
 from geometry_msgs.msg import Twist
@@ -183,3 +184,84 @@ def test_help_prints_usage_and_exits_zero_without_starting_a_node(installed_env,
     # The shipped config is named where the installed package has it.
     assert str(share / 'config') in done.stdout
     assert 'ready' not in done.stderr and 'Traceback' not in done.stderr
+    assert 'pybullet build time' not in done.stdout + done.stderr   # not imported for --help
+
+
+def test_sim_help_does_not_import_pybullet(installed_env):
+    done = subprocess.run(
+        [sys.executable, '-c', 'import sys\nfrom duaxel_control.sim.sim_node import main\n'
+         'assert main(["duaxel_sim", "--help"]) == 0\nprint(sorted(m for m in sys.modules '
+         'if m.startswith("pybullet")))'], check=False, env=installed_env, capture_output=True,
+        text=True, timeout=WALL_TIMEOUT)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[-1] == '[]'
+
+
+def test_a_normal_start_of_sim_and_controller_logs_no_error(installed_env, tmp_path, context):
+    # As a user starts them: the sim first, then the controller on its shipped file and /clock.
+    # Their first messages take a moment to match; that wait is a WARN, never an ERROR.
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rcl_interfaces.msg import Log
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from rosgraph_msgs.msg import Clock
+    sim_path, share = executable('duaxel_sim')
+    controller_path, _ = executable('duaxel_controller')
+    node = Node('log_reader', context=context, enable_rosout=False)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    lines, statuses = [], []
+    node.create_subscription(Log, '/rosout', lines.append, QoSProfile(
+        depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL))      # rosout's own QoS
+    node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: statuses.extend(
+        s for s in m.status if s.name == 'duaxel_controller: control'), 10)
+    clock = []
+    node.create_subscription(Clock, '/clock', lambda m: clock.append(m.clock.sec), 10)
+    logs = {name: open(tmp_path / f'{name}.log', 'w+') for name in ('sim', 'controller')}  # noqa: SIM115
+    processes = {}
+    try:
+        processes['sim'] = subprocess.Popen([str(sim_path)], env=installed_env,
+                                            stdout=logs['sim'], stderr=subprocess.STDOUT)
+        spin(executor, lambda: clock and clock[-1] >= 2, processes, 'the sim to run 2 s')
+        processes['controller'] = subprocess.Popen(
+            [str(controller_path), '--ros-args', '-p', 'use_sim_time:=true', '--params-file',
+             str(share / 'config' / 'duaxel_controller.yaml')],
+            env=installed_env, stdout=logs['controller'], stderr=subprocess.STDOUT)
+        # Running on the sim's data: OK, standing still (no cmd_vel), for a second of steps.
+        spin(executor, lambda: sum('standing still' in s.message for s in statuses) >= 3,
+             processes, 'the controller to run on the sim')
+    finally:
+        for process in processes.values():
+            process.send_signal(signal.SIGINT)
+        for process in processes.values():
+            try:
+                process.wait(timeout=WALL_TIMEOUT)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+        for _ in range(10):
+            executor.spin_once(timeout_sec=0.01)
+        executor.shutdown()
+        node.destroy_node()
+        texts = {}
+        for name, log in logs.items():
+            log.seek(0)
+            texts[name] = log.read()
+            log.close()
+        print(texts)
+    ours = [m for m in lines if m.name in ('duaxel_sim', 'duaxel_controller')]
+    assert any(m.name == 'duaxel_controller' for m in ours)
+    assert [m.msg for m in ours if m.level >= Log.ERROR] == []
+    for name, text in texts.items():
+        assert '[ERROR]' not in text and 'Traceback' not in text, (name, text)
+        assert 'pybullet build time' not in text, (name, text)
+
+
+def spin(executor, condition, processes, what):
+    """Spin until ``condition()``; fail if a process exits or the wall time runs out."""
+    deadline = time.monotonic() + WALL_TIMEOUT
+    while not condition():
+        for name, process in processes.items():
+            if process.poll() is not None:
+                pytest.fail(f'{name} exited with {process.returncode} while waiting for {what}')
+        assert time.monotonic() < deadline, f'timed out waiting for {what}'
+        executor.spin_once(timeout_sec=0.05)

@@ -29,12 +29,15 @@ world frame, applied before every physics step of its window (pybullet clears ex
 after each step); the gyro events act in the sensor model; the dropouts in ``duaxel_sim``.
 """
 
-import math
-import xml.etree.ElementTree as ET
+import ctypes
 from dataclasses import dataclass
+import importlib
+import math
+import os
+import sys
+import xml.etree.ElementTree as ET
 
 import numpy as np
-import pybullet as p
 
 from duaxel_control.geometry import Geometry
 from duaxel_control.resources import urdf_path
@@ -43,6 +46,35 @@ from duaxel_control.sim.faults import FaultSchedule
 from duaxel_control.sim.meshes import bump_vertices, prism_indices, ramp_vertices
 from duaxel_control.sim.sensor_model import JOINT_NAMES, PASSIVE_JOINTS, SensorModel, WHEEL_JOINTS
 from duaxel_control.sim.terrain import gaussian_heightfield, height_at
+
+
+def _import_without_banner(name):
+    """Import the C extension ``name`` with whatever its initialisation prints kept quiet.
+
+    pybullet's module initialisation prints ``pybullet build time: ...`` on stderr (C
+    ``printf``), which would open every simulator start and experiment with a line that looks
+    like a problem: file descriptor 2 points at ``/dev/null`` for the import only (Python's
+    ``sys.stderr`` and the C streams flushed first, so nothing of ours is lost). An import that
+    fails still raises.
+    """
+    if name in sys.modules:
+        return sys.modules[name]
+    libc = ctypes.CDLL(None)
+    sys.stderr.flush()
+    libc.fflush(None)
+    saved, devnull = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        module = importlib.import_module(name)
+        libc.fflush(None)
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+    return module
+
+
+p = _import_without_banner('pybullet')
 
 GRAVITY = 9.81  # m/s^2
 _GRAVITY_WORLD = np.array([0.0, 0.0, -GRAVITY])

@@ -14,7 +14,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from duaxel_control.sim.plant import DuAxelPlant
 from duaxel_control.sim.scenario import load_scenario, resolve_scenario
 from duaxel_control.sim.sim_settings import sensors_from_parameters
 
@@ -51,7 +50,12 @@ def imu_covariances(sensors):
 
 
 def plant_from_settings(settings):
-    """The scenario and the :class:`DuAxelPlant` of ``duaxel_sim``'s settings (``SimSettings``)."""
+    """The scenario and the :class:`DuAxelPlant` of ``duaxel_sim``'s settings (``SimSettings``).
+
+    pybullet is imported here, when a plant is built: ``duaxel_sim --help`` never loads it.
+    """
+    from duaxel_control.sim.plant import DuAxelPlant
+
     plant = settings.plant
     scenario = load_scenario(resolve_scenario(plant.scenario or DEFAULT_SCENARIO))
     return scenario, DuAxelPlant(
