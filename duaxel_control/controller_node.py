@@ -250,7 +250,10 @@ class DuAxelControllerNode(Node):
         With ``use_sim_time``, a node clock that stood still for :data:`CLOCK_WARN_AFTER` wall
         seconds gives a WARN (logged and on ``/diagnostics``, whose own timer runs on the
         stopped clock); a ``cmd_vel`` publisher of the other type gives a WARN naming
-        ``use_stamped_vel``. Returns the warnings.
+        ``use_stamped_vel``; a ``joint_states`` or ``imu`` publisher whose QoS the subscription
+        cannot match (:meth:`qos_mismatches`) is named in the status, instead of the generic
+        hint while nothing arrives. Each is logged once by the status of the steps that show it
+        (the status log), here only when no step will. Returns the warnings.
         """
         warnings, still = [], None
         if self.get_parameter('use_sim_time').value:
@@ -267,13 +270,41 @@ class DuAxelControllerNode(Node):
                     f'cmd_vel publisher {info.node_name} sends {info.topic_type}, this '
                     f'controller takes {ours}: set use_stamped_vel: {wanted}')
                 break
-        for warning in warnings:
+        supervisor = self.runtime.supervisor
+        supervisor.graph_warning = '; '.join(warnings) or None
+        supervisor.input_hints = self.qos_mismatches()
+        hints = list(supervisor.input_hints.values())
+        stepping = still is None and self.runtime.last_step_ns is not None
+        # A driving step's status carries the graph warnings, every step's the QoS hints.
+        unshown = ([] if stepping and self.runtime.last_result is not None else warnings) + (
+            [] if stepping else hints)
+        for warning in unshown:
             self.get_logger().warning(warning, throttle_duration_sec=10.0)
-        self.runtime.supervisor.graph_warning = '; '.join(warnings) or None
-        if warnings and (self.runtime.last_step_ns is None or still is not None):
-            self._status = (DiagnosticStatus.WARN, '; '.join(warnings))   # no step shows it
+        if unshown and not stepping:
+            self._status = (DiagnosticStatus.WARN, '; '.join(warnings + hints))  # no step shows it
             self.publish_diagnostics()
-        return warnings
+        return warnings + hints
+
+    def qos_mismatches(self):
+        """``{input: text}`` for the ``joint_states``/``imu`` publishers the inputs cannot match.
+
+        A RELIABLE subscription (``sensor_qos: reliable``) never receives from a BEST_EFFORT
+        publisher (an IMU driver on the sensor-data QoS): the graph names it, and the text says
+        which parameter to change. Durability, deadline and liveliness are the defaults on this
+        side, which every publisher matches.
+        """
+        if self.runtime.settings.node.sensor_qos == 'best_effort':
+            return {}
+        hints = {}
+        for name in ('joint_states', 'imu'):
+            topic = self.resolve_topic_name(name)
+            for info in self.get_publishers_info_by_topic(topic):
+                if info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT:
+                    publisher = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                    hints[name] = (f'{topic} publisher {publisher} offers BEST_EFFORT, this '
+                                   'controller subscribes RELIABLE: set sensor_qos: best_effort')
+                    break
+        return hints
 
     # --- parameters -------------------------------------------------------------------------
     def _on_parameters_changed(self, values, changed):

@@ -123,7 +123,7 @@ class ControllerNodeConfig:
         'reliable', "Reliability of the joint_states and imu subscriptions: 'reliable' (the "
         "ROS default, as joint_state_broadcaster publishes) or 'best_effort' (matches every "
         'publisher, including IMU drivers on the sensor-data QoS). Wrong: a best-effort '
-        "publisher never connects to a reliable subscription (ERROR 'no imu received yet')."
+        "publisher never connects to a reliable subscription (the status names it)."
         + _FIXED, choices=('reliable', 'best_effort'), read_only=True)
     use_stamped_vel: bool = setting(
         False, 'Subscribe cmd_vel as TwistStamped (a zero stamp means now; a stamp older than '

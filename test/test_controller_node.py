@@ -500,6 +500,32 @@ def test_best_effort_sensor_qos_takes_data_from_a_sensor_data_qos_imu(context):
         rig.close()
 
 
+def test_a_best_effort_imu_publisher_is_named_with_the_parameter_to_set(rig_factory):
+    from rclpy.node import Node
+    from rclpy.qos import qos_profile_sensor_data
+    rig = rig_factory(sensor_startup_grace=0.1)              # sensor_qos: reliable (default)
+    driver = Node('imu_driver', context=rig.executor.context, namespace='/vn100')
+    try:
+        driver.create_publisher(Imu, '/imu', qos_profile_sensor_data)    # BEST_EFFORT
+        rig.spin_until(lambda: rig.node.count_publishers('imu') >= 2, 'the graph')
+        hint = ('/imu publisher /vn100/imu_driver offers BEST_EFFORT, this controller '
+                'subscribes RELIABLE: set sensor_qos: best_effort')
+        rig.advance(1, imu=False, cmd=(0.1, 0.0))            # steps run: the status will say it
+        assert hint in rig.controller.check_clock_and_graph()
+        rig.advance(1, imu=False, cmd=(0.1, 0.0))            # waiting for imu: it says why
+        level, message = rig.controller.status
+        assert level == DiagnosticStatus.WARN and 'waiting for imu' in message and hint in message
+        rig.run(4, imu=False, cmd=(0.1, 0.0))                # the grace over: the ERROR says it
+        level, message = rig.controller.status
+        assert level == DiagnosticStatus.ERROR and f'no imu received yet: {hint}' in message
+        assert 'check that the IMU driver' not in message
+        rig.wait_for_log('no imu received yet', Log.ERROR)
+        assert len([m for m in rig.logs if 'offers BEST_EFFORT' in m.msg]) == 2   # WARN, ERROR
+    finally:
+        driver.destroy_node()
+    assert rig.controller.check_clock_and_graph() == []
+
+
 # --- a ROS user's first hour (issue 12) ---------------------------------------------------
 def test_use_sim_time_without_clock_warns_after_a_few_wall_seconds(rig_factory):
     rig = rig_factory()
@@ -527,11 +553,16 @@ def test_a_cmd_vel_publisher_of_the_other_type_is_named_with_the_parameter(rig_f
     teleop = Node('stamped_teleop', context=elsewhere)
     other = teleop.create_publisher(TwistStamped, 'cmd_vel', 10)
     rig.spin_until(lambda: rig.node.count_publishers('cmd_vel') >= 2, 'the graph')
+    rig.advance(1, cmd=(0.1, 0.0))                          # driving
     (warning,) = rig.controller.check_clock_and_graph()
     assert 'sends geometry_msgs/msg/TwistStamped' in warning
     assert 'set use_stamped_vel: true' in warning
-    rig.advance(1, cmd=(0.1, 0.0))
+    rig.run(3, cmd=(0.1, 0.0))
     assert rig.controller.status[0] == DiagnosticStatus.WARN
+    rig.wait_for_log('sends geometry_msgs/msg/TwistStamped', Log.WARN)
+    rig.advance(1, cmd=(0.1, 0.0))
+    # Logged once: by the status of the step that shows it, not by the graph check as well.
+    assert len([m for m in rig.logs if 'sends geometry_msgs' in m.msg]) == 1
     teleop.destroy_publisher(other)
     teleop.destroy_node()
     rclpy.shutdown(context=elsewhere)
