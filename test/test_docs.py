@@ -2,11 +2,13 @@
 
 import importlib.util
 from pathlib import Path
+import re
 
 import pytest
 from rclpy.parameter import Parameter
 
 from duaxel_control.interface import CONTROLLER_TOPICS, FOLLOWER_TOPICS, SIM_TOPICS
+from duaxel_control.ros_parameters import ROS_PARAMETERS
 
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location('generate_docs', ROOT / 'scripts' /
@@ -38,45 +40,88 @@ def _node_topics(node):
             for direction, name, kind in found if name not in ROS_TOPICS}
 
 
+def _help_parameters(text):
+    """The parameter names a ``--help`` text lists (``  name (type, default ...``)."""
+    return {match.group(1) for match in re.finditer(r'^  (\S+) \((?:bool|int|double|string)'
+                                                     r'(?:\[\])?, default ', text, re.MULTILINE)}
+
+
+def _accepted(node):
+    """The parameters the node declares, rclpy's own aside."""
+    return set(node._parameters) - set(ROS_PARAMETERS)
+
+
 def _table(topics, node, skip=()):
     return {(t.direction, node.resolve_topic_name(t.name), t.type) for t in topics
             if t.name not in skip}
 
 
-def test_the_controller_creates_exactly_the_topics_its_help_lists(context):
+def test_the_controller_help_lists_exactly_its_topics_and_parameters(context):
     from duaxel_control.controller_node import DuAxelControllerNode, usage
     node = DuAxelControllerNode(context=context, start_parameter_services=False)
     try:
         # /tf only with enable_odom_tf, which needs tf2_msgs (not in the PyPI wheels)
         assert _node_topics(node) == _table(CONTROLLER_TOPICS, node, skip=('/tf',))
+        accepted = _accepted(node)
     finally:
         node.destroy_node()
     text = usage()
+    assert _help_parameters(text) == accepted
     for topic in CONTROLLER_TOPICS:
         assert f'{topic.name}  {topic.type}' in text
 
 
-def test_the_follower_creates_exactly_the_topics_its_help_lists(context):
+def test_the_follower_help_lists_exactly_its_topics_and_parameters(context):
     from duaxel_control.path_follower_node import PathFollowerNode, usage
     node = PathFollowerNode(context=context, start_parameter_services=False)
     try:
         assert _node_topics(node) == _table(FOLLOWER_TOPICS, node)
+        accepted = _accepted(node)
     finally:
         node.destroy_node()
     text = usage()
+    assert _help_parameters(text) == accepted
     for topic in FOLLOWER_TOPICS:
         assert f'{topic.name}  {topic.type}' in text
 
 
-def test_the_sim_creates_exactly_the_topics_its_help_lists(context):
+def test_the_sim_help_lists_exactly_its_topics_and_parameters(context):
     from duaxel_control.sim.sim_node import DuAxelSimNode, usage
     node = DuAxelSimNode(context=context, start_parameter_services=False,
                          parameter_overrides=[Parameter('lockstep', value=True)])
     try:
         assert _node_topics(node) == _table(SIM_TOPICS, node)
+        accepted = _accepted(node)
     finally:
         node.destroy_node()
     text = usage()
+    assert _help_parameters(text) == accepted       # only parameters the node accepts
     for topic in SIM_TOPICS:
         assert f'{topic.name}  {topic.type}' in text
     assert 'imu_noise_' not in text           # parameters of earlier versions, refused
+
+
+def _strings_outside_docstrings(path):
+    """``(line, text)`` of every string constant of a module that is not a docstring."""
+    import ast
+    tree = ast.parse(path.read_text(encoding='utf-8'))
+    docstrings = set()
+    for node in ast.walk(tree):
+        body = getattr(node, 'body', None)
+        if isinstance(body, list) and body and isinstance(body[0], ast.Expr) and isinstance(
+                body[0].value, ast.Constant):
+            docstrings.add(id(body[0].value))
+    return [(node.lineno, node.value) for node in ast.walk(tree)
+            if isinstance(node, ast.Constant) and isinstance(node.value, str)
+            and id(node) not in docstrings]
+
+
+def test_no_message_or_parameter_text_points_at_a_file_that_is_not_installed():
+    # Logs, refusals, --help and `ros2 param describe` reach an installed package, which has
+    # config/, urdf/ and the scenarios but no docs/ and no tests.
+    found = []
+    for path in sorted((ROOT / 'duaxel_control').rglob('*.py')):
+        for line, text in _strings_outside_docstrings(path):
+            if re.search(r'docs/|README|\btest/|test_\w+\.py', text):
+                found.append(f'{path.relative_to(ROOT)}:{line}: {text[:80]!r}')
+    assert found == []

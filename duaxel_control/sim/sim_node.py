@@ -87,7 +87,7 @@ class DuAxelSimNode(Node):
             if old in overrides:
                 raise InvalidParameterValueException(
                     old, overrides[old].value, f"was replaced by {new} (and the scenario's "
-                    'sensors: section); see docs/plant.md')
+                    'sensors: section); `duaxel_sim --help` lists every parameter')
         values = declare_and_watch(self, SIM, self._on_parameters_changed,
                                    arguments=node_arguments(kwargs))
         settings = SIM.build(values)
