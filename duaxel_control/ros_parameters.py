@@ -26,12 +26,17 @@ ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 
 
 def descriptor(spec):
-    """The ``rcl_interfaces/ParameterDescriptor`` of ``spec`` (its range, its description).
+    """The ``rcl_interfaces/ParameterDescriptor`` of ``spec``: description, range, read-only.
 
-    ``read_only`` is enforced by the node's set callback, not by the descriptor: rclpy
-    refuses a read-only parameter even when it is set to its own value.
+    ``read_only`` is the descriptor's, so ``ros2 param describe`` says "Read only: true" and
+    rqt_reconfigure offers no editing; rclpy then refuses any set of it ("Trying to set a
+    read-only parameter: NAME."), its own value included, before the node's callbacks run.
+    A string's choices are its ``additional_constraints``.
     """
-    result = ParameterDescriptor(name=spec.name, description=spec.description)
+    result = ParameterDescriptor(name=spec.name, description=spec.description,
+                                 read_only=spec.read_only)
+    if spec.setting.choices:
+        result.additional_constraints = 'one of ' + ', '.join(spec.setting.choices)
     bounds = spec.range
     if bounds is not None and not all(map(math.isfinite, bounds)):
         bounds = None                     # half-open: the check alone says it
@@ -129,14 +134,20 @@ def declare_and_watch(node, schema, on_change, arguments=()):
     ``arguments``: the node's command line (:func:`node_arguments`), for the warning about a
     ``--params-file`` without a section for the node.
 
-    A change is refused (with the reason, as ``ros2 param set`` shows it, and a WARN) when it
-    touches a read-only parameter or the schema refuses the new set; otherwise
+    A change is refused (with the reason, as ``ros2 param set`` shows it, and a WARN) when the
+    schema refuses the new set; otherwise
     ``on_change(values, changed)`` takes the whole new ``{name: value}`` set and the changed
     names, and the change is logged. ``on_change`` may refuse it by raising ``ValueError``.
     """
     state = {'values': declare(node, schema, arguments)}
 
     def coerce(parameters):
+        # rclpy refuses a read-only parameter after this callback, in words of its own: the
+        # node's log says what to do instead.
+        reason = schema.fixed_after_start(
+            state['values'], {p.name: _plain(p.value) for p in parameters})
+        if reason is not None:
+            node.get_logger().warning(f'parameter change refused: {reason}')
         coerced = []
         for parameter in parameters:
             value = schema.coerce(parameter.name, parameter.value)
@@ -149,10 +160,7 @@ def declare_and_watch(node, schema, on_change, arguments=()):
         changes = {p.name: _plain(p.value) for p in parameters if p.name in schema.by_name}
         if not changes:
             return SetParametersResult(successful=True)
-        reason = schema.fixed_after_start(current, changes)
-        candidate = None
-        if reason is None:
-            candidate, reason = schema.validate_change(current, changes)
+        candidate, reason = schema.validate_change(current, changes)
         changed = {} if candidate is None else {
             name: value for name, value in changes.items() if value != current[name]}
         if reason is None and changed:

@@ -408,10 +408,10 @@ class ParameterSchema:
         """The reason a run-time change touches a read-only parameter, or None.
 
         Setting a read-only parameter to the value it has is not a change (``ros2 param
-        load`` of a ``ros2 param dump`` sets them all).
+        load`` of a ``ros2 param dump`` sets them all). The reason says what to do instead.
         """
-        fixed = [f'{name} is fixed after start-up ({current[name]!r}): restart the node to '
-                 'change it' for name, value in changes.items()
+        fixed = [f'{name} is fixed after start-up ({current[name]!r}): restart the node with '
+                 'the new value (-p or its --params-file)' for name, value in changes.items()
                  if name in self.by_name and self.by_name[name].read_only
                  and value != current[name]]
         return '; '.join(fixed) or None

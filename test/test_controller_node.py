@@ -302,7 +302,7 @@ def test_non_finite_law_output_is_never_published(rig_factory, monkeypatch):
     ('kp', 100.0, 'out of range'),                          # issue 13 case 5
     ('kp', 10.000001, 'kp must be in [0, 10]'),             # within rclpy's tolerance
     ('max_steer_angle', 2.0, 'out of range'),
-    ('front_roll_joint', 'x', 'front_roll_joint is fixed after start-up'),
+    ('front_roll_joint', 'x', 'Trying to set a read-only parameter: front_roll_joint'),
 ])
 def test_invalid_parameter_at_run_time_is_rejected_with_reason(rig_factory, name, value, words):
     rig = rig_factory(**FAST_LIMITS)
@@ -423,7 +423,11 @@ def test_the_odometry_gyro_bias_tracking_time_comes_from_its_parameter(rig_facto
     assert off.controller.runtime.odometry.config.gyro_bias_tracking_time == math.inf
     result = off.controller.set_parameters(
         [Parameter('odom_gyro_bias_tracking_time', value=100.0)])[0]
-    assert not result.successful and 'fixed after start-up' in result.reason
+    assert not result.successful and 'read-only' in result.reason
+    line = off.wait_for_log('parameter change refused', Log.WARN)
+    assert line == ('parameter change refused: odom_gyro_bias_tracking_time is fixed after '
+                    'start-up (0.0): restart the node with the new value (-p or its '
+                    '--params-file)')
 
 
 def test_diagnostics_rate_follows_the_node_clock(rig_factory):
@@ -594,24 +598,35 @@ def test_ros2_param_set_of_an_integer_for_a_double_is_accepted(rig_factory):
     assert not result.successful                       # a double for an integer is not
 
 
-def test_ros2_param_load_of_a_dump_succeeds_and_logs_only_changes(rig_factory, tmp_path):
+def test_ros2_param_load_of_a_dump_sets_what_may_change_and_logs_only_changes(rig_factory,
+                                                                               tmp_path):
+    # A dump holds every parameter: rclpy refuses each read-only one (its own value too), as
+    # for rclpy's own start_type_description_service; every other one is set.
     import yaml
     rig = rig_factory(parameter_services=True)
     client = _parameter_client(rig)
-    names = [name for name in rig.controller._parameters
-             if name != 'start_type_description_service']    # rclpy's own read-only one
+    names = list(rig.controller._parameters)
     dump = {name: rig.controller.get_parameter(name).value for name in names}
+    read_only = {name for name in names if rig.controller.describe_parameter(name).read_only}
+    assert read_only == {'start_type_description_service'} | {
+        spec.name for spec in CONTROLLER.specs if spec.read_only}
     path = tmp_path / 'dump.yaml'
-    path.write_text(yaml.safe_dump({'/duaxel_controller': {'ros__parameters': dump}}))
-    results = _wait(rig, client.load_parameter_file(str(path))).results
-    assert all(r.successful for r in results), [r.reason for r in results if not r.successful]
-    path.write_text(yaml.safe_dump({'/duaxel_controller': {'ros__parameters': {
-        **dump, 'kp': 0.2}}}))
-    results = _wait(rig, client.load_parameter_file(str(path))).results
-    assert all(r.successful for r in results)
+
+    def load(values):
+        path.write_text(yaml.safe_dump({'/duaxel_controller': {'ros__parameters': values}},
+                                       sort_keys=False))
+        results = _wait(rig, client.load_parameter_file(str(path))).results
+        return dict(zip(values, results))          # load_parameter_file keeps the file order
+
+    results = load(dump)
+    assert {n for n, r in results.items() if not r.successful} == read_only
+    assert all('Trying to set a read-only parameter' in results[n].reason for n in read_only)
+    results = load({**dump, 'kp': 0.2})
+    assert results['kp'].successful and rig.controller.values['kp'] == 0.2
     line = rig.wait_for_log('parameters changed', Log.INFO)
     assert line == "parameters changed: {'kp': 0.2}"
     assert len([m for m in rig.logs if 'parameters changed' in m.msg]) == 1
+    assert not [m for m in rig.logs if 'change refused' in m.msg]   # no read-only value changed
 
 
 def test_diagnostic_texts_fit_ros2_topic_echo(rig_factory):

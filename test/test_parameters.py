@@ -146,9 +146,27 @@ def test_node_gets_descriptors_with_ranges(context):
         node.destroy_node()
 
 
-def test_read_only_parameters_refuse_a_change_not_their_own_value():
-    # The descriptors carry no read_only flag (rclpy would refuse even the unchanged value of
-    # a `ros2 param load` of a dump); the node's set callback asks fixed_after_start.
+@pytest.mark.parametrize('schema', SCHEMAS.values(), ids=SCHEMAS)
+def test_read_only_parameters_are_read_only_in_their_descriptors(context, schema):
+    # What `ros2 param describe` shows ("Read only: true") and rqt_reconfigure honours.
+    node = Node('schema_probe', context=context)
+    try:
+        declare(node, schema)
+        names = [spec.name for spec in schema.specs]
+        described = dict(zip(names, node.describe_parameters(names)))
+        assert {n for n, d in described.items() if d.read_only} == {
+            spec.name for spec in schema.specs if spec.read_only}
+        assert any(d.read_only for d in described.values())
+        for spec in schema.specs:
+            if spec.setting.choices:
+                assert described[spec.name].additional_constraints.startswith('one of ')
+    finally:
+        node.destroy_node()
+
+
+def test_the_read_only_refusal_words_a_change_not_the_unchanged_value():
+    # The text the node logs when rclpy refuses a read-only parameter (the caller gets
+    # rclpy's "Trying to set a read-only parameter: NAME.").
     values = CONTROLLER.defaults()
     assert CONTROLLER.fixed_after_start(values, {'use_stamped_vel': False,
                                                  'control_rate': 50.0}) is None

@@ -231,7 +231,7 @@ def test_runtime_parameters_are_validated(rig):
     result = sim.set_parameters([Parameter('real_time_factor', value=-1.0)])[0]
     assert not result.successful and 'real_time_factor' in result.reason
     result = sim.set_parameters([Parameter('lockstep', value=False)])[0]
-    assert not result.successful and 'fixed after start-up' in result.reason
+    assert not result.successful and 'read-only parameter: lockstep' in result.reason
     result = sim.set_parameters([Parameter('command_timeout', value=0.75)])[0]
     assert result.successful and sim.command_timeout == 0.75
     sim.set_parameters([Parameter('command_timeout', value=0.5)])
