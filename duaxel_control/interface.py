@@ -75,7 +75,8 @@ SIM_TOPICS = (
           "frame base_link, with the sensor model and the scenario's gyro faults; nothing "
           'during a sensor_dropout of it'),
     Topic('out', GROUND_TRUTH_TOPIC, 'nav_msgs/msg/Odometry',
-          'ground truth, odom -> base_link (a rover has no such topic)'),
+          'ground truth, odom -> base_link, odom at the start pose as the controller has it '
+          '(a rover has no such topic)'),
     Topic('out', '/clock', 'rosgraph_msgs/msg/Clock',
           'simulated time: run the other nodes with use_sim_time:=true'),
 )

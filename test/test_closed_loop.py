@@ -134,3 +134,44 @@ def test_a_missing_node_raises_loop_stalled_naming_the_wait():
         closed_loop.executor.remove_node(closed_loop.controller)
         with pytest.raises(LoopStalled, match='controller to receive'):
             closed_loop.run_period(0.1, 0.0)
+
+
+@pytest.mark.sim
+def test_the_ground_truth_and_the_odometry_coincide_at_the_start_pose_and_agree(context,
+                                                                                tmp_path):
+    # Both in odom, origin and x axis at the start pose (here off the world's): a bag or a
+    # plot of /odom against /ground_truth/odom compares them directly.
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message
+    from duaxel_control.ros_conversions import stamp_to_ns
+    path = tmp_path / 'turned.yaml'
+    path.write_text(FLAT.read_text().replace('start: {x: 0.0, y: 0.0, yaw: 0.0}',
+                                             'start: {x: 2.0, y: -1.0, yaw: 0.7}'))
+    received = {'/odom': {}, '/ground_truth/odom': {}}
+
+    def keep(topic, _time_ns, data):
+        if topic in received:
+            msg = deserialize_message(data, Odometry)
+            received[topic][stamp_to_ns(msg.header.stamp)] = msg.pose.pose
+    values = controller_values(load_scenario(path), 'on')
+    with ClosedLoop(path, values, context=context) as closed_loop:
+        try:
+            closed_loop.on_message = keep
+            for _ in range(150):                       # 3 s at 0.3 m/s
+                closed_loop.run_period(0.3, 0.0)
+            closed_loop.flush()
+        finally:
+            closed_loop.on_message = None
+            closed_loop.executor.shutdown()
+    stamps = sorted(set(received['/odom']) & set(received['/ground_truth/odom']))
+    assert len(stamps) > 100
+
+    def pose(topic, stamp):
+        p, q = received[topic][stamp].position, received[topic][stamp].orientation
+        return p.x, p.y, p.z, 2.0 * math.atan2(q.z, q.w)
+    for stamp in (stamps[0], stamps[-1]):
+        estimate, truth = pose('/odom', stamp), pose('/ground_truth/odom', stamp)
+        assert estimate[:3] == pytest.approx(truth[:3], abs=0.02), stamp
+        assert estimate[3] == pytest.approx(truth[3], abs=math.radians(0.5)), stamp
+    assert pose('/ground_truth/odom', stamps[0]) == pytest.approx((0.0,) * 4, abs=0.005)
+    assert pose('/ground_truth/odom', stamps[-1])[0] > 0.5         # it drove along odom x

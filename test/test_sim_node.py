@@ -156,8 +156,10 @@ def test_sensors_report_seven_joints_a_level_imu_and_odom_at_rest(rig):
 
     odom = probe.last[GROUND_TRUTH_TOPIC]
     assert (odom.header.frame_id, odom.child_frame_id) == ('odom', 'base_link')
-    # base_link sits b + r = 0.4 m above level ground
-    assert odom.pose.pose.position.z == pytest.approx(0.4, abs=0.005)
+    # In odom, whose origin is the start pose (base_link 0.4 m above the ground there).
+    position = odom.pose.pose.position
+    assert (position.x, position.y, position.z) == pytest.approx((0.0, 0.0, 0.0), abs=0.005)
+    assert sim.driver.odom_origin.z == pytest.approx(0.4, abs=0.005)
     assert stamp_ns(odom.header.stamp) == expected_stamp
 
 
@@ -194,6 +196,44 @@ def test_valid_command_moves_the_rover(rig):
     assert 0.15 < odom.pose.pose.position.x - x0 < 0.26
     assert odom.twist.twist.linear.x == pytest.approx(0.5, rel=0.05)
     assert wheel_speeds(sim) == pytest.approx([2.0] * 4, abs=0.05)
+
+
+def test_the_ground_truth_is_in_odom_whose_origin_and_x_axis_are_the_start_pose(ros,
+                                                                                  tmp_path):
+    # A start pose off the world's origin and axes: the truth still starts at zero in odom,
+    # and driving straight ahead is +x there, as the controller's odometry has it.
+    context, executor = ros
+    path = tmp_path / 'turned.yaml'
+    path.write_text(scenario_path('flat').read_text().replace(
+        'start: {x: 0.0, y: 0.0, yaw: 0.0}', 'start: {x: 2.0, y: -1.0, yaw: 0.7}'))
+    sim = DuAxelSimNode(context=context, parameter_overrides=[
+        Parameter('lockstep', value=True), Parameter('scenario', value=str(path))])
+    probe = Probe(context, 'turned_probe')
+    executor.add_node(sim)
+    executor.add_node(probe.node)
+    rig = (sim, probe, executor)
+    try:
+        spin_until(executor, lambda: sim._odom_pub.get_subscription_count() >= 1 and
+                   sim._command_sub.get_publisher_count() >= 1, 'topic matching')
+        publish_sensors_and_wait(rig)
+        start = probe.last[GROUND_TRUTH_TOPIC].pose.pose
+        assert (start.position.x, start.position.y, start.position.z) == pytest.approx(
+            (0.0, 0.0, 0.0), abs=0.005)
+        assert 2.0 * math.atan2(start.orientation.z, start.orientation.w) == pytest.approx(
+            0.0, abs=0.005)
+        for _ in range(5):
+            send_command(rig, [2.0] * 4)
+            sim.advance(24)
+        publish_sensors_and_wait(rig)
+        moved = probe.last[GROUND_TRUTH_TOPIC].pose.pose.position
+        assert 0.15 < moved.x < 0.26 and abs(moved.y) < 0.01 and abs(moved.z) < 0.005
+        world = sim.plant.base_pose().position
+        assert math.hypot(world[0] - 2.0, world[1] + 1.0) == pytest.approx(moved.x, abs=0.01)
+    finally:
+        executor.remove_node(sim)
+        executor.remove_node(probe.node)
+        probe.node.destroy_node()
+        sim.destroy_node()
 
 
 @pytest.mark.parametrize('bad', [[1.0, 2.0, 3.0], [1.0] * 5, [], [1.0, math.nan, 1.0, 1.0],

@@ -4,7 +4,9 @@
 physics with the last accepted wheel command and zeroes the wheels when no command came for
 ``command_timeout`` simulated seconds (at the exact physics step it expires), keeps the
 simulated clock in integer nanoseconds, and reads one :class:`SensorSample` per sensor period,
-in the order the sensor model draws its noise. The ``duaxel_sim`` node turns the samples into
+in the order the sensor model draws its noise. :meth:`PlantDriver.in_odom` gives the ground
+truth in the rover's ``odom`` frame (origin and x axis at the start pose, z up), where the
+controller's odometry starts at zero too. The ``duaxel_sim`` node turns the samples into
 messages; a ROS-free loop (:mod:`~duaxel_control.sim.library_loop`) hands them to the
 controller directly, so both see the same numbers.
 """
@@ -78,15 +80,44 @@ class SensorSample(NamedTuple):
     dropped: frozenset            #: sensor topics a scenario dropout holds back now
 
 
+def yawed(q_xyzw, yaw):
+    """The quaternion ``q_xyzw`` turned by ``yaw`` (rad) about the world z axis, ``Rz(yaw) R``.
+
+    >>> [round(v, 9) for v in yawed((0.0, 0.0, math.sin(0.5), math.cos(0.5)), -1.0)]
+    [0.0, 0.0, 0.0, 1.0]
+    """
+    x, y, z, w = (float(v) for v in q_xyzw)
+    sz, cz = math.sin(yaw / 2.0), math.cos(yaw / 2.0)
+    return (cz * x - sz * y, cz * y + sz * x, cz * z + sz * w, cz * w - sz * z)
+
+
+class OdomOrigin(NamedTuple):
+    """Where the rover's ``odom`` frame sits in the plant's world frame (m, rad).
+
+    The start pose: the scenario's start ``x``, ``y`` and ``yaw``, and the height ``z`` of
+    base_link once the rover has settled (the experiment maps the odometry to the world with
+    the same pose). ``odom`` is world-aligned in roll and pitch (z up), as the odometry is.
+    """
+
+    x: float
+    y: float
+    z: float
+    yaw: float
+
+
 class PlantDriver:
     """Time, wheel commands with their timeout and sensor samples of one plant.
 
     ``command_timeout`` (simulated s, 0 = never) may be changed between steps.
+    :attr:`odom_origin` is the start pose (:class:`OdomOrigin`), taken when the driver is made.
     """
 
     def __init__(self, plant, command_timeout):
         self.plant = plant
         self.command_timeout = float(command_timeout)
+        start = plant.scenario.start
+        self.odom_origin = OdomOrigin(float(start.x), float(start.y),
+                                      float(plant.base_pose().position[2]), float(start.yaw))
         #: Accepted / rejected wheel commands.
         self.commands_received = 0
         self.commands_rejected = 0
@@ -156,6 +187,19 @@ class PlantDriver:
             rate = int(rate)
             return (steps * 1_000_000_000 + rate // 2) // rate
         return round(steps * 1e9 / rate)
+
+    def in_odom(self, pose):
+        """``(position, orientation_xyzw)`` of a world-frame :class:`BasePose` in ``odom``.
+
+        The translation by the start pose, then the rotation by minus its yaw; the velocities of
+        ``pose`` are frame-free once expressed in the body frame, as ``nav_msgs/Odometry`` has
+        them.
+        """
+        origin = self.odom_origin
+        dx, dy, dz = (float(pose.position[k]) - (origin.x, origin.y, origin.z)[k]
+                      for k in range(3))
+        c, s = math.cos(origin.yaw), math.sin(origin.yaw)
+        return (c * dx + s * dy, -s * dx + c * dy, dz), yawed(pose.orientation_xyzw, -origin.yaw)
 
     def sample(self):
         """Read the encoders, then the IMU (the sensor model's noise order), now."""

@@ -3,9 +3,11 @@
 Subscribes ``wheel_velocity_controller/commands`` (``std_msgs/Float64MultiArray``, 4 wheel speeds
 in rad/s, ``[rear_left, rear_right, front_left, front_right]``). Publishes ``joint_states`` (all
 seven joints, as the encoders measure them), ``imu`` (frame ``base_link``, with the sensor
-model's noise and biases), the ground truth on ``ground_truth/odom`` (``odom`` -> ``base_link``;
-a rover has no such topic, so nothing on the rover side may use it) and ``/clock``, all stamped
-with the simulated time. The node itself runs on system time: it is the clock source.
+model's noise and biases), the ground truth on ``ground_truth/odom`` (``odom`` -> ``base_link``
+in the rover's ``odom`` frame: origin and x axis at the start pose, where the controller's
+odometry starts too; a rover has no such topic, so nothing on the rover side may use it) and
+``/clock``, all stamped with the simulated time. The node itself runs on system time: it is
+the clock source.
 
 The sensor model is the scenario's ``sensors:`` section; the ``sensors.*`` parameters override
 it (at start-up and at run time), see :data:`~duaxel_control.sim.sim_settings.SIM`. The
@@ -258,11 +260,11 @@ class DuAxelSimNode(Node):
             return published
         rotation = quaternion_matrix(pose.orientation_xyzw)
         odom = self._truth_msg
+        (x, y, z), (qx, qy, qz, qw) = self.driver.in_odom(pose)
         position = odom.pose.pose.position
-        position.x, position.y, position.z = map(float, pose.position)
+        position.x, position.y, position.z = x, y, z
         orientation = odom.pose.pose.orientation
-        orientation.x, orientation.y, orientation.z, orientation.w = \
-            map(float, pose.orientation_xyzw)
+        orientation.x, orientation.y, orientation.z, orientation.w = qx, qy, qz, qw
         linear = rotation.T @ pose.linear_velocity
         angular = rotation.T @ pose.angular_velocity
         twist = odom.twist.twist
