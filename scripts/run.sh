@@ -32,7 +32,29 @@ ensure_venv() {
   "$PYTHON_BOOT" -m venv "$VENV"
   "$VENV/bin/python" -m pip install --quiet --upgrade pip
   "$VENV/bin/python" -m pip install --quiet -r "$ROOT/requirements.txt" -c "$ROOT/constraints.txt"
+  write_underlay_setup
   echo "$want" > "$stamp"
+}
+
+write_underlay_setup() {
+  # The venv as a ROS underlay, as /opt/ros/jazzy is one: colcon takes an AMENT_PREFIX_PATH
+  # entry with local_setup.* files into the workspace's install/setup.bash (no "doesn't contain
+  # any 'local_setup.*' files" warning), and sourcing that puts the venv's wheels and python on
+  # the paths.
+  local file
+  for file in local_setup.sh local_setup.bash; do
+    cat > "$VENV/$file" <<SETUP
+# The pinned ROS 2 Jazzy wheels of this venv as an underlay (written by duaxel_control's run.sh).
+case ":\${AMENT_PREFIX_PATH:-}:" in
+  *":$VENV:"*) ;;
+  *) export AMENT_PREFIX_PATH="$VENV\${AMENT_PREFIX_PATH:+:\$AMENT_PREFIX_PATH}" ;;
+esac
+case ":\${PATH:-}:" in
+  *":$VENV/bin:"*) ;;
+  *) export PATH="$VENV/bin\${PATH:+:\$PATH}" ;;
+esac
+SETUP
+  done
 }
 
 ros_env() {

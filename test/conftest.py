@@ -124,7 +124,10 @@ def pytest_unconfigure(config):
 
 @pytest.fixture(scope='session')
 def install_prefix(tmp_path_factory):
-    """colcon-built install space of the package (once per session); its install prefix."""
+    """colcon-built install space of the package (once per session); its install prefix.
+
+    What colcon printed is kept beside it, in ``colcon_output.txt`` of the install's parent.
+    """
     base = tmp_path_factory.mktemp('colcon')
     command = [sys.executable, '-m', 'colcon', '--log-base', str(base / 'log'), 'build',
                '--base-paths', str(ROOT), '--build-base', str(base / 'build'),
@@ -132,6 +135,7 @@ def install_prefix(tmp_path_factory):
     done = subprocess.run(command, check=False, capture_output=True, text=True,
                           timeout=BUILD_TIMEOUT_S, cwd=base)
     assert done.returncode == 0, done.stdout + done.stderr
+    (base / 'colcon_output.txt').write_text(done.stdout + done.stderr, encoding='utf-8')
     return base / 'install' / PACKAGE
 
 

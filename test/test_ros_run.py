@@ -42,6 +42,18 @@ def test_install_space_has_the_ament_index_marker_and_the_data_files(install_pre
         assert (share / PACKAGE / relative).is_file(), relative
 
 
+def test_colcon_prints_what_a_ros_workspace_build_prints(install_prefix):
+    # colcon-output (as colcon-common-extensions has it): the package's start and finish, its
+    # setup.py output in log/; the venv an underlay colcon accepts (run.sh's local_setup files).
+    text = (install_prefix.parents[1] / 'colcon_output.txt').read_text(encoding='utf-8')
+    assert 'Starting >>> duaxel_control' in text and 'Finished <<< duaxel_control' in text
+    for line in ('running install', 'copying ', 'Installing duaxel_controller script',
+                 "doesn't contain any 'local_setup.*' files"):
+        assert line not in text, text
+    assert (install_prefix.parents[1] / 'log' / 'latest_build' / 'duaxel_control' /
+            'stdout.log').is_file()
+
+
 def test_ros2_run_finds_the_executable_through_the_ament_index(installed_env, install_prefix):
     path, share = executable('duaxel_controller')
     assert path.parent.parent.parent == install_prefix
