@@ -118,9 +118,12 @@ def _strings_outside_docstrings(path):
 
 def test_no_message_or_parameter_text_points_at_a_file_that_is_not_installed():
     # Logs, refusals, --help and `ros2 param describe` reach an installed package, which has
-    # config/, urdf/ and the scenarios but no docs/ and no tests.
+    # config/, urdf/ and the scenarios but no docs/ and no tests. (The campaign command line
+    # runs from a source checkout, scripts/run.sh campaign, beside docs/.)
     found = []
-    for path in sorted((ROOT / 'duaxel_control').rglob('*.py')):
+    package = ROOT / 'duaxel_control'
+    for path in sorted(p for p in package.rglob('*.py')
+                       if p.relative_to(package).parts[0] != 'campaign'):
         for line, text in _strings_outside_docstrings(path):
             if re.search(r'docs/|README|\btest/|test_\w+\.py', text):
                 found.append(f'{path.relative_to(ROOT)}:{line}: {text[:80]!r}')
