@@ -157,6 +157,10 @@ def test_the_ground_truth_and_the_odometry_coincide_at_the_start_pose_and_agree(
     with ClosedLoop(path, values, context=context) as closed_loop:
         try:
             closed_loop.on_message = keep
+            for _ in range(1000):           # until the controller drives (past a start-up hold)
+                closed_loop.run_period(0.3, 0.0)
+                if closed_loop.controller.last_result is not None:
+                    break
             for _ in range(150):                       # 3 s at 0.3 m/s
                 closed_loop.run_period(0.3, 0.0)
             closed_loop.flush()
