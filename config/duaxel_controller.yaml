@@ -1,7 +1,10 @@
 # Parameters of the duaxel_controller node (ros2 run duaxel_control duaxel_controller
 #   --ros-args --params-file $(ros2 pkg prefix --share duaxel_control)/config/duaxel_controller.yaml).
-# Geometry must match urdf/duaxel.urdf (test_urdf.py checks it).
-duaxel_controller:
+# Every parameter's meaning, unit and range: duaxel_controller --help.
+# Geometry must match urdf/duaxel.urdf (the package's tests check it).
+# /**/duaxel_controller: the node of that name in any namespace (-r __ns:=/rover2 too); a section
+# keyed duaxel_controller: would apply to /duaxel_controller only.
+/**/duaxel_controller:
   ros__parameters:
     # --- geometry [m] (paper Table 1) ---
     wheelbase: 1.2          # L, between the two steering joints
@@ -46,6 +49,7 @@ duaxel_controller:
     diagnostics_rate: 2.0       # Hz, /diagnostics (read-only)
     cmd_vel_timeout: 0.5        # s, then brake to zero through the deceleration limits
     sensor_timeout: 0.5         # s, then zero wheel commands at once + ERROR
+    sensor_startup_grace: 5.0   # s after the first step: none received yet is a WARN, then ERROR
     sensor_freshness: stamp     # stamp | arrival (age of joint_states/imu by header stamp too)
     fault_hold_time: 0.5        # s, shortest stop after an unusable joint_states/imu
     max_tilt: 0.8               # rad, body tilt beyond which the rover stops (ERROR tipping)

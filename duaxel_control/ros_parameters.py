@@ -4,18 +4,21 @@
 ROS; :func:`declare_and_watch`, used by every node of the package, declares a schema's
 parameters with the ``rcl_interfaces/ParameterDescriptor`` that ``ros2 param describe`` shows,
 reports every invalid override at once naming the parameter, warns about overrides that name
-no parameter (a typo rclpy would silently ignore), and validates every run-time change before
-handing it to the node.
+no parameter (a typo rclpy would silently ignore) and about a ``--params-file`` with no section
+for the node (a namespaced node, a file keyed by the bare node name: rclpy silently uses the
+defaults), and validates every run-time change before handing it to the node.
 """
 
 from array import array
 import math
+import sys
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.parameter import Parameter
 
+from duaxel_control.parameter_files import params_files, unmatched_sections
 from duaxel_control.settings import ParameterError
 
 #: Parameters every node has that are rclpy's, not the schema's.
@@ -23,12 +26,17 @@ ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 
 
 def descriptor(spec):
-    """The ``rcl_interfaces/ParameterDescriptor`` of ``spec`` (its range, its description).
+    """The ``rcl_interfaces/ParameterDescriptor`` of ``spec``: description, range, read-only.
 
-    ``read_only`` is enforced by the node's set callback, not by the descriptor: rclpy
-    refuses a read-only parameter even when it is set to its own value.
+    ``read_only`` is the descriptor's, so ``ros2 param describe`` says "Read only: true" and
+    rqt_reconfigure offers no editing; rclpy then refuses any set of it ("Trying to set a
+    read-only parameter: NAME."), its own value included, before the node's callbacks run.
+    A string's choices are its ``additional_constraints``.
     """
-    result = ParameterDescriptor(name=spec.name, description=spec.description)
+    result = ParameterDescriptor(name=spec.name, description=spec.description,
+                                 read_only=spec.read_only)
+    if spec.setting.choices:
+        result.additional_constraints = 'one of ' + ', '.join(spec.setting.choices)
     bounds = spec.range
     if bounds is not None and not all(map(math.isfinite, bounds)):
         bounds = None                     # half-open: the check alone says it
@@ -47,14 +55,48 @@ def _plain(value):
     return list(value) if isinstance(value, (list, tuple, array)) else value
 
 
-def declare(node, schema):
+def node_arguments(node_kwargs):
+    """The command line a node's parameters come from: the global ROS arguments, then its own.
+
+    ``node_kwargs`` are the keyword arguments given to ``rclpy.node.Node``: its ``cli_args``,
+    and the global arguments (``sys.argv``, what ``rclpy.init()`` parses when given none)
+    unless ``use_global_arguments`` is false.
+    """
+    own = list(node_kwargs.get('cli_args') or ())
+    return (list(sys.argv) if node_kwargs.get('use_global_arguments', True) else []) + own
+
+
+def warn_unmatched_params_files(node, arguments):
+    """WARN for each ``--params-file`` of ``arguments`` with no section for ``node``; the texts.
+
+    rclpy takes from a file only the sections whose key matches the node's fully qualified
+    name (:func:`~duaxel_control.parameter_files.section_applies`); any other file is ignored
+    without a word, and the node runs on its defaults.
+    """
+    name = node.get_fully_qualified_name()
+    warnings = []
+    for path in params_files(arguments):
+        keys = unmatched_sections(path, name)
+        if keys is None:
+            continue
+        warnings.append(
+            f"--params-file {path} has no section for {name} (its sections: "
+            f"{', '.join(keys) or 'none'}): none of its parameters apply, the node runs on "
+            f'its defaults; key the section /**/{node.get_name()}: (any namespace) or {name}:')
+        node.get_logger().warning(warnings[-1])
+    return warnings
+
+
+def declare(node, schema, arguments=()):
     """Declare every parameter of ``schema`` on ``node``; its ``{name: value}``.
 
     An integer given for a double parameter (``-p kp:=1``, ``kp: 1`` in a file) is taken as
     that double. Raises :class:`~duaxel_control.settings.ParameterError` listing every invalid
-    override and every rule the values break; overrides naming no parameter of the schema are
-    logged as a warning.
+    override and every rule the values break; overrides naming no parameter of the schema, and
+    each ``--params-file`` in ``arguments`` (:func:`node_arguments`) without a section for the
+    node, are logged as warnings.
     """
+    warn_unmatched_params_files(node, arguments)
     overrides = getattr(node, '_parameter_overrides', {})
     for spec in schema.specs:
         given = overrides.get(spec.name)
@@ -86,17 +128,26 @@ def declare(node, schema):
     return values
 
 
-def declare_and_watch(node, schema, on_change):
+def declare_and_watch(node, schema, on_change, arguments=()):
     """:func:`declare` the parameters, then validate every run-time change; the values.
 
-    A change is refused (with the reason, as ``ros2 param set`` shows it, and a WARN) when it
-    touches a read-only parameter or the schema refuses the new set; otherwise
+    ``arguments``: the node's command line (:func:`node_arguments`), for the warning about a
+    ``--params-file`` without a section for the node.
+
+    A change is refused (with the reason, as ``ros2 param set`` shows it, and a WARN) when the
+    schema refuses the new set; otherwise
     ``on_change(values, changed)`` takes the whole new ``{name: value}`` set and the changed
     names, and the change is logged. ``on_change`` may refuse it by raising ``ValueError``.
     """
-    state = {'values': declare(node, schema)}
+    state = {'values': declare(node, schema, arguments)}
 
     def coerce(parameters):
+        # rclpy refuses a read-only parameter after this callback, in words of its own: the
+        # node's log says what to do instead.
+        reason = schema.fixed_after_start(
+            state['values'], {p.name: _plain(p.value) for p in parameters})
+        if reason is not None:
+            node.get_logger().warning(f'parameter change refused: {reason}')
         coerced = []
         for parameter in parameters:
             value = schema.coerce(parameter.name, parameter.value)
@@ -109,10 +160,7 @@ def declare_and_watch(node, schema, on_change):
         changes = {p.name: _plain(p.value) for p in parameters if p.name in schema.by_name}
         if not changes:
             return SetParametersResult(successful=True)
-        reason = schema.fixed_after_start(current, changes)
-        candidate = None
-        if reason is None:
-            candidate, reason = schema.validate_change(current, changes)
+        candidate, reason = schema.validate_change(current, changes)
         changed = {} if candidate is None else {
             name: value for name, value in changes.items() if value != current[name]}
         if reason is None and changed:

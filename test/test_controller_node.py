@@ -184,13 +184,21 @@ def test_sensor_timeout_stops_at_once_with_an_error_and_recovers_with_a_ramp(rig
     assert np.all(rig.commands[-1] > 0.0)
 
 
-def test_no_sensor_data_at_start_gives_zero_commands_and_an_error(rig_factory):
-    rig = rig_factory()
+def test_no_sensor_data_at_start_is_awaited_with_the_wheels_stopped_then_an_error(rig_factory):
+    rig = rig_factory(sensor_startup_grace=0.1)
     rig.publish(joints=False, imu=False, cmd=(0.5, 0.0))
+    np.testing.assert_array_equal(rig.tick(), np.zeros(4))
+    level, message = rig.controller.status
+    assert level == DiagnosticStatus.WARN
+    assert message.startswith('wheels stopped: waiting for joint_states, imu (/joint_states, '
+                              '/imu): an ERROR in 0.1 s (sensor_startup_grace 0.1 s)')
+    rig.run(4, joints=False, imu=False, cmd=(0.5, 0.0))             # 0.1 s after the first step
     np.testing.assert_array_equal(rig.tick(), np.zeros(4))
     level, message = rig.controller.status
     assert level == DiagnosticStatus.ERROR and 'no joint_states received yet' in message
     assert 'no imu received yet' in message
+    assert rig.wait_for_log('waiting for joint_states, imu', Log.WARN)
+    assert len([m for m in rig.logs if 'waiting for' in m.msg]) == 1     # one line, not one a step
 
 
 # --- bad inputs ---------------------------------------------------------------------------
@@ -294,7 +302,7 @@ def test_non_finite_law_output_is_never_published(rig_factory, monkeypatch):
     ('kp', 100.0, 'out of range'),                          # issue 13 case 5
     ('kp', 10.000001, 'kp must be in [0, 10]'),             # within rclpy's tolerance
     ('max_steer_angle', 2.0, 'out of range'),
-    ('front_roll_joint', 'x', 'front_roll_joint is fixed after start-up'),
+    ('front_roll_joint', 'x', 'Trying to set a read-only parameter: front_roll_joint'),
 ])
 def test_invalid_parameter_at_run_time_is_rejected_with_reason(rig_factory, name, value, words):
     rig = rig_factory(**FAST_LIMITS)
@@ -415,7 +423,11 @@ def test_the_odometry_gyro_bias_tracking_time_comes_from_its_parameter(rig_facto
     assert off.controller.runtime.odometry.config.gyro_bias_tracking_time == math.inf
     result = off.controller.set_parameters(
         [Parameter('odom_gyro_bias_tracking_time', value=100.0)])[0]
-    assert not result.successful and 'fixed after start-up' in result.reason
+    assert not result.successful and 'read-only' in result.reason
+    line = off.wait_for_log('parameter change refused', Log.WARN)
+    assert line == ('parameter change refused: odom_gyro_bias_tracking_time is fixed after '
+                    'start-up (0.0): restart the node with the new value (-p or its '
+                    '--params-file)')
 
 
 def test_diagnostics_rate_follows_the_node_clock(rig_factory):
@@ -492,6 +504,32 @@ def test_best_effort_sensor_qos_takes_data_from_a_sensor_data_qos_imu(context):
         rig.close()
 
 
+def test_a_best_effort_imu_publisher_is_named_with_the_parameter_to_set(rig_factory):
+    from rclpy.node import Node
+    from rclpy.qos import qos_profile_sensor_data
+    rig = rig_factory(sensor_startup_grace=0.1)              # sensor_qos: reliable (default)
+    driver = Node('imu_driver', context=rig.executor.context, namespace='/vn100')
+    try:
+        driver.create_publisher(Imu, '/imu', qos_profile_sensor_data)    # BEST_EFFORT
+        rig.spin_until(lambda: rig.node.count_publishers('imu') >= 2, 'the graph')
+        hint = ('/imu publisher /vn100/imu_driver offers BEST_EFFORT, this controller '
+                'subscribes RELIABLE: set sensor_qos: best_effort')
+        rig.advance(1, imu=False, cmd=(0.1, 0.0))            # steps run: the status will say it
+        assert hint in rig.controller.check_clock_and_graph()
+        rig.advance(1, imu=False, cmd=(0.1, 0.0))            # waiting for imu: it says why
+        level, message = rig.controller.status
+        assert level == DiagnosticStatus.WARN and 'waiting for imu' in message and hint in message
+        rig.run(4, imu=False, cmd=(0.1, 0.0))                # the grace over: the ERROR says it
+        level, message = rig.controller.status
+        assert level == DiagnosticStatus.ERROR and f'no imu received yet: {hint}' in message
+        assert 'check that the IMU driver' not in message
+        rig.wait_for_log('no imu received yet', Log.ERROR)
+        assert len([m for m in rig.logs if 'offers BEST_EFFORT' in m.msg]) == 2   # WARN, ERROR
+    finally:
+        driver.destroy_node()
+    assert rig.controller.check_clock_and_graph() == []
+
+
 # --- a ROS user's first hour (issue 12) ---------------------------------------------------
 def test_use_sim_time_without_clock_warns_after_a_few_wall_seconds(rig_factory):
     rig = rig_factory()
@@ -519,11 +557,16 @@ def test_a_cmd_vel_publisher_of_the_other_type_is_named_with_the_parameter(rig_f
     teleop = Node('stamped_teleop', context=elsewhere)
     other = teleop.create_publisher(TwistStamped, 'cmd_vel', 10)
     rig.spin_until(lambda: rig.node.count_publishers('cmd_vel') >= 2, 'the graph')
+    rig.advance(1, cmd=(0.1, 0.0))                          # driving
     (warning,) = rig.controller.check_clock_and_graph()
     assert 'sends geometry_msgs/msg/TwistStamped' in warning
     assert 'set use_stamped_vel: true' in warning
-    rig.advance(1, cmd=(0.1, 0.0))
+    rig.run(3, cmd=(0.1, 0.0))
     assert rig.controller.status[0] == DiagnosticStatus.WARN
+    rig.wait_for_log('sends geometry_msgs/msg/TwistStamped', Log.WARN)
+    rig.advance(1, cmd=(0.1, 0.0))
+    # Logged once: by the status of the step that shows it, not by the graph check as well.
+    assert len([m for m in rig.logs if 'sends geometry_msgs' in m.msg]) == 1
     teleop.destroy_publisher(other)
     teleop.destroy_node()
     rclpy.shutdown(context=elsewhere)
@@ -555,28 +598,39 @@ def test_ros2_param_set_of_an_integer_for_a_double_is_accepted(rig_factory):
     assert not result.successful                       # a double for an integer is not
 
 
-def test_ros2_param_load_of_a_dump_succeeds_and_logs_only_changes(rig_factory, tmp_path):
+def test_ros2_param_load_of_a_dump_sets_what_may_change_and_logs_only_changes(rig_factory,
+                                                                               tmp_path):
+    # A dump holds every parameter: rclpy refuses each read-only one (its own value too), as
+    # for rclpy's own start_type_description_service; every other one is set.
     import yaml
     rig = rig_factory(parameter_services=True)
     client = _parameter_client(rig)
-    names = [name for name in rig.controller._parameters
-             if name != 'start_type_description_service']    # rclpy's own read-only one
+    names = list(rig.controller._parameters)
     dump = {name: rig.controller.get_parameter(name).value for name in names}
+    read_only = {name for name in names if rig.controller.describe_parameter(name).read_only}
+    assert read_only == {'start_type_description_service'} | {
+        spec.name for spec in CONTROLLER.specs if spec.read_only}
     path = tmp_path / 'dump.yaml'
-    path.write_text(yaml.safe_dump({'/duaxel_controller': {'ros__parameters': dump}}))
-    results = _wait(rig, client.load_parameter_file(str(path))).results
-    assert all(r.successful for r in results), [r.reason for r in results if not r.successful]
-    path.write_text(yaml.safe_dump({'/duaxel_controller': {'ros__parameters': {
-        **dump, 'kp': 0.2}}}))
-    results = _wait(rig, client.load_parameter_file(str(path))).results
-    assert all(r.successful for r in results)
+
+    def load(values):
+        path.write_text(yaml.safe_dump({'/duaxel_controller': {'ros__parameters': values}},
+                                       sort_keys=False))
+        results = _wait(rig, client.load_parameter_file(str(path))).results
+        return dict(zip(values, results))          # load_parameter_file keeps the file order
+
+    results = load(dump)
+    assert {n for n, r in results.items() if not r.successful} == read_only
+    assert all('Trying to set a read-only parameter' in results[n].reason for n in read_only)
+    results = load({**dump, 'kp': 0.2})
+    assert results['kp'].successful and rig.controller.values['kp'] == 0.2
     line = rig.wait_for_log('parameters changed', Log.INFO)
     assert line == "parameters changed: {'kp': 0.2}"
     assert len([m for m in rig.logs if 'parameters changed' in m.msg]) == 1
+    assert not [m for m in rig.logs if 'change refused' in m.msg]   # no read-only value changed
 
 
 def test_diagnostic_texts_fit_ros2_topic_echo(rig_factory):
-    rig = rig_factory()
+    rig = rig_factory(sensor_startup_grace=0.0)
     rig.publish(joints=False, imu=False, cmd=(0.5, 0.0))
     rig.tick()                                        # two long faults at once
     status = rig.wire_status()
