@@ -163,10 +163,16 @@ class StepResult(NamedTuple):
 
 
 class DuAxelController:
-    """Stateful wrapper of the pure control functions; one instance per rover."""
+    """Stateful wrapper of the pure control functions; one instance per rover.
 
-    def __init__(self, config):
+    ``learn_ground_tilt=False`` takes the IMU tilt as that of level ground instead of learning
+    the ground plane's (:class:`GroundTilt`): a switch for studies of the method (the
+    compensation ablation), not a tuning of the rover.
+    """
+
+    def __init__(self, config, *, learn_ground_tilt=True):
         self._config = config
+        self._learn_ground_tilt = bool(learn_ground_tilt)
         self._scaler = self._new_scaler(config)
         self.reset()
 
@@ -236,7 +242,8 @@ class DuAxelController:
         # Algs. 1 and 2 work on the tilt relative to the ground plane last seen under all four
         # wheels (docs/model.md, "IMU tilt error"): an IMU roll or pitch error is common to that
         # reference and to the reading, and cancels.
-        ground_roll, ground_pitch = self._ground.update(roll, pitch, front_roll, dt)
+        ground_roll, ground_pitch = (self._ground.update(roll, pitch, front_roll, dt)
+                                     if self._learn_ground_tilt else (0.0, 0.0))
         tilt = tilt_rows(roll - ground_roll, pitch - ground_pitch, math.cos, math.sin)
         # Alg. 2 runs every step, so its history is current when the switch is turned on.
         scales = self._scaler.advance(
