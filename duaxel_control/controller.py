@@ -258,7 +258,8 @@ class DuAxelController:
             solve = newton_steer(g, tilt, front_roll, nominal, initial=carried, fallback=carried,
                                  tolerance=c.newton_tolerance,
                                  max_iterations=c.newton_max_iterations,
-                                 max_step=c.newton_max_step, flat_tolerance=FLAT_TOLERANCE)
+                                 max_step=c.newton_max_step, flat_tolerance=FLAT_TOLERANCE,
+                                 max_steer=c.max_steer_angle)
             limit = c.max_steer_angle
             target = (min(limit, max(-limit, solve.steer[0])),
                       min(limit, max(-limit, solve.steer[1])))

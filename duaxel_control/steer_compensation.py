@@ -55,6 +55,8 @@ _SINGULAR_DETERMINANT = 1e-12
 _DEGENERATE_LENGTH2 = 1e-12
 #: Step halvings of the line search before a step is taken as it is.
 _MAX_HALVINGS = 8
+#: Projected Gauss-Newton updates of the solve under the steer limit.
+_BOUNDED_ITERATIONS = 8
 
 
 class SteerCompensation(NamedTuple):
@@ -65,6 +67,7 @@ class SteerCompensation(NamedTuple):
     converged: bool            #: |e| < tolerance reached with a regular Jacobian
     heading_offset: float      #: alpha - psi of Eq. 9 at the last iterate, rad (CCW +)
     residual: float            #: max |e| at the last iterate, rad
+    bounded: bool = False      #: an Axel's solution was beyond ``max_steer``: held at it
 
 
 _MATH_OPS = (math.atan2, math.cos, math.sin, math.sqrt)
@@ -275,8 +278,12 @@ def _newton_step(error, jacobian):
 
 def newton_steer(geometry, tilt, front_roll, nominal, *, initial=None, fallback=None,
                  tolerance=1e-10, max_iterations=10, max_step=0.5,
-                 flat_tolerance=FLAT_TOLERANCE):
+                 flat_tolerance=FLAT_TOLERANCE, max_steer=None):
     """Alg. 1's damped Newton loop on floats, inputs unchecked (see :func:`compensated_steer`).
+
+    With ``max_steer`` (rad), a solution with an Axel beyond ``+-max_steer`` is replaced by
+    the best feasible one (:func:`bounded_steer`): the least ``|e|^2`` over the box, never more
+    than that of the two Axels clipped independently.
 
     Args:
         geometry: :class:`~duaxel_control.geometry.Geometry`.
@@ -300,6 +307,10 @@ def newton_steer(geometry, tilt, front_roll, nominal, *, initial=None, fallback=
     while True:
         residual = max(abs(error[0]), abs(error[1]))
         if residual < tolerance:
+            if max_steer is not None and not (abs(steer0) <= max_steer
+                                              and abs(steer1) <= max_steer):
+                return bounded_steer(state, (steer0, steer1), nominal, max_steer,
+                                     flat_tolerance, iterations)
             return SteerCompensation((steer0, steer1), iterations, True, offset, residual)
         if iterations >= max_iterations or not _shortest_length2(terms) > _DEGENERATE_LENGTH2:
             break
@@ -323,9 +334,73 @@ def newton_steer(geometry, tilt, front_roll, nominal, *, initial=None, fallback=
                              False, offset, residual)
 
 
+def bounded_steer(state, steer, nominal, limit, flat_tolerance=FLAT_TOLERANCE, iterations=0):
+    """Alg. 1 under the steer limit: least ``|e|^2`` with ``|Psi| <= limit``, from ``steer`` clipped.
+
+    Projected Gauss-Newton on the box: at each update the Axels held at a bound whose gradient
+    ``J^T e`` pushes them further out stay there, the others take the Gauss-Newton step (the
+    Newton step when both are free; with one held, the 1D step of the other,
+    ``-(J_j . e) / |J_j|^2``), the step is projected onto the box and halved until ``|e|^2``
+    decreases. Every accepted point is feasible and better than the last, so the result is
+    never worse than the independently clipped pair it starts from.
+
+    Args:
+        state: :func:`_state` of the solve (float path).
+        steer: the unconstrained solution ``(Psi_rear, Psi_front)``, rad.
+        nominal: ``Psi_hat`` of the solve, rad.
+        limit: ``max_steer_angle``, rad (> 0).
+        iterations: updates already spent (added to the count reported).
+
+    Returns:
+        :class:`SteerCompensation` with ``converged`` True and ``bounded`` True.
+    """
+    x = (min(limit, max(-limit, steer[0])), min(limit, max(-limit, steer[1])))
+    error, offset, terms = _error_terms(state, x, nominal, flat_tolerance, _MATH_OPS)
+    merit = error[0] * error[0] + error[1] * error[1]
+    for _ in range(_BOUNDED_ITERATIONS):
+        if not _shortest_length2(terms) > _DEGENERATE_LENGTH2:
+            break
+        (j00, j01), (j10, j11) = _jacobian(state, terms)
+        gradient = (j00 * error[0] + j10 * error[1], j01 * error[0] + j11 * error[1])
+        # Descent moves each steer along -gradient: held where that leaves the box.
+        held = [(x[k] >= limit and gradient[k] < 0.0) or (x[k] <= -limit and gradient[k] > 0.0)
+                for k in (0, 1)]
+        if held[0] and held[1]:
+            break
+        if not (held[0] or held[1]):
+            _, step0, step1 = _newton_step(error, ((j00, j01), (j10, j11)))
+            if step0 is None:
+                break
+            step = (-step0, -step1)
+        else:
+            k = 1 if held[0] else 0
+            column = (j00, j10) if k == 0 else (j01, j11)
+            norm2 = column[0] * column[0] + column[1] * column[1]
+            if not norm2 > _SINGULAR_DETERMINANT:
+                break
+            along = -(column[0] * error[0] + column[1] * error[1]) / norm2
+            step = (along, 0.0) if k == 0 else (0.0, along)
+        if not math.isfinite(step[0] + step[1]):
+            break
+        for _ in range(_MAX_HALVINGS + 1):
+            trial = (min(limit, max(-limit, x[0] + step[0])),
+                     min(limit, max(-limit, x[1] + step[1])))
+            found = _error_terms(state, trial, nominal, flat_tolerance, _MATH_OPS)
+            trial_merit = found[0][0] * found[0][0] + found[0][1] * found[0][1]
+            if trial_merit < merit:
+                break
+            step = (0.5 * step[0], 0.5 * step[1])
+        else:
+            break
+        x, (error, offset, terms), merit = trial, found, trial_merit
+        iterations += 1
+    return SteerCompensation(x, iterations, True, offset, max(abs(error[0]), abs(error[1])),
+                             True)
+
+
 def compensated_steer(geometry, roll, pitch, front_roll, steer_nominal, *, tolerance=1e-10,
                       max_iterations=10, max_step=0.5, flat_tolerance=FLAT_TOLERANCE,
-                      initial=None, fallback=None):
+                      initial=None, fallback=None, max_steer=None):
     """Alg. 1 for one state: ``Psi_comp`` with Newton's method and the analytic Jacobian.
 
     Starts from ``Psi_hat`` (Alg. 1 line 1), or from ``initial`` when given (a controller
@@ -343,6 +418,8 @@ def compensated_steer(geometry, roll, pitch, front_roll, steer_nominal, *, toler
         roll, pitch: body roll phi and pitch theta from the IMU, rad.
         front_roll: Phi_f from the front roll joint, rad.
         steer_nominal: ``[Psi_hat_rear, Psi_hat_front]``, rad.
+        max_steer: the steer limit, rad, or None: with it, a solution beyond the limit is
+            replaced by the best one within it (:func:`bounded_steer`, ``bounded`` True).
 
     Returns:
         :class:`SteerCompensation` (``steer`` as a ``(2,)`` array).
@@ -369,7 +446,8 @@ def compensated_steer(geometry, roll, pitch, front_roll, steer_nominal, *, toler
                                           finite_float('initial[1]', initial[1]))
     result = newton_steer(geometry, tilt, front_roll, nominal, initial=start, fallback=fallback,
                           tolerance=tolerance, max_iterations=max_iterations,
-                          max_step=max_step, flat_tolerance=flat_tolerance)
+                          max_step=max_step, flat_tolerance=flat_tolerance,
+                          max_steer=max_steer)
     return result._replace(steer=np.array(result.steer, dtype=float))
 
 
