@@ -161,6 +161,8 @@ class VelocityScaler:
         # samples a deque of (s, z). Plain lists: this runs for four wheels every step.
         self._windows = [None, None, None, None]
         self.scales = (1.0, 1.0, 1.0, 1.0)
+        #: each wheel's fitted ``m = sin(slope)`` (signed, + climbing; 0 before a fit)
+        self.slope_sines = (0.0, 0.0, 0.0, 0.0)
 
     def window_sizes(self):
         """Samples in each wheel's window (0 if none), order ``[RL, RR, FL, FR]``."""
@@ -188,8 +190,20 @@ class VelocityScaler:
         a, b, c, d = contact_z
         low = sorted((a, b, c, d))
         ground = 0.5 * (low[0] + low[1])
-        heights = (a - ground, b - ground, c - ground, d - ground)
+        return self.advance_heights((a - ground, b - ground, c - ground, d - ground),
+                                    wheel_speeds, dt)
+
+    def advance_heights(self, heights, wheel_speeds, dt):
+        """:meth:`advance` for heights already taken from a ground reference of the caller's.
+
+        ``heights`` (m, order ``[RL, RR, FL, FR]``) are fitted against each wheel's travel as
+        they are; e.g. the terrain model's heights along each wheel's own Axel normal
+        (:mod:`~duaxel_control.terrain_model`). Finite floats, unchecked.
+        """
+        if dt <= 0.0:
+            return self.scales
         scales = [1.0, 1.0, 1.0, 1.0]
+        sines = list(self.slope_sines)
         windows = self._windows
         roll_per_speed = self.wheel_radius * dt   # m of travel per rad/s of wheel speed
         window, still, min_span = self.window, self.still_speed, self._min_span
@@ -248,6 +262,7 @@ class VelocityScaler:
                 sxy -= sx * sy / n
                 syy -= sy * sy / n
                 m = sxy / sxx
+                sines[k] = m
                 residual = syy - m * sxy
                 if residual < 0.0:
                     residual = 0.0
@@ -256,4 +271,5 @@ class VelocityScaler:
                     scales[k] = (1.0 / math.sqrt(1.0 - sine2) if sine2 < max_sine2
                                  else max_scale)
         self.scales = tuple(scales)
+        self.slope_sines = tuple(sines)
         return self.scales
