@@ -39,6 +39,8 @@ duaxel_controller:
     max_terrain_slope: 0.6      # rad, caps s_comp at 1/cos of it
     slope_min_travel: 0.005     # m of wheel travel per slope measurement
     slope_window: 0.1           # m of wheel travel over which each wheel's slope is fitted
+    ground_reference: terrain   # terrain (the wheels' tracks) | contacts (the paper's)
+    terrain_publish_rate: 2.0   # Hz, terrain/contact_points and terrain/surface; 0 = off (read-only)
 
     # --- timing and safety ---
     control_rate: 50.0          # Hz (read-only)

@@ -160,6 +160,10 @@ class StepResult(NamedTuple):
     effective_angular: float = 0.0   #: omega they turn at, rad/s (the feasible one if clipped)
     wheels_held: bool = False        #: V = 0: every wheel commanded 0 (no feedback creep)
     limit: str = ''                  #: what a limit made the rover do instead; '' if none
+    #: what Algs. 1 and 2 measured against: 'terrain' (the terrain model's ground) or
+    #: 'contacts' (the paper's: the two lowest contacts and the learned ground tilt)
+    ground_reference: str = 'contacts'
+    ground_note: str = ''            #: why the terrain model was not used; '' if it was
 
 
 class DuAxelController:
@@ -205,10 +209,13 @@ class DuAxelController:
         self._correction = (0.0, 0.0)   # last good Psi_comp - Psi_hat, rad
         self._ground = GroundTilt(max_tilt=self._config.max_terrain_slope)
 
-    def step(self, linear, angular, state, dt):
+    def step(self, linear, angular, state, dt, ground=None):
         """Wheel speeds for the commanded twist ``(linear m/s, angular rad/s)`` and ``state``.
 
-        ``dt`` is the time since the previous step (s); Alg. 2 needs it. Raises ``ValueError``
+        ``dt`` is the time since the previous step (s); Alg. 2 needs it. ``ground`` is the
+        terrain model's :class:`~duaxel_control.terrain_model.GroundEstimate` of this step:
+        when valid, Algs. 1 and 2 measure against it; otherwise (or ``None``) against the
+        paper's reference, and ``StepResult.ground_note`` says why. Raises ``ValueError``
         (and only that) on a non-finite input or a steer/roll reading beyond +-pi/2, before
         touching any state; every other finite input gives finite wheel speeds within
         ``max_wheel_speed``.
@@ -249,6 +256,11 @@ class DuAxelController:
         scales = self._scaler.advance(
             tilted_contact_heights(g, tilt, measured[0], measured[1], front_roll),
             wheel_speeds, dt)
+        reference, ground_note = 'contacts', ''
+        if ground is not None and ground.valid:
+            reference, scales = 'terrain', ground.s_comp
+        elif ground is not None:
+            ground_note = ground.reason
 
         target, iterations, converged, offset = nominal, 0, True, 0.0
         if c.roll_compensation and c.steer_compensation:
@@ -290,7 +302,7 @@ class DuAxelController:
         share = c.max_wheel_speed / float(np.max(np.abs(raw))) if wheel_saturated else 1.0
         return StepResult(speeds, nominal, target, scales, iterations, converged, offset,
                           steer_saturated, wheel_saturated, linear * share, turn * share,
-                          linear == 0.0, note)
+                          linear == 0.0, note, reference, ground_note)
 
 
 class GroundTilt:

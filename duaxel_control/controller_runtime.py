@@ -10,8 +10,9 @@ the order of a control period:
   (:class:`~duaxel_control.tilt_estimator.ImuOdometryPairing`);
 - one **control step** (:meth:`ControllerRuntime.step`): the supervisor's faults (stop at
   once), the commanded twist through the speed limiters, the 3D odometry
-  (:class:`~duaxel_control.odometry.Odometry3D`), the library step
-  (:class:`~duaxel_control.controller.DuAxelController`), the status.
+  (:class:`~duaxel_control.odometry.Odometry3D`), the terrain model on the odometry's pose
+  (:class:`~duaxel_control.terrain_model.TerrainModel`, with ``ground_reference: terrain``),
+  the library step (:class:`~duaxel_control.controller.DuAxelController`), the status.
 
 Messages are duck-typed: anything with the attributes of ``sensor_msgs/JointState``,
 ``sensor_msgs/Imu`` (and their ``header.stamp``) will do, so the node passes the messages it
@@ -35,6 +36,7 @@ from duaxel_control.ros_conversions import (finite_twist, imu_sample, select_joi
 from duaxel_control.speed_limiter import limit_twist
 from duaxel_control.supervisor import (ERROR, JointLayout, OK, result_values, short,
                                        Supervisor, WARN)
+from duaxel_control.terrain_model import GroundEstimate, TerrainModel
 from duaxel_control.tilt_estimator import ImuOdometryPairing
 
 #: The twist limiters' axes, in ``(linear, angular)`` order.
@@ -79,6 +81,7 @@ class ControllerRuntime:
         self.layout = JointLayout.from_values(values)
         self.supervisor = Supervisor(values, topics=topics)
         self.odometry = Odometry3D(self.controller.config.geometry, odometry_config(values))
+        self.terrain = terrain_model(self.controller.config)
         self.tilt = ImuOdometryPairing(time_constant=values['tilt_time_constant'])
         self._joint_limits = self.layout.limits(values)
         self._velocity_limits = self.layout.velocity_limits(values)
@@ -108,6 +111,8 @@ class ControllerRuntime:
         if config.geometry != self.odometry.geometry:   # same pose, new model
             self.odometry = Odometry3D(config.geometry, self.odometry.config,
                                        pose=_pose(self.odometry.state))
+        if _terrain_settings(config) != _terrain_settings(self.terrain.config):
+            self.terrain = terrain_model(config)
         if (values['tilt_source'], values['tilt_time_constant']) != (
                 self._values['tilt_source'], self._values['tilt_time_constant']):
             self.tilt = ImuOdometryPairing(time_constant=values['tilt_time_constant'])
@@ -210,8 +215,9 @@ class ControllerRuntime:
         joints = supervisor.joints.value
         state = self._rover_state(joints)
         odometry = self._update_odometry(now_ns, dt, state, joints.velocities, log)
+        ground = self._ground(odometry, state, dt)
         try:
-            result = self.controller.step(linear, angular, state, dt)
+            result = self.controller.step(linear, angular, state, dt, ground)
         except ValueError as error:
             supervisor.hold(now_ns, 'a failed control step')
             return self._stop(f'control step failed ({error}): wheels stopped', log, odometry)
@@ -256,6 +262,7 @@ class ControllerRuntime:
             limiter.reset()
         self.supervisor.clock_jumped_back(now_ns)
         self.odometry.reset(_pose(self.odometry.state))   # the pose is kept
+        self.terrain.reset()
         self.tilt.reset()
         log.append((WARN, f'clock jumped back by {(previous - now_ns) / 1e9:.3f} s (simulation '
                           'reset?): controller history reset, inputs received before the jump '
@@ -290,6 +297,20 @@ class ControllerRuntime:
         if dt > 0.0:
             self.tilt.odometry_step(now_ns, odometry.linear)
         return odometry
+
+    def _ground(self, odometry, state, dt):
+        """The ground of this step for the library step: the terrain model's, or None.
+
+        ``ground_reference: contacts`` gives None (the paper's reference, nothing to say);
+        without an odometry estimate the model has no pose to place the contacts with.
+        """
+        if self._values['ground_reference'] != 'terrain':
+            return None
+        if odometry is None:
+            return GroundEstimate(False, 'no odometry to place the contact points with')
+        return self.terrain.update((odometry.x, odometry.y, odometry.yaw, state.body_roll,
+                                    state.body_pitch), state.steer_rear, state.steer_front,
+                                   state.front_roll, state.wheel_speeds, dt)
 
     def _stop(self, reason, log, odometry=None):
         """Zero command, limiters and library history reset, ERROR ``reason``."""
@@ -335,6 +356,17 @@ class ControllerRuntime:
                           'odom_gyro_bias_z': state.gyro_bias[2]})
         pairs.update(self.supervisor.ages(now_ns))
         return pairs
+
+
+def terrain_model(config):
+    """The :class:`TerrainModel` of a :class:`~duaxel_control.controller.ControllerConfig`."""
+    return TerrainModel(config.geometry, max_slope=config.max_terrain_slope,
+                        min_travel=config.slope_min_travel, slope_window=config.slope_window)
+
+
+def _terrain_settings(config):
+    return (config.geometry, config.max_terrain_slope, config.slope_min_travel,
+            config.slope_window)
 
 
 def _pose(state):

@@ -351,6 +351,18 @@ PARAMETERS = (
     _library('slope_window', 'Wheel travel over which Alg. 2 fits the slope of each wheel, m. Too '
              'short lets sensor noise through; too long smears short obstacles (the slope '
              'shows after half of it).', range=(0.01, 2.0), unit='m'),
+    ParameterSpec('ground_reference', 'terrain', "What Algs. 1 and 2 measure the ground "
+                  "against: 'terrain' (the terrain model: the wheels' contact points along "
+                  "their tracks, placed by the odometry; the paper's reference wherever the "
+                  "model cannot say, and the diagnostics say why) or 'contacts' (the paper's "
+                  'flat ground with obstacles: the two lowest contacts and the ground tilt '
+                  "learnt while all four wheels are on one plane). Wrong: 'contacts' on ground "
+                  'that tilts both ways or under a whole Axel scales the wrong wheels. Takes '
+                  'effect on the next step.', one_of('terrain', 'contacts')),
+    ParameterSpec('terrain_publish_rate', 2.0, 'Rate at which the terrain model goes out on '
+                  'terrain/contact_points and terrain/surface, Hz; 0 = not published (the '
+                  'model still runs). Fixed after start-up.', read_only=True,
+                  range=(0.0, 50.0), unit='Hz'),
     _library('control_rate', 'Control steps per second (timer on the node clock, so '
              'use_sim_time works), Hz; it also bounds kp. Fixed after start-up.',
              read_only=True, range=(1.0, 1000.0), unit='Hz'),

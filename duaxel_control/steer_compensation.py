@@ -335,7 +335,7 @@ def newton_steer(geometry, tilt, front_roll, nominal, *, initial=None, fallback=
 
 
 def bounded_steer(state, steer, nominal, limit, flat_tolerance=FLAT_TOLERANCE, iterations=0):
-    """Alg. 1 under the steer limit: least ``|e|^2`` with ``|Psi| <= limit``, from ``steer`` clipped.
+    """Alg. 1 under the steer limit: least ``|e|^2`` with ``|Psi| <= limit``, from ``steer``.
 
     Projected Gauss-Newton on the box: at each update the Axels held at a bound whose gradient
     ``J^T e`` pushes them further out stay there, the others take the Gauss-Newton step (the

@@ -1,4 +1,4 @@
-"""Which compensation term wins or loses where: the ablation table of docs/results_notes.md.
+r"""Which compensation term wins or loses where: the ablation table of docs/results_notes.md.
 
 Each case (a scenario, optionally shortened) is driven closed loop through the nodes, as
 ``duaxel_experiment`` drives it, in these variants:
@@ -66,15 +66,15 @@ def _scenario_file(name, output, sensors):
 
 def _run(job):
     """One run in this (worker) process: the variant's switches, the closed loop, its figures."""
-    from duaxel_control import controller, controller_node
+    from duaxel_control import controller, controller_runtime
     from duaxel_control.sim import experiment
     from duaxel_control.sim.metrics import summarise
 
     mode, overrides, keywords, _ = VARIANTS[job['variant']]
-    # The node builds its library controller through this name: the variant's keywords reach
-    # it (and a variant without any gets the plain class back).
-    controller_node.DuAxelController = functools.partial(controller.DuAxelController,
-                                                         **keywords)
+    # The runtime builds its library controller through this name: the variant's keywords
+    # reach it (and a variant without any gets the plain class back).
+    controller_runtime.DuAxelController = functools.partial(controller.DuAxelController,
+                                                            **keywords)
     values = None
     if overrides:
         from duaxel_control.sim.closed_loop import controller_values
@@ -83,7 +83,8 @@ def _run(job):
         values = dict(controller_values(load_scenario(job['scenario'])), **overrides)
     record = experiment.run_scenario(job['scenario'], mode, seed=job['seed'],
                                      duration=job['duration'], controller=values)
-    csv = Path(job['output']) / 'runs' / f"{job['case_stem']}_{job['variant']}_seed{job['seed']}.csv"
+    name = f"{job['case_stem']}_{job['variant']}_seed{job['seed']}.csv"
+    csv = Path(job['output']) / 'runs' / name
     csv.parent.mkdir(parents=True, exist_ok=True)
     experiment.write_csv(record, csv)
     summary = summarise(record)
@@ -125,6 +126,7 @@ def table(results, cases, variants):
 
 
 def main(argv=None):
+    """Run the cases in the variants, print the table; returns the exit code."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n', 1)[0])
     parser.add_argument('--cases', default=','.join(DEFAULT_CASES))
     parser.add_argument('--variants', default=','.join(VARIANTS))

@@ -1,0 +1,270 @@
+"""A local terrain model from the wheels' own contact points (the paper's "terrain mapping").
+
+The rover knows every step where its four wheels touch the ground: the contact points of
+Eqs. 5-8, placed in ``odom`` by the odometry's position and heading and by the body tilt. This
+module keeps them as a height profile of the ground along the wheel tracks and gives the
+controller the ground it stands on (:class:`GroundEstimate`), in place of the paper's "flat
+ground with obstacles" (heights above the two lowest contacts, tilt relative to the ground
+plane last seen under all four wheels). Derivations and the choices made are in
+``docs/model.md``, "Ground reference: the terrain model"; in short, per step:
+
+1. **Contact points.** ``c_k`` in {EE} from the joints (:func:`~duaxel_control.kinematics.
+   body_contact_points`), ``R(roll, pitch) c_k`` in the level frame at the body, and in
+   ``odom`` ``p_xy + Rz(yaw) (R c_k)_xy``. Heights are ``H + (R c_k)_z``, ``H`` the body's own
+   height, which is not measured.
+2. **The body's height from the map** (the paper's ``dh_rover``). Driving forwards, each rear
+   wheel rolls over the ground its front wheel touched about ``L`` earlier: ``H`` is the height
+   of the front track under the rear contacts less ``(R c_rear)_z`` (the mean of the two rear
+   wheels). The odometry's own height is not used: its normal rows (no climb off an Axel's
+   plane) bias its vertical speed over a ramp by centimetres. At start-up the ground under
+   the footprint is taken as planar (the segment between each side's rear and front contact
+   is the first stretch of that side's track).
+3. **Tracks.** The front contacts' heights ``H + (R c_front)_z`` are appended to each side's
+   track every ``spacing`` of travel, ``track_length`` of travel kept (bounded memory).
+4. **Each wheel's slope** along its own track: the least-squares fit of its height against
+   its travel over ``slope_window`` (the estimator of :mod:`~duaxel_control.velocity_scaling`,
+   on these heights).
+5. **Alg. 2** (docs/model.md): an Axel yaws if its wheels' horizontal speeds along its heading
+   differ, so within an Axel ``s_k = 1 / cos(slope_k)`` of the level slopes; and the two Axels
+   are one rigid body along the body's x axis, which scales each Axel by
+   ``f = 1 / (cos(beta) + sin(beta) mean(tan(slope_k)))`` (``beta`` the body's nose-up pitch).
+   Flat ground and a uniform hill give ``s = 1`` on every wheel.
+
+Uncertain ground (the estimate's ``valid`` False, the reason said): start-up (the rear wheels
+still on the assumed footprint), no wheel speed, reversing (the rear wheels lead, over ground
+nobody touched), a rear wheel more than ``anchor_tolerance`` sideways of the front track
+(a tight turn, a skid), or the two rear wheels disagreeing with the map by more than
+``step_tolerance`` (a step the tracks cannot explain: slip, a wheel off an edge).
+"""
+
+from collections import deque
+import math
+from typing import NamedTuple
+
+from duaxel_control.kinematics import body_contact_points, tilt_rows
+from duaxel_control.velocity_scaling import VelocityScaler
+
+
+class GroundEstimate(NamedTuple):
+    """The ground the rover stands on, for Algs. 1 and 2 (one control step's).
+
+    ``valid`` False: the model cannot say (start-up, too few points, a step it cannot
+    explain); the controller then uses the paper's reference and reports ``reason``.
+    """
+
+    valid: bool
+    reason: str                 #: why not valid; '' when valid
+    slopes: tuple = (0.0, 0.0, 0.0, 0.0)   #: each wheel's track slope, sin, level frame
+    s_comp: tuple = (1.0, 1.0, 1.0, 1.0)   #: Alg. 2 scales from the terrain's slopes
+    body_height: float = 0.0    #: H, the body origin's height in the model's frame, m
+
+
+class _Settings(NamedTuple):
+    geometry: object
+    max_terrain_slope: float
+    slope_min_travel: float
+    slope_window: float
+
+
+#: Order of the wheels, as everywhere: rear left, rear right, front left, front right.
+_REAR = (0, 1)
+_FRONT = (2, 3)
+
+
+class TerrainModel:
+    """Height profile of the ground along the wheel tracks, from the contact points.
+
+    Args:
+        geometry: :class:`~duaxel_control.geometry.Geometry`.
+        max_slope, min_travel, slope_window: Alg. 2's estimator settings (the controller's
+            ``max_terrain_slope``, ``slope_min_travel``, ``slope_window``).
+        spacing: travel between two samples of a track, m.
+        track_length: travel of each track kept, m (at least the wheelbase plus a margin).
+        anchor_tolerance: a rear contact farther sideways of its front track than this (m)
+            is not over mapped ground.
+        step_tolerance: the two rear wheels' heights of the body disagreeing by more than
+            this (m) is a step the tracks cannot explain.
+        still_speed: below this wheel speed (rad/s) a wheel counts as still.
+    """
+
+    def __init__(self, geometry, *, max_slope=0.6, min_travel=0.005, slope_window=0.1,
+                 spacing=0.01, track_length=3.0, anchor_tolerance=0.05, step_tolerance=0.02,
+                 still_speed=1e-3):
+        if not track_length > geometry.wheelbase + slope_window:
+            raise ValueError(f'track_length must exceed the wheelbase plus the slope window '
+                             f'({geometry.wheelbase + slope_window:g} m), got {track_length!r}')
+        if not 0.0 < spacing <= slope_window / 4:
+            raise ValueError(f'spacing must be in (0, slope_window / 4], got {spacing!r}')
+        self.geometry = geometry
+        #: the estimator's settings (``geometry, max_slope, min_travel, slope_window``)
+        self.config = _Settings(geometry, max_slope, min_travel, slope_window)
+        self.spacing = spacing
+        self.track_length = track_length
+        self.anchor_tolerance = anchor_tolerance
+        self.step_tolerance = step_tolerance
+        self.still_speed = still_speed
+        self._max_samples = int(math.ceil(track_length / spacing)) + 2
+        self._scaler = VelocityScaler(geometry.wheel_radius, max_slope=max_slope,
+                                      min_travel=min_travel, window=slope_window,
+                                      still_speed=still_speed)
+        self.reset()
+
+    def reset(self):
+        """Forget the ground (a restart, a jump of the pose)."""
+        self._scaler.reset()
+        # Per side: samples (x, y, z, seed) of the front contact, oldest first.
+        self._tracks = (deque(maxlen=self._max_samples), deque(maxlen=self._max_samples))
+        self._cursor = [0, 0]             # per rear wheel: index of its segment on its track
+        self._since_sample = [0.0, 0.0]   # per front wheel: travel since its last sample, m
+        self._height = 0.0
+        self._started = False
+        self.estimate = GroundEstimate(False, 'start-up: no contact points yet')
+
+    def tracks(self):
+        """The samples of both tracks, ``(x, y, z)`` in ``odom`` (m), left then right."""
+        return [(x, y, z) for track in self._tracks for x, y, z, _ in track]
+
+    def update(self, pose, steer_rear, steer_front, front_roll, wheel_speeds, dt):
+        """Fold in one control step; returns the :class:`GroundEstimate`.
+
+        Args:
+            pose: ``(x, y, yaw, roll, pitch)`` of the body in ``odom`` (m, rad): the
+                odometry's position and heading and the body tilt the controller uses.
+            steer_rear, steer_front, front_roll: joint angles, rad.
+            wheel_speeds: measured wheel speeds, rad/s, order ``[RL, RR, FL, FR]``.
+            dt: time since the previous update, s.
+
+        Inputs are finite floats (the controller's checked state); ``dt <= 0`` changes
+        nothing.
+        """
+        if dt <= 0.0:
+            return self.estimate
+        x, y, yaw, roll, pitch = pose
+        tilt = tilt_rows(roll, pitch, math.cos, math.sin)
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = tilt
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        points = []
+        for bx, by, bz in body_contact_points(self.geometry, steer_rear, steer_front,
+                                              front_roll, math.cos, math.sin):
+            lx, ly = r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz
+            points.append((x + cy * lx - sy * ly, y + sy * lx + cy * ly,
+                           r20 * bx + r21 * by + r22 * bz))
+        if not self._started:
+            self._seed(points)
+        travel = [self.geometry.wheel_radius * abs(w) * dt for w in wheel_speeds]
+        moving = [abs(w) >= self.still_speed for w in wheel_speeds]
+        reason = ''
+        if not any(moving):
+            reason = 'standing still'
+        elif any(w < 0.0 for w, m in zip(wheel_speeds, moving) if m):
+            reason = 'reversing: the rear wheels lead over unmapped ground'
+        heights, anchor_reason, seeded = self._anchor(points)
+        reason = reason or anchor_reason
+        if heights is not None:
+            self._height = heights
+        height = self._height
+        for k, side in zip(_FRONT, (0, 1)):
+            self._since_sample[side] += travel[k]
+            if moving[k] and wheel_speeds[k] > 0.0 and self._since_sample[side] >= self.spacing:
+                self._since_sample[side] = 0.0
+                px, py, pz = points[k]
+                self._tracks[side].append((px, py, height + pz, False))
+        z = tuple(height + p[2] for p in points)
+        scales = self._scaler.advance_heights(z, wheel_speeds, dt)
+        slopes = self._scaler.slope_sines
+        if not reason and seeded:
+            reason = 'start-up: the ground under the first footprint is assumed planar'
+        if not reason:
+            scales = _rigid_axel_scales(scales, slopes, r20)
+        self.estimate = GroundEstimate(not reason, reason, slopes, scales, height)
+        return self.estimate
+
+    def _seed(self, points):
+        """The first footprint: each side's track starts with the segment rear -> front."""
+        self._started = True
+        for side, (rear, front) in enumerate(((points[0], points[2]), (points[1], points[3]))):
+            length = math.hypot(front[0] - rear[0], front[1] - rear[1])
+            count = max(2, int(length / self.spacing) + 1)
+            for i in range(count):
+                u = i / (count - 1)
+                self._tracks[side].append((rear[0] + u * (front[0] - rear[0]),
+                                           rear[1] + u * (front[1] - rear[1]),
+                                           rear[2] + u * (front[2] - rear[2]), True))
+
+    def _anchor(self, points):
+        """The body's height from the tracks under the rear contacts: ``(H or None, reason)``.
+
+        Also whether a rear wheel is still on the assumed first footprint.
+        """
+        found, seeded = [], False
+        for k, side in zip(_REAR, (0, 1)):
+            hit = self._track_height(side, points[k][0], points[k][1], k)
+            if hit is not None:
+                found.append(hit[0] - points[k][2])
+                seeded = seeded or hit[1]
+        if not found:
+            return None, 'the rear wheels are off the mapped tracks', seeded
+        if len(found) == 2 and abs(found[0] - found[1]) > self.step_tolerance:
+            return (sum(found) / 2, f'the rear wheels disagree with the tracks by '
+                    f'{100 * abs(found[0] - found[1]):.1f} cm: a step the model cannot explain',
+                    seeded)
+        return sum(found) / len(found), '' if len(found) == 2 else \
+            'one rear wheel is off its mapped track', seeded
+
+    def _track_height(self, side, px, py, wheel):
+        """Height of ``side``'s track at the point nearest to ``(px, py)``: ``(z, seed)``.
+
+        The track is a polyline of samples; the rear wheel's segment is searched from the one
+        found last (it moves forwards along the track), and the point must project inside
+        it and lie within ``anchor_tolerance`` of it.
+        """
+        track = self._tracks[side]
+        n = len(track)
+        if n < 2:
+            return None
+        i = min(max(self._cursor[wheel], 0), n - 2)
+        best = None
+        for _ in range(n):
+            ax, ay, az, a_seed = track[i]
+            bx, by, bz, b_seed = track[i + 1]
+            dx, dy = bx - ax, by - ay
+            length2 = dx * dx + dy * dy
+            if not length2 > 1e-12:         # two samples at one place: the next segment
+                if i < n - 2:
+                    i += 1
+                    continue
+                return None
+            u = ((px - ax) * dx + (py - ay) * dy) / length2
+            if u > 1.0 and i < n - 2:
+                i += 1
+                continue
+            if u < 0.0 and i > 0 and best is None:
+                i -= 1
+                best = False        # searched backwards once; do not oscillate
+                continue
+            if not 0.0 <= u <= 1.0:
+                return None
+            gap = abs((px - ax) * dy - (py - ay) * dx) / math.sqrt(length2)
+            self._cursor[wheel] = i
+            if gap > self.anchor_tolerance:
+                return None
+            return az + u * (bz - az), a_seed and b_seed
+        return None
+
+
+def _rigid_axel_scales(scales, slopes, sin_pitch_up):
+    """Alg. 2's within-Axel scales times each Axel's rigid-body factor (module docstring, 5).
+
+    ``f = 1 / (cos(beta) + sin(beta) mean(tan(slope)))`` with ``sin(beta)`` the body's
+    nose-up pitch sine.
+    """
+    cos_pitch = math.sqrt(max(0.0, 1.0 - sin_pitch_up * sin_pitch_up))
+    out = []
+    for pair in (_REAR, _FRONT):
+        tangent = 0.0
+        for k in pair:
+            s = slopes[k]
+            tangent += s / math.sqrt(max(1e-12, 1.0 - s * s))
+        factor = 1.0 / (cos_pitch + sin_pitch_up * tangent / 2)
+        out.extend(scales[k] * factor for k in pair)
+    return tuple(out)

@@ -1,0 +1,191 @@
+"""The terrain model (duaxel_control.terrain_model) on a kinematic rover over known ground.
+
+The rig (terrain_rig.py) puts the four contact points of the kinematic model on a height
+function each control period, so the true slope under every wheel and the wheel speeds a
+rigid rover needs are known without the model's formulas.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from duaxel_control.terrain_model import GroundEstimate, TerrainModel
+from duaxel_control.velocity_scaling import VelocityScaler
+from duaxel_control.kinematics import tilted_contact_heights, tilt_rows
+from terrain_rig import drive, DUAXEL, ramp_profile
+
+RAMP = ramp_profile(2.1, 0.6, 0.8, 0.6, 0.12)   # the paper's ramp: rises 0.12 m over 0.6 m
+SLOPE = math.atan(0.12 / 0.6)
+
+
+def run_model(ground, x_end, **kwargs):
+    """The model's estimate at every sample of a straight drive over ``ground``."""
+    model = TerrainModel(DUAXEL, **kwargs)
+    out = []
+    for sample in drive(ground, x_end):
+        estimate = model.update((sample.x, 0.0, 0.0, sample.roll, sample.pitch), 0.0, 0.0,
+                                sample.front_roll, sample.wheel_speeds, 0.02)
+        out.append((sample, estimate))
+    return model, out
+
+
+def test_flat_ground_is_valid_after_start_up_and_scales_nothing():
+    _, out = run_model(lambda x, y: 0.0, 3.0)
+    starting = [e for s, e in out if s.x < DUAXEL.wheelbase - 0.02]
+    driving = [e for s, e in out if s.x > DUAXEL.wheelbase + 0.02]
+    assert starting and not any(e.valid for e in starting)
+    assert all('start-up' in e.reason for e in starting[1:])
+    assert driving and all(e.valid and e.reason == '' for e in driving)
+    assert max(abs(s - 1.0) for e in driving for s in e.s_comp) < 1e-9
+    assert max(abs(s) for e in driving for s in e.slopes) < 1e-9
+
+
+def test_each_wheel_gets_its_own_track_slope_under_a_full_width_ramp():
+    _, out = run_model(lambda x, y: RAMP(x), 5.0)
+    for sample, estimate in out:
+        # Mid-flank of each Axel's climb, past the slope window's lag: the true rise there.
+        for wheels, x_contact in (((2, 3), sample.x + 0.6), ((0, 1), sample.x - 0.6)):
+            if 2.25 < x_contact < 2.6:
+                for k in wheels:
+                    assert estimate.slopes[k] == pytest.approx(math.sin(SLOPE), abs=1e-6)
+
+
+def paper_scales(out):
+    """The paper's Alg. 2 on the same drive: heights above the two lowest contacts."""
+    scaler = VelocityScaler(DUAXEL.wheel_radius)
+    scales = []
+    for sample, _ in out:
+        tilt = tilt_rows(sample.roll, sample.pitch, math.cos, math.sin)
+        scales.append(scaler.advance(tilted_contact_heights(DUAXEL, tilt, 0.0, 0.0,
+                                                            sample.front_roll),
+                                     sample.wheel_speeds, 0.02))
+    return scales
+
+
+#: Where the ramp's flanks are (m along x) and where its slope changes.
+FLANKS = {'up': (2.1, 2.7), 'down': (3.5, 4.1)}
+KINKS = (2.1, 2.7, 3.5, 4.1)
+
+
+def axel_ratio(scales):
+    """Front over rear mean wheel speed that ``scales`` command (equal feedforward)."""
+    return (scales[2] + scales[3]) / (scales[0] + scales[1])
+
+
+def test_full_width_ramp_axel_speed_mismatch_is_below_unscaled_at_every_phase():
+    # Both wheels of one Axel climb (or descend) while the other Axel is elsewhere on the
+    # ramp or on flat ground. A rigid rover needs the Axels' wheel speeds in the ratio of
+    # their contacts' true travel; the mismatch is the commanded ratio over that one, less 1.
+    # Scaling off commands 1; the terrain model s_front / s_rear; the paper's Alg. 2 (heights
+    # above the two lowest contacts) its own scales.
+    _, out = run_model(lambda x, y: RAMP(x), 5.2)
+    paper = paper_scales(out)
+    phases, settled = {}, []
+    for i, (sample, estimate) in enumerate(out[1:], 1):
+        need = (sample.travel[2] + sample.travel[3]) / (sample.travel[0] + sample.travel[1])
+        mismatch = (abs(1.0 / need - 1.0), abs(axel_ratio(estimate.s_comp) / need - 1.0),
+                    abs(axel_ratio(paper[i]) / need - 1.0))
+        contacts = {'front': sample.contacts[2, 0], 'rear': sample.contacts[0, 0]}
+        for axel, at in contacts.items():
+            for flank, (start, end) in FLANKS.items():
+                if start < at < end:
+                    phases.setdefault((axel, flank), []).append(mismatch)
+        # Away from the slope window's lag after each change of slope (and one period of the
+        # contact's jump over a kink), the scales are those a rigid rover needs, to the
+        # model's first order in the contacts' offset under a pitched Axel (2e-4).
+        if all(not 0.0 <= at - kink < 0.1 + 0.01 for at in contacts.values()
+               for kink in KINKS):
+            settled.append(mismatch)
+    assert set(phases) == {(a, f) for a in ('front', 'rear') for f in ('up', 'down')}
+    for phase, rows in phases.items():
+        off, on, reference = np.mean(np.array(rows), axis=0)
+        assert on < off, (phase, on, off)
+        assert on < reference, (phase, on, reference)
+    settled = np.array(settled)
+    assert settled[:, 1].max() < 5e-4 and settled[:, 0].max() > 0.01
+
+
+def test_one_sided_ramp_scales_the_climbing_wheel_by_its_level_slope():
+    # Within an Axel the wheels' horizontal speeds along its heading must agree (else it
+    # yaws): the climbing wheel's scale over its flat neighbour's is 1 / cos(slope).
+    _, out = run_model(lambda x, y: RAMP(x) if y < 0.0 else 0.0, 3.0)
+    ratios = [e.s_comp[3] / e.s_comp[2] for s, e in out if 2.3 < s.x + 0.6 < 2.6]
+    assert ratios and max(abs(r - 1.0 / math.cos(SLOPE)) for r in ratios) < 2e-3
+
+
+def test_the_body_height_comes_from_the_tracks_when_three_wheels_are_raised():
+    # The right track's ramp starts 0.4 m after the left one's: for a while the front Axel and
+    # the rear left wheel are up and only the rear right wheel is on the flat. The paper's
+    # reference (the two lowest contacts) then takes the climbing rear left wheel for ground;
+    # the tracks place the body where it is, and each wheel's slope is its own.
+    def ground(x, y):
+        return RAMP(x if y > 0.0 else x - 0.4)
+    _, out = run_model(ground, 5.0)
+    paper = paper_scales(out)
+    checked = 0
+    for i, (sample, estimate) in enumerate(out):
+        # To the tracks' sampling: straight between samples 1 cm apart, which cuts each of
+        # the ramps' kinks by up to 0.1 mm, once per Axel.
+        assert estimate.body_height == pytest.approx(sample.height - DUAXEL.contact_drop,
+                                                     abs=5e-4)
+        rear_left, rear_right = sample.contacts[0, 0], sample.contacts[1, 0]
+        if 2.25 < rear_left < 2.6 and rear_right < 2.4:     # RL climbing, RR on the flat
+            checked += 1
+            assert estimate.slopes[0] == pytest.approx(math.sin(SLOPE), abs=2e-3)
+            assert abs(estimate.slopes[1]) < 2e-3
+            # Within the rear Axel: the climbing wheel over the flat one, 1 / cos(slope).
+            assert estimate.s_comp[0] / estimate.s_comp[1] == pytest.approx(
+                1.0 / math.cos(SLOPE), abs=1e-3)
+            assert paper[i][1] > 1.0 + 1e-3        # the paper's speeds up the flat wheel
+    assert checked > 10
+
+
+def test_standing_still_and_reversing_fall_back_with_a_reason():
+    model = TerrainModel(DUAXEL)
+    for sample in drive(lambda x, y: 0.0, 2.0):
+        model.update((sample.x, 0.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, sample.wheel_speeds, 0.02)
+    assert model.estimate.valid
+    still = model.update((2.0, 0.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, (0.0,) * 4, 0.02)
+    assert not still.valid and 'still' in still.reason
+    back = model.update((2.0, 0.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, (-0.4,) * 4, 0.02)
+    assert not back.valid and 'reversing' in back.reason
+    assert model.update((2.0, 0.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, (0.4,) * 4, 0.0) is \
+        model.estimate
+
+
+def test_rear_wheels_away_from_the_tracks_fall_back():
+    model = TerrainModel(DUAXEL)
+    for sample in drive(lambda x, y: 0.0, 2.0):
+        model.update((sample.x, 0.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, sample.wheel_speeds, 0.02)
+    jumped = model.update((2.0, 0.3, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, (0.4,) * 4, 0.02)
+    assert not jumped.valid and 'off the mapped tracks' in jumped.reason
+
+
+def test_a_step_the_tracks_cannot_explain_falls_back():
+    model = TerrainModel(DUAXEL)
+    for sample in drive(lambda x, y: 0.0, 2.0):
+        model.update((sample.x, 0.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, sample.wheel_speeds, 0.02)
+    # The body rolls 5 deg while both rear wheels stay on the mapped flat tracks: the two
+    # rear contacts now disagree with the map by d sin(5 deg) = 8.7 cm.
+    rolled = model.update((2.002, 0.0, 0.0, math.radians(5.0), 0.0), 0.0, 0.0, 0.0,
+                          (0.4,) * 4, 0.02)
+    assert not rolled.valid and 'cannot explain' in rolled.reason
+
+
+def test_memory_stays_bounded_over_a_long_drive():
+    model = TerrainModel(DUAXEL, track_length=2.0)
+    for sample in drive(lambda x, y: 0.02 * math.sin(x), 12.0, speed=0.5):
+        model.update((sample.x, 0.0, 0.0, sample.roll, sample.pitch), 0.0, 0.0,
+                     sample.front_roll, sample.wheel_speeds, 0.02)
+    samples = model.tracks()
+    assert len(samples) <= 2 * (2.0 / model.spacing + 2)
+    assert min(x for x, _, _ in samples) > 12.0 - 2.0 - 0.1
+
+
+def test_settings_are_checked():
+    with pytest.raises(ValueError, match='track_length'):
+        TerrainModel(DUAXEL, track_length=1.0)
+    with pytest.raises(ValueError, match='spacing'):
+        TerrainModel(DUAXEL, spacing=0.5)
+    assert GroundEstimate(False, 'x').s_comp == (1.0, 1.0, 1.0, 1.0)
