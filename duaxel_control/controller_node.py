@@ -8,8 +8,9 @@ Topics (relative names, so a namespace or remapping moves them):
   ``[rear_left, rear_right, front_left, front_right]``) every control step, ``odom``
   (``nav_msgs/Odometry``), ``heading_offset`` (``std_msgs/Float64``, rad: Eq. 9's ``alpha -
   psi``, the heading the Axels are steered to less the body yaw; 0 without steer compensation)
-  after each step, and ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``,
-  ``diagnostics_rate``).
+  after each step, ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``,
+  ``diagnostics_rate``), and the terrain model on ``terrain/contact_points`` and
+  ``terrain/surface`` (:mod:`~duaxel_control.terrain_publisher`, ``terrain_publish_rate``).
 
 Every decision is the ROS-free
 :class:`~duaxel_control.controller_runtime.ControllerRuntime`'s: the callbacks hand it the
@@ -46,6 +47,7 @@ from duaxel_control.interface import COMMAND_TOPIC, HEADING_OFFSET_TOPIC
 from duaxel_control.node_exit import wants_help
 from duaxel_control.node_runner import run_until_stopped
 from duaxel_control.odometry_publisher import OdometryPublisher
+from duaxel_control.terrain_publisher import TerrainPublisher
 from duaxel_control.parameters import (coerce, fixed_after_start, ParameterError, SPECS,
                                        validate_change)
 from duaxel_control.resources import shipped_or_share_path
@@ -127,6 +129,10 @@ class DuAxelControllerNode(Node):
             self._control_timer = self.create_timer(1.0 / values['control_rate'], self.step)
         self._diagnostics_timer = self.create_timer(1.0 / values['diagnostics_rate'],
                                                     self.publish_diagnostics)
+        self._terrain = TerrainPublisher(self, values)
+        if values['terrain_publish_rate'] > 0.0:
+            self._terrain_timer = self.create_timer(1.0 / values['terrain_publish_rate'],
+                                                    self.publish_terrain)
         self._wall_timer = self.create_timer(WALL_CHECK_PERIOD, self.check_clock_and_graph,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.add_pre_set_parameters_callback(self._coerce_parameters)
@@ -306,6 +312,7 @@ class DuAxelControllerNode(Node):
             return SetParametersResult(successful=True)
         self.runtime.configure(candidate)
         self._odom.configure(candidate)
+        self._terrain.configure(candidate)
         self.get_logger().info(f'parameters changed: {changed}')
         return SetParametersResult(successful=True)
 
@@ -346,6 +353,12 @@ class DuAxelControllerNode(Node):
         for level, text in output.log:
             self._log(level, text, throttle=1.0)
         self._set_status(output.level, output.message)
+
+    def publish_terrain(self):
+        """Publish the terrain model (the terrain timer calls this; nothing before a pose)."""
+        state = self.runtime.odometry_state
+        if state is not None:
+            self._terrain.publish(self.get_clock().now().to_msg(), self.runtime.terrain, state)
 
     def _set_status(self, level, message):
         """Set the status; log it when its level or wording changes (throttled)."""

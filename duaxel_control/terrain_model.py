@@ -118,11 +118,19 @@ class TerrainModel:
         self._since_sample = [0.0, 0.0]   # per front wheel: travel since its last sample, m
         self._height = 0.0
         self._started = False
+        #: the ground under the four wheels (their centres, ``r`` lower), ``(x, y, z)`` in
+        #: ``odom`` (m); () before any update
+        self.contacts = ()
         self.estimate = GroundEstimate(False, 'start-up: no contact points yet')
 
-    def tracks(self):
-        """The samples of both tracks, ``(x, y, z)`` in ``odom`` (m), left then right."""
-        return [(x, y, z) for track in self._tracks for x, y, z, _ in track]
+    def track_points(self):
+        """The ground under the left and the right track, ``(x, y, z)`` in ``odom`` (m).
+
+        The samples of the front wheel centres' tracks, ``r`` lower: where a wheel on level
+        ground touches it (on a slope the contact lies ``r sin(slope)`` along it).
+        """
+        r = self.geometry.wheel_radius
+        return tuple([(x, y, z - r) for x, y, z, _ in track] for track in self._tracks)
 
     def update(self, pose, steer_rear, steer_front, front_roll, wheel_speeds, dt):
         """Fold in one control step; returns the :class:`GroundEstimate`.
@@ -143,9 +151,14 @@ class TerrainModel:
         tilt = tilt_rows(roll, pitch, math.cos, math.sin)
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = tilt
         cy, sy = math.cos(yaw), math.sin(yaw)
+        # Wheel centres: each contact point raised by r along its Axel's z axis (the front
+        # Axel's is rolled by the front roll).
+        radius = self.geometry.wheel_radius
+        lift = ((0.0, radius), (-radius * math.sin(front_roll), radius * math.cos(front_roll)))
         points = []
-        for bx, by, bz in body_contact_points(self.geometry, steer_rear, steer_front,
-                                              front_roll, math.cos, math.sin):
+        for k, (bx, by, bz) in enumerate(body_contact_points(
+                self.geometry, steer_rear, steer_front, front_roll, math.cos, math.sin)):
+            by, bz = by + lift[k // 2][0], bz + lift[k // 2][1]
             lx, ly = r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz
             points.append((x + cy * lx - sy * ly, y + sy * lx + cy * ly,
                            r20 * bx + r21 * by + r22 * bz))
@@ -170,6 +183,7 @@ class TerrainModel:
                 px, py, pz = points[k]
                 self._tracks[side].append((px, py, height + pz, False))
         z = tuple(height + p[2] for p in points)
+        self.contacts = tuple((p[0], p[1], h - radius) for p, h in zip(points, z))
         scales = self._scaler.advance_heights(z, wheel_speeds, dt)
         slopes = self._scaler.slope_sines
         if not reason and seeded:

@@ -1,10 +1,13 @@
 """A kinematic rover on a height function, for the terrain model's tests (no physics, no ROS).
 
-:func:`drive` moves DuAxel straight along x at a constant speed over ``ground(x, y)`` (m) and
-yields, each control period, the pose that puts all four contact points of the kinematic model
-(:func:`duaxel_control.kinematics.contact_points`) on the ground: the body height, roll and
-pitch and the front roll, found by Newton's method on the four contact heights. The wheel
-speeds are each contact's true travel over the period, as a rolling wheel's encoder reads it.
+:func:`drive` moves DuAxel straight along x at a constant speed over ``ground(x, y)`` (m; ``x``
+an array) and yields, each control period, the pose that puts every wheel on the ground: the
+body height, roll and pitch and the front roll for which each wheel centre (the kinematic
+model's contact point raised by r along its Axel's z axis) lies on the curve a wheel of
+radius r traces rolling along its track, ``max_u ground(u, y) + sqrt(r^2 - (x - u)^2)``
+(the centre stays r from the ground along its normal, as the plant's sphere wheels do). A
+wheel rolling without slip turns at its centre's speed over r: the wheel speeds are each
+centre's travel over the period.
 """
 
 from typing import NamedTuple
@@ -12,10 +15,12 @@ from typing import NamedTuple
 import numpy as np
 
 from duaxel_control.geometry import Geometry
-from duaxel_control.kinematics import contact_points
+from duaxel_control.kinematics import contact_points, rot_x, rotation_zyx
 
 DUAXEL = Geometry(1.2, 1.0, 0.25, 0.15)
 PERIOD = 0.02
+#: Points over a wheel's diameter at which the rolling curve is sampled.
+_SAMPLES = np.linspace(-1.0, 1.0, 201)
 
 
 class Sample(NamedTuple):
@@ -26,37 +31,44 @@ class Sample(NamedTuple):
     roll: float
     pitch: float
     front_roll: float
-    contacts: np.ndarray    #: (4, 3) true contact points, world, m
-    wheel_speeds: tuple     #: rad/s: each contact's travel over the period / (r PERIOD)
-    travel: np.ndarray      #: (4,) each contact's travel over the period, m
+    centres: np.ndarray     #: (4, 3) wheel centres, world, m
+    wheel_speeds: tuple     #: rad/s: each centre's travel over the period / (r PERIOD)
+    travel: np.ndarray      #: (4,) each wheel centre's travel over the period, m
 
 
 def ramp_profile(start, up, top, down, height):
-    """``z(x)`` of a trapezoidal ramp starting at ``start`` (m)."""
-    def z(x):
-        u = x - start
-        if u <= 0.0 or u >= up + top + down:
-            return 0.0
-        if u < up:
-            return height * u / up
-        if u < up + top:
-            return height
-        return height * (up + top + down - u) / down
-    return z
+    """``z(x)`` (arrays) of a trapezoidal ramp starting at ``start`` (m)."""
+    knots = [start, start + up, start + up + top, start + up + top + down]
+    return lambda x: np.interp(x, knots, [0.0, height, height, 0.0])
+
+
+def rolling_height(ground, x, y, radius):
+    """Height of the centre of a wheel of ``radius`` at ``x`` rolling along ``ground(., y)``."""
+    u = x + radius * _SAMPLES
+    return float(np.max(ground(u, y) + radius * np.sqrt(np.maximum(0.0, 1.0 - _SAMPLES ** 2))))
+
+
+def wheel_centres(geometry, height, roll, pitch, front_roll, x):
+    """The four wheel centres (m) of the body pose: contacts raised r along each Axel's z."""
+    points = contact_points(geometry, roll, pitch, 0.0, 0.0, 0.0, front_roll) + \
+        [x, 0.0, height]
+    tilt = rotation_zyx(roll, pitch, 0.0)
+    up = [tilt @ [0.0, 0.0, 1.0]] * 2 + [tilt @ rot_x(front_roll) @ [0.0, 0.0, 1.0]] * 2
+    return points + geometry.wheel_radius * np.array(up)
 
 
 def pose_on(ground, x, guess, geometry=DUAXEL):
-    """``(height, roll, pitch, front_roll)`` with all four contacts on ``ground`` at body ``x``."""
+    """``(height, roll, pitch, front_roll)`` with all four wheels on ``ground`` at body ``x``."""
     unknowns = np.array(guess, dtype=float)
+    r = geometry.wheel_radius
 
     def misfit(u):
-        height, roll, pitch, front_roll = u
-        points = contact_points(geometry, roll, pitch, 0.0, 0.0, 0.0, front_roll)
-        return np.array([height + p[2] - ground(x + p[0], p[1]) for p in points])
+        centres = wheel_centres(geometry, *u, x)
+        return np.array([c[2] - rolling_height(ground, c[0], c[1], r) for c in centres])
 
     for _ in range(30):
         residual = misfit(unknowns)
-        if np.max(np.abs(residual)) < 1e-12:
+        if np.max(np.abs(residual)) < 1e-11:
             break
         jacobian = np.empty((4, 4))
         for j in range(4):
@@ -75,12 +87,11 @@ def drive(ground, x_end, *, speed=0.1, x_start=0.0, geometry=DUAXEL):
     while x < x_end:
         unknowns = pose_on(ground, x, unknowns, geometry)
         height, roll, pitch, front_roll = unknowns
-        points = contact_points(geometry, roll, pitch, 0.0, 0.0, 0.0, front_roll) + \
-            [x, 0.0, height]
+        centres = wheel_centres(geometry, height, roll, pitch, front_roll, x)
         travel = (np.zeros(4) if previous is None
-                  else np.linalg.norm(points - previous, axis=1))
-        previous = points
+                  else np.linalg.norm(centres - previous, axis=1))
+        previous = centres
         rate = travel / (geometry.wheel_radius * PERIOD) if x > x_start else \
             np.full(4, speed / geometry.wheel_radius)
-        yield Sample(x, height, roll, pitch, front_roll, points, tuple(rate), travel)
+        yield Sample(x, height, roll, pitch, front_roll, centres, tuple(rate), travel)
         x += speed * PERIOD

@@ -41,14 +41,33 @@ def test_flat_ground_is_valid_after_start_up_and_scales_nothing():
     assert max(abs(s) for e in driving for s in e.slopes) < 1e-9
 
 
+def true_slopes(out, window=0.1):
+    """Each wheel centre's true rise over its travel, fitted over the last ``window`` (sin)."""
+    heights = np.array([s.centres[:, 2] for s, _ in out])
+    travel = np.cumsum(np.array([s.travel for s, _ in out]), axis=0)
+    slopes = np.zeros_like(heights)
+    for i in range(len(out)):
+        for k in range(4):
+            recent = travel[:i + 1, k] > travel[i, k] - window
+            if recent.sum() > 3:
+                slopes[i, k] = np.polyfit(travel[:i + 1, k][recent],
+                                          heights[:i + 1, k][recent], 1)[0]
+    return slopes
+
+
 def test_each_wheel_gets_its_own_track_slope_under_a_full_width_ramp():
+    # The tracks give each wheel's level rise from the joints, the tilt and the ground the
+    # other wheels touched: no odometry height, no ground assumption.
     _, out = run_model(lambda x, y: RAMP(x), 5.0)
-    for sample, estimate in out:
-        # Mid-flank of each Axel's climb, past the slope window's lag: the true rise there.
-        for wheels, x_contact in (((2, 3), sample.x + 0.6), ((0, 1), sample.x - 0.6)):
-            if 2.25 < x_contact < 2.6:
-                for k in wheels:
-                    assert estimate.slopes[k] == pytest.approx(math.sin(SLOPE), abs=1e-6)
+    truth = true_slopes(out)
+    compared = 0
+    for i, (sample, estimate) in enumerate(out):
+        if estimate.valid:
+            compared += 1
+            assert np.allclose(estimate.slopes, truth[i], atol=2e-3), sample.x
+    assert compared > 100
+    flank = [i for i, (s, _) in enumerate(out) if 2.3 < s.centres[2, 0] < 2.6]
+    assert flank and abs(truth[flank, 2].mean() - math.sin(SLOPE)) < 0.01
 
 
 def paper_scales(out):
@@ -76,7 +95,7 @@ def axel_ratio(scales):
 def test_full_width_ramp_axel_speed_mismatch_is_below_unscaled_at_every_phase():
     # Both wheels of one Axel climb (or descend) while the other Axel is elsewhere on the
     # ramp or on flat ground. A rigid rover needs the Axels' wheel speeds in the ratio of
-    # their contacts' true travel; the mismatch is the commanded ratio over that one, less 1.
+    # their wheel centres' true travel; the mismatch is the commanded ratio over that one, less 1.
     # Scaling off commands 1; the terrain model s_front / s_rear; the paper's Alg. 2 (heights
     # above the two lowest contacts) its own scales.
     _, out = run_model(lambda x, y: RAMP(x), 5.2)
@@ -86,15 +105,14 @@ def test_full_width_ramp_axel_speed_mismatch_is_below_unscaled_at_every_phase():
         need = (sample.travel[2] + sample.travel[3]) / (sample.travel[0] + sample.travel[1])
         mismatch = (abs(1.0 / need - 1.0), abs(axel_ratio(estimate.s_comp) / need - 1.0),
                     abs(axel_ratio(paper[i]) / need - 1.0))
-        contacts = {'front': sample.contacts[2, 0], 'rear': sample.contacts[0, 0]}
+        contacts = {'front': sample.centres[2, 0], 'rear': sample.centres[0, 0]}
         for axel, at in contacts.items():
             for flank, (start, end) in FLANKS.items():
                 if start < at < end:
                     phases.setdefault((axel, flank), []).append(mismatch)
-        # Away from the slope window's lag after each change of slope (and one period of the
-        # contact's jump over a kink), the scales are those a rigid rover needs, to the
-        # model's first order in the contacts' offset under a pitched Axel (2e-4).
-        if all(not 0.0 <= at - kink < 0.1 + 0.01 for at in contacts.values()
+        # Away from each change of slope (the wheel rolls over it within r sin(slope / 2) of
+        # it) and the slope window's lag after it, the scales are those a rigid rover needs.
+        if all(not -0.05 <= at - kink < 0.1 + 0.05 for at in contacts.values()
                for kink in KINKS):
             settled.append(mismatch)
     assert set(phases) == {(a, f) for a in ('front', 'rear') for f in ('up', 'down')}
@@ -123,16 +141,17 @@ def test_the_body_height_comes_from_the_tracks_when_three_wheels_are_raised():
         return RAMP(x if y > 0.0 else x - 0.4)
     _, out = run_model(ground, 5.0)
     paper = paper_scales(out)
+    truth = true_slopes(out)
     checked = 0
     for i, (sample, estimate) in enumerate(out):
         # To the tracks' sampling: straight between samples 1 cm apart, which cuts each of
         # the ramps' kinks by up to 0.1 mm, once per Axel.
         assert estimate.body_height == pytest.approx(sample.height - DUAXEL.contact_drop,
                                                      abs=5e-4)
-        rear_left, rear_right = sample.contacts[0, 0], sample.contacts[1, 0]
+        rear_left, rear_right = sample.centres[0, 0], sample.centres[1, 0]
         if 2.25 < rear_left < 2.6 and rear_right < 2.4:     # RL climbing, RR on the flat
             checked += 1
-            assert estimate.slopes[0] == pytest.approx(math.sin(SLOPE), abs=2e-3)
+            assert estimate.slopes[0] == pytest.approx(truth[i, 0], abs=2e-3)
             assert abs(estimate.slopes[1]) < 2e-3
             # Within the rear Axel: the climbing wheel over the flat one, 1 / cos(slope).
             assert estimate.s_comp[0] / estimate.s_comp[1] == pytest.approx(
@@ -175,10 +194,10 @@ def test_a_step_the_tracks_cannot_explain_falls_back():
 
 def test_memory_stays_bounded_over_a_long_drive():
     model = TerrainModel(DUAXEL, track_length=2.0)
-    for sample in drive(lambda x, y: 0.02 * math.sin(x), 12.0, speed=0.5):
+    for sample in drive(lambda x, y: 0.02 * np.sin(x), 12.0, speed=0.5):
         model.update((sample.x, 0.0, 0.0, sample.roll, sample.pitch), 0.0, 0.0,
                      sample.front_roll, sample.wheel_speeds, 0.02)
-    samples = model.tracks()
+    samples = [p for track in model.track_points() for p in track]
     assert len(samples) <= 2 * (2.0 / model.spacing + 2)
     assert min(x for x, _, _ in samples) > 12.0 - 2.0 - 0.1
 

@@ -17,6 +17,8 @@ Output layout (``--output``, default ``results/<scenario>``)::
     summary.json, summary.md         {mode: {metric: value}}; with --seeds N the mean over the
                                      seeds, <metric>_worst and per_seed
     fig8.png, paths.png              the first seed's runs
+    terrain_<mode>.png               the terrain model's contact points, top-down, coloured
+                                     by height (the first seed's bag; with bags only)
     top_down_<mode>.png              planned path, ground truth and both odometries, top-down
                                      (the follow modes)
 
@@ -477,12 +479,13 @@ def _jobs(scenario_path, output_dir, modes, seeds, seeded, duration, bags):
 
 def _collect(scenario, jobs, results, output_dir, modes, seeded, plots):
     """Summaries per mode, summary.md/.json and the figures of one scenario's results."""
-    summaries, runs, bags = {}, {}, []
+    summaries, runs, bags, first_bags = {}, {}, [], {}
     for mode in modes:
         mine = [(job, result) for job, result in zip(jobs, results) if job['mode'] == mode]
         per_seed = [result['summary'] for _, result in mine]
         summaries[mode] = aggregate(per_seed) if seeded else per_seed[0]
         runs[mode] = mine[0][1]['series']
+        first_bags[mode] = mine[0][1]['bag']
         bags += [result['bag'] for _, result in mine if result['bag']]
     table = format_table(summaries)
     output_dir.mkdir(parents=True, exist_ok=True)
@@ -502,6 +505,12 @@ def _collect(scenario, jobs, results, output_dir, modes, seeded, plots):
         separation = controller_values(scenario)['wheel_separation']
         footprints = obstacle_footprints(scenario, separation)
         figures.plot_paths(runs, footprints, output_dir / 'paths.png', title)
+        for mode, bag in first_bags.items():
+            points = figures.terrain_points(bag) if bag else None
+            if points is not None and len(points):
+                figures.plot_terrain(points, output_dir / f'terrain_{mode}.png',
+                                     f'{scenario.name}, {_label(mode)}: the terrain model '
+                                     '(its last contact points, top-down)')
         for mode, series in runs.items():
             planned = waypoints_of(scenario) if mode in FOLLOW_MODES else None
             if planned is None:

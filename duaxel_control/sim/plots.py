@@ -117,3 +117,49 @@ def plot_top_down(path, title, *, planned=None, truth=None, odometry=None, plana
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def terrain_points(bag, topic='/terrain/contact_points'):
+    """The last terrain point cloud recorded in ``bag`` (a rosbag2 directory), ``(N, 4)``.
+
+    Columns ``x, y, z`` (m, ``odom``) and the track index (0 left, 1 right); None if the bag
+    holds none.
+    """
+    import numpy as np
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import get_typestore, Stores
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    last = None
+    with Reader(bag) as reader:
+        connections = [c for c in reader.connections if c.topic == topic]
+        for connection, _, data in reader.messages(connections=connections):
+            last = (connection, data)
+    if last is None:
+        return None
+    msg = store.deserialize_cdr(last[1], last[0].msgtype)
+    return np.frombuffer(bytes(msg.data), dtype='<f4').reshape(-1, 4).astype(float)
+
+
+def plot_terrain(points, path, title, *, truth=None):
+    """Top-down map of the terrain model's contact points, coloured by height (cm).
+
+    ``points`` is :func:`terrain_points`' ``(N, 4)``; ``truth`` an optional ``(x, y)`` of the
+    ground-truth body path, drawn over it. Equal axis scales.
+    """
+    fig, ax = plt.subplots(figsize=(9, 4))
+    heights = 100 * (points[:, 2] - points[:, 2].min())
+    shown = ax.scatter(points[:, 0], points[:, 1], c=heights, s=6, cmap='viridis',
+                       label='contact points (both tracks)')
+    fig.colorbar(shown, ax=ax, label='height above the lowest point [cm]')
+    if truth is not None:
+        ax.plot(truth[0], truth[1], color='black', linewidth=0.8, label='body path')
+    ax.set_aspect('equal', adjustable='datalim')
+    ax.set_xlabel('x [m] (odom)')
+    ax.set_ylabel('y [m] (odom)')
+    ax.legend(loc='best')
+    ax.grid(True, alpha=0.3)
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
