@@ -260,3 +260,31 @@ def test_a_saturated_turn_from_straight_asks_no_more_turn_than_the_steers_make()
     feedback = 2 * 0.5 * (0.785 - 0.4)
     assert v[3] - v[2] == pytest.approx(made * GEOMETRY.wheel_separation + feedback)
     assert result.effective_angular == pytest.approx(2 * 0.5 * math.tan(0.785) / 1.2)
+
+
+def test_a_valid_ground_estimate_sets_the_scales_and_is_reported():
+    from duaxel_control.terrain_model import GroundEstimate
+    controller = DuAxelController(ControllerConfig(GEOMETRY, kp=0.3))
+    ground = GroundEstimate(True, '', (0.0, 0.0, 0.2, 0.0), (1.0, 1.0, 1.0206, 1.0))
+    state = RoverState(0.0, 0.0, -0.05, 0.0, 0.0, (0.4,) * 4)
+    result = controller.step(0.1, 0.0, state, 0.02, ground)
+    assert result.s_comp == ground.s_comp
+    assert (result.ground_reference, result.ground_note) == ('terrain', '')
+    off = DuAxelController(ControllerConfig(GEOMETRY, kp=0.3, velocity_scaling=False))
+    assert off.step(0.1, 0.0, state, 0.02, ground).s_comp == (1.0, 1.0, 1.0, 1.0)
+
+
+def test_an_uncertain_ground_estimate_falls_back_to_the_papers_reference_and_says_why():
+    from duaxel_control.terrain_model import GroundEstimate
+    paper = DuAxelController(ControllerConfig(GEOMETRY, kp=0.3))
+    fallback = DuAxelController(ControllerConfig(GEOMETRY, kp=0.3))
+    reason = 'start-up: the ground under the first footprint is assumed planar'
+    ground = GroundEstimate(False, reason, (0.1,) * 4, (1.5,) * 4)
+    rng = np.random.default_rng(1)
+    for roll, front_roll in rng.uniform(-0.1, 0.1, (40, 2)):
+        state = RoverState(0.01, -0.01, front_roll, roll, 0.02, (0.4,) * 4)
+        a = paper.step(0.1, 0.05, state, 0.02)
+        b = fallback.step(0.1, 0.05, state, 0.02, ground)
+        np.testing.assert_array_equal(a.wheel_speeds, b.wheel_speeds)
+        assert (b.ground_reference, b.ground_note) == ('contacts', reason)
+        assert (a.ground_reference, a.ground_note) == ('contacts', '')

@@ -593,6 +593,31 @@ def test_odom_follows_the_wheels_in_odom_frame_with_the_covariance_parameters(ri
     assert float(values['odom_residual']) < 1e-6      # consistent wheels: no slip
 
 
+def test_the_terrain_model_goes_out_as_a_point_cloud_and_markers_in_odom(rig_factory):
+    from sensor_msgs.msg import PointCloud2
+    from visualization_msgs.msg import MarkerArray
+    rig = rig_factory(terrain_publish_rate=10.0)
+    clouds, surfaces = [], []
+    rig.node.create_subscription(PointCloud2, 'terrain/contact_points', clouds.append, 10)
+    rig.node.create_subscription(MarkerArray, 'terrain/surface', surfaces.append, 10)
+    rig.spin_until(lambda: rig.node.count_publishers('terrain/surface') > 0, 'the publishers')
+    rig.wheel_velocities = [2.0] * 4          # 0.5 m/s straight: 0.5 m in 50 steps
+    rig.run(50, cmd=(0.5, 0.0))
+    rig.spin_until(lambda: clouds and surfaces, 'the terrain messages')
+    cloud = clouds[-1]
+    assert cloud.header.frame_id == 'odom' and cloud.point_step == 16
+    assert [f.name for f in cloud.fields] == ['x', 'y', 'z', 'track']
+    points = np.frombuffer(bytes(cloud.data), dtype='<f4').reshape(-1, 4)
+    assert len(points) == cloud.width > 100
+    assert set(np.round(points[:, 1], 3)) == {0.5, -0.5}    # the two tracks, level ground
+    assert np.allclose(points[:, 2], points[0, 2], atol=1e-6)
+    ribbon, slopes = surfaces[-1].markers
+    assert (ribbon.ns, slopes.ns) == ('ground', 'slopes')
+    assert ribbon.header.frame_id == 'odom' and len(ribbon.points) % 3 == 0
+    assert len(slopes.points) == 8
+    assert len(clouds) < 20        # 10 Hz over 1 s of simulated time, not every step
+
+
 def test_odom_heading_ignores_the_imu_yaw(rig_factory):
     from nav_msgs.msg import Odometry
     rig = rig_factory()

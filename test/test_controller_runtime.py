@@ -190,3 +190,20 @@ def test_bursts_of_huge_gyro_values_never_leave_a_non_finite_tilt(rates):
     for rate in rates:
         loop.period(imu_msg=imu(loop.t + PERIOD_NS, gyro=rate))
         assert loop.estimators_finite()
+
+
+def test_the_terrain_model_rides_on_the_odometry_and_says_why_it_falls_back():
+    # 0.1 m/s (0.4 rad/s wheels) on level ground: the first footprint is assumed planar until
+    # the rear wheels have rolled a wheelbase (1.2 m, 12 s), then the ground is the tracks'.
+    loop = Loop()
+    notes = [out.result.ground_note for out in loop.run(700, twist=(0.1, 0.0))
+             if out.result is not None]
+    assert any('start-up' in note for note in notes[:500])
+    assert notes[-1] == '' and loop.runtime.last_result.ground_reference == 'terrain'
+    assert loop.runtime.last_result.s_comp == pytest.approx((1.0,) * 4, abs=1e-6)
+    left, right = loop.runtime.terrain.track_points()
+    assert len(left) > 100 and len(right) > 100
+    paper = Loop(ground_reference='contacts')
+    paper.run(50, twist=(0.1, 0.0))
+    assert paper.runtime.last_result.ground_reference == 'contacts'
+    assert paper.runtime.last_result.ground_note == ''

@@ -9,7 +9,7 @@ that once broke a property are kept as ``@example`` regression cases.
 
 import math
 
-from hypothesis import example, given, HealthCheck, settings, strategies as st
+from hypothesis import assume, example, given, HealthCheck, settings, strategies as st
 import numpy as np
 import pytest
 
@@ -19,7 +19,7 @@ from duaxel_control.controller import (ControllerConfig, DuAxelController, kp_st
 from duaxel_control.geometry import Geometry, GEOMETRY_BOUNDS
 from duaxel_control.kinematics import contact_heights
 from duaxel_control.speed_limiter import SpeedLimiter, TwistLimiter
-from duaxel_control.steer_compensation import compensated_steer
+from duaxel_control.steer_compensation import compensated_steer, steer_error_and_jacobian
 from duaxel_control.velocity_scaling import VelocityScaler
 
 #: The CI profile: fixed examples, no timing deadline (a shared CI machine), no database.
@@ -127,6 +127,33 @@ def test_compensated_steer_is_finite_for_any_attitude(geometry, roll, pitch, fro
     assert math.isfinite(result.residual) and math.isfinite(result.heading_offset)
     if not result.converged:
         assert tuple(result.steer) == nominal
+
+
+@CI
+@given(st.floats(-0.6, 0.6), st.floats(-0.6, 0.6), st.floats(-0.6, 0.6),
+       st.floats(-0.785, 0.785), st.floats(0.3, 1.2))
+def test_the_solve_under_the_steer_limit_is_never_worse_than_clipping_each_axel(
+        roll, pitch, front_roll, nominal, limit):
+    # Over the envelope (|roll|, |pitch|, |front roll| <= 0.6 rad, any command up to the
+    # passive limit, limits of a small to a large steer range), Alg. 1's solution held within
+    # +-limit has an Eq. 10 error no larger than the unconstrained solution's Axels clipped one
+    # by one, and stays within the limit.
+    command = [-nominal, nominal]
+    free = compensated_steer(NOMINAL, roll, pitch, front_roll, command, max_iterations=50)
+    assume(free.converged)
+    held = compensated_steer(NOMINAL, roll, pitch, front_roll, command, max_iterations=50,
+                             max_steer=limit)
+    assert held.converged and np.all(np.abs(held.steer) <= limit)
+    clipped = np.clip(free.steer, -limit, limit)
+
+    def error(steer):
+        return float(np.linalg.norm(steer_error_and_jacobian(NOMINAL, roll, pitch, front_roll,
+                                                             steer, command)[0]))
+    assert error(held.steer) <= error(clipped) + 1e-12
+    if np.all(np.abs(free.steer) <= limit):
+        assert not held.bounded and np.array_equal(held.steer, free.steer)
+    else:
+        assert held.bounded
 
 
 @CI
