@@ -11,6 +11,11 @@ The 3D odometry's update (:class:`~duaxel_control.odometry.Odometry3D`, Alg. 2 s
 on) is timed the same way on ``bench_odometry``'s drive, against that script's naive numpy
 ``lstsq`` version of the same estimator, whose trajectory it must match.
 
+The terrain model's share of a step (``ground_reference: terrain``: the runtime updates the
+:class:`~duaxel_control.terrain_model.TerrainModel` and hands its estimate to the step) is the
+step with it over the step without it, timed on the same states in alternating chunks, so a
+change of the machine's load falls on both alike.
+
 Run: ``scripts/run.sh bench core [--states N] [--batch N] [--odometry-steps N]``.
 """
 
@@ -28,6 +33,7 @@ from duaxel_control.controller import ControllerConfig, DuAxelController, RoverS
 from duaxel_control.geometry import Geometry
 from duaxel_control.kinematics import contact_points, contact_points_dh
 from duaxel_control.steer_compensation import compensated_steer_batch, steer_error_literal
+from duaxel_control.terrain_model import TerrainModel
 from duaxel_control.velocity_scaling import VelocityScaler
 
 from bench_odometry import agreement, inputs as odometry_inputs, median_time, NaiveOdometry
@@ -108,6 +114,31 @@ def time_steps(step, states, warmup=200):
     return float(np.median(samples)), float(np.percentile(samples, 99))
 
 
+def terrain_costs(states, chunk=500):
+    """Median step (us) without and with the terrain model, chunks alternating.
+
+    The model is fed a straight drive at each state's speed (its tracks then anchor every
+    step, the path a rover on the move takes), the step the trajectory's states.
+    """
+    plain = DuAxelController(ControllerConfig(GEOMETRY, newton_tolerance=TOLERANCE))
+    terrain = DuAxelController(ControllerConfig(GEOMETRY, newton_tolerance=TOLERANCE))
+    model = TerrainModel(GEOMETRY)
+    x = [0.0]
+
+    def with_terrain(linear, angular, state, dt):
+        x[0] += linear * dt
+        ground = model.update((x[0], 0.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, state.wheel_speeds,
+                              dt)
+        return terrain.step(linear, angular, state, dt, ground)
+
+    without, with_model = [], []
+    for start in range(0, len(states), chunk):
+        part = states[start:start + chunk]
+        without.append(time_steps(plain.step, part, warmup=20)[0])
+        with_model.append(time_steps(with_terrain, part, warmup=20)[0])
+    return float(np.median(without)), float(np.median(with_model)), model.estimate.valid
+
+
 def batch_inputs(n, seed=1):
     rng = np.random.default_rng(seed)
     roll, pitch = rng.uniform(-0.3, 0.3, (2, n))
@@ -166,6 +197,7 @@ def main():
 
     odometry_median, naive_odometry_median, (pose_agreement, _, _) = odometry_figures(
         args.odometry_steps)
+    plain_median, terrain_median, terrain_valid = terrain_costs(states)
 
     # The same answer, or the comparison means nothing.
     check = batch_inputs(2000)
@@ -183,6 +215,10 @@ def main():
         'naive_odometry_update_median_us': round(naive_odometry_median, 2),
         'odometry_speedup': round(naive_odometry_median / odometry_median, 2),
         'odometry_pose_agreement': pose_agreement,
+        'step_without_terrain_median_us': round(plain_median, 2),
+        'step_with_terrain_median_us': round(terrain_median, 2),
+        'terrain_step_ratio': round(terrain_median / plain_median, 3),
+        'terrain_model_valid': terrain_valid,
         'goals_met': bool(ours_median <= 50 and base_median / ours_median >= 5
                           and ours_rate >= 1e5 and odometry_median <= 30),
         # runnable processes over the last minute: the times need it on a shared machine
@@ -196,6 +232,9 @@ def main():
     print(f'3D odometry update       ours {odometry_median:8.1f} us median, naive lstsq '
           f'{naive_odometry_median:8.1f} us -> {naive_odometry_median / odometry_median:.1f}x '
           f'(trajectories agree to {pose_agreement:.1e} m/rad)')
+    print(f'terrain model            step with it {terrain_median:8.1f} us median, without '
+          f'{plain_median:8.1f} us -> x{terrain_median / plain_median:.2f} '
+          f'(alternating chunks; estimate valid at the end: {terrain_valid})')
     print(f'solutions agree to {agree:.1e} rad; goals (step <= 50 us, >= 5x, >= 1e5 states/s, '
           f'odometry <= 30 us) {"met" if figures["goals_met"] else "NOT met"} (load average '
           f'{figures["load_average_1min"]:.2f})')

@@ -37,11 +37,9 @@ nobody touched), a rear wheel more than ``anchor_tolerance`` sideways of the fro
 ``step_tolerance`` (a step the tracks cannot explain: slip, a wheel off an edge).
 """
 
-from collections import deque
 import math
 from typing import NamedTuple
 
-from duaxel_control.kinematics import body_contact_points, tilt_rows
 from duaxel_control.velocity_scaling import VelocityScaler
 
 
@@ -104,6 +102,9 @@ class TerrainModel:
         self.step_tolerance = step_tolerance
         self.still_speed = still_speed
         self._max_samples = int(math.ceil(track_length / spacing)) + 2
+        self._radius = geometry.wheel_radius
+        self._half, self._drop = geometry.wheel_separation / 2, geometry.axle_drop
+        self._half_base = geometry.wheelbase / 2
         self._scaler = VelocityScaler(geometry.wheel_radius, max_slope=max_slope,
                                       min_travel=min_travel, window=slope_window,
                                       still_speed=still_speed)
@@ -113,15 +114,26 @@ class TerrainModel:
         """Forget the ground (a restart, a jump of the pose)."""
         self._scaler.reset()
         # Per side: samples (x, y, z, seed) of the front contact, oldest first.
-        self._tracks = (deque(maxlen=self._max_samples), deque(maxlen=self._max_samples))
+        # Lists (indexing a deque is O(n)); the oldest samples are dropped in blocks.
+        self._tracks = ([], [])
         self._cursor = [0, 0]             # per rear wheel: index of its segment on its track
         self._since_sample = [0.0, 0.0]   # per front wheel: travel since its last sample, m
         self._height = 0.0
         self._started = False
-        #: the ground under the four wheels (their centres, ``r`` lower), ``(x, y, z)`` in
-        #: ``odom`` (m); () before any update
-        self.contacts = ()
+        self._centres = None
         self.estimate = GroundEstimate(False, 'start-up: no contact points yet')
+
+    @property
+    def contacts(self):
+        """The ground under the four wheels now (their centres, ``r`` lower), ``(x, y, z)``.
+
+        In ``odom``, m; () before the first update.
+        """
+        if self._centres is None:
+            return ()
+        points, z = self._centres
+        r = self._radius
+        return tuple((p[0], p[1], h - r) for p, h in zip(points, z))
 
     def track_points(self):
         """The ground under the left and the right track, ``(x, y, z)`` in ``odom`` (m).
@@ -148,23 +160,31 @@ class TerrainModel:
         if dt <= 0.0:
             return self.estimate
         x, y, yaw, roll, pitch = pose
-        tilt = tilt_rows(roll, pitch, math.cos, math.sin)
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = tilt
+        # Rows of Ry(pitch) Rx(roll) (kinematics.tilt_rows), written out: this runs every step.
+        cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+        r00, r01, r02 = cp, sp * sr, sp * cr
+        r11, r12 = cr, -sr
+        r20, r21, r22 = -sp, cp * sr, cp * cr
         cy, sy = math.cos(yaw), math.sin(yaw)
-        # Wheel centres: each contact point raised by r along its Axel's z axis (the front
-        # Axel's is rolled by the front roll).
-        radius = self.geometry.wheel_radius
-        lift = ((0.0, radius), (-radius * math.sin(front_roll), radius * math.cos(front_roll)))
+        # Wheel centres in {EE}: the contact points of kinematics.body_contact_points with the
+        # drop b to the axle instead of b + r to the ground.
+        half, drop, half_base = self._half, self._drop, self._half_base
+        c, s = math.cos(steer_rear), math.sin(steer_rear)
+        cs, ss = math.cos(steer_front), math.sin(steer_front)
+        cf, sf = math.cos(front_roll), math.sin(front_roll)
+        body = ((-half_base - half * s, half * c, -drop),
+                (-half_base + half * s, -half * c, -drop),
+                (half_base - half * ss, half * cs * cf + drop * sf, half * cs * sf - drop * cf),
+                (half_base + half * ss, -half * cs * cf + drop * sf,
+                 -half * cs * sf - drop * cf))
         points = []
-        for k, (bx, by, bz) in enumerate(body_contact_points(
-                self.geometry, steer_rear, steer_front, front_roll, math.cos, math.sin)):
-            by, bz = by + lift[k // 2][0], bz + lift[k // 2][1]
-            lx, ly = r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz
+        for bx, by, bz in body:
+            lx, ly = r00 * bx + r01 * by + r02 * bz, r11 * by + r12 * bz
             points.append((x + cy * lx - sy * ly, y + sy * lx + cy * ly,
                            r20 * bx + r21 * by + r22 * bz))
         if not self._started:
             self._seed(points)
-        travel = [self.geometry.wheel_radius * abs(w) * dt for w in wheel_speeds]
+        travel = [self._radius * abs(w) * dt for w in wheel_speeds]
         moving = [abs(w) >= self.still_speed for w in wheel_speeds]
         reason = ''
         if not any(moving):
@@ -181,9 +201,10 @@ class TerrainModel:
             if moving[k] and wheel_speeds[k] > 0.0 and self._since_sample[side] >= self.spacing:
                 self._since_sample[side] = 0.0
                 px, py, pz = points[k]
-                self._tracks[side].append((px, py, height + pz, False))
-        z = tuple(height + p[2] for p in points)
-        self.contacts = tuple((p[0], p[1], h - radius) for p, h in zip(points, z))
+                self._append(side, (px, py, height + pz, False))
+        z = (height + points[0][2], height + points[1][2], height + points[2][2],
+             height + points[3][2])
+        self._centres = points, z
         scales = self._scaler.advance_heights(z, wheel_speeds, dt)
         slopes = self._scaler.slope_sines
         if not reason and seeded:
@@ -201,9 +222,18 @@ class TerrainModel:
             count = max(2, int(length / self.spacing) + 1)
             for i in range(count):
                 u = i / (count - 1)
-                self._tracks[side].append((rear[0] + u * (front[0] - rear[0]),
-                                           rear[1] + u * (front[1] - rear[1]),
-                                           rear[2] + u * (front[2] - rear[2]), True))
+                self._append(side, (rear[0] + u * (front[0] - rear[0]),
+                                    rear[1] + u * (front[1] - rear[1]),
+                                    rear[2] + u * (front[2] - rear[2]), True))
+
+    def _append(self, side, sample):
+        """Add a sample to a track; past ``track_length``, drop the oldest block of them."""
+        track = self._tracks[side]
+        track.append(sample)
+        excess = len(track) - self._max_samples
+        if excess >= 32:
+            del track[:excess]
+            self._cursor[side] = max(0, self._cursor[side] - excess)
 
     def _anchor(self, points):
         """The body's height from the tracks under the rear contacts: ``(H or None, reason)``.
