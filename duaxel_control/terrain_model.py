@@ -77,7 +77,8 @@ class TerrainModel:
         max_slope, min_travel, slope_window: Alg. 2's estimator settings (the controller's
             ``max_terrain_slope``, ``slope_min_travel``, ``slope_window``).
         spacing: travel between two samples of a track, m.
-        track_length: travel of each track kept, m (at least the wheelbase plus a margin).
+        track_length: travel of each track kept, m (at least the wheelbase plus a margin);
+            the oldest samples go 32 at a time.
         anchor_tolerance: a rear contact farther sideways of its front track than this (m)
             is not over mapped ground.
         step_tolerance: the two rear wheels' heights of the body disagreeing by more than

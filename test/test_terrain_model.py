@@ -198,7 +198,8 @@ def test_memory_stays_bounded_over_a_long_drive():
         model.update((sample.x, 0.0, 0.0, sample.roll, sample.pitch), 0.0, 0.0,
                      sample.front_roll, sample.wheel_speeds, 0.02)
     samples = [p for track in model.track_points() for p in track]
-    assert len(samples) <= 2 * (2.0 / model.spacing + 2)
+    # Each track keeps track_length of travel, and drops its oldest samples 32 at a time.
+    assert len(samples) <= 2 * (2.0 / model.spacing + 2 + 32)
     assert min(x for x, _, _ in samples) > 12.0 - 2.0 - 0.1
 
 
