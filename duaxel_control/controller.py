@@ -23,8 +23,9 @@ import numpy as np
 from duaxel_control.control_law import (feasible_angular, feedforward_angular, nominal_steer,
                                         saturate_wheel_speeds, wheel_commands)
 from duaxel_control.geometry import finite_float, finite_floats, Geometry
-from duaxel_control.kinematics import tilt_rows, tilted_contact_heights
-from duaxel_control.steer_compensation import FLAT_TOLERANCE, newton_steer
+from duaxel_control.kinematics import body_contact_points, tilt_rows, tilted_contact_heights
+from duaxel_control.steer_compensation import (FLAT_TOLERANCE, newton_steer,
+                                               travel_heading_offset)
 from duaxel_control.velocity_scaling import VelocityScaler
 
 #: |steer| or |front roll| reading (rad) beyond which the state is refused: a passive steer
@@ -257,8 +258,15 @@ class DuAxelController:
             tilted_contact_heights(g, tilt, measured[0], measured[1], front_roll),
             wheel_speeds, dt)
         reference, ground_note = 'contacts', ''
+        aim = nominal           # Psi_hat less each Axel's drift off Eq. 10 on its ground
         if ground is not None and ground.valid:
+            # The terrain model's slopes are level ones: Eqs. 9-10 project onto the level
+            # plane with the body tilt as it is, not onto the ground plane last seen under all
+            # four wheels (docs/model.md, "Ground reference").
             reference, scales = 'terrain', ground.s_comp
+            tilt = tilt_rows(roll, pitch, math.cos, math.sin)
+            if c.roll_compensation and c.steer_compensation:
+                aim = _travel_aim(g, tilt, measured, front_roll, nominal, ground.slopes)
         elif ground is not None:
             ground_note = ground.reason
 
@@ -267,7 +275,7 @@ class DuAxelController:
             # Warm start from the last good correction carried onto the new command; it is
             # also the fallback if Newton fails on this state.
             carried = (nominal[0] + self._correction[0], nominal[1] + self._correction[1])
-            solve = newton_steer(g, tilt, front_roll, nominal, initial=carried, fallback=carried,
+            solve = newton_steer(g, tilt, front_roll, aim, initial=carried, fallback=carried,
                                  tolerance=c.newton_tolerance,
                                  max_iterations=c.newton_max_iterations,
                                  max_step=c.newton_max_step, flat_tolerance=FLAT_TOLERANCE,
@@ -303,6 +311,30 @@ class DuAxelController:
         return StepResult(speeds, nominal, target, scales, iterations, converged, offset,
                           steer_saturated, wheel_saturated, linear * share, turn * share,
                           linear == 0.0, note, reference, ground_note)
+
+
+def _travel_aim(geometry, tilt, steer, front_roll, nominal, slopes):
+    """``Psi_hat`` less each Axel's travel off its Eq. 10 heading on its ground, rad.
+
+    An Axel with a tilted axle on ground that rises along its travel moves sideways of the
+    normal of its projected axle (:func:`~duaxel_control.steer_compensation.
+    travel_heading_offset`); its ground here is its flatter wheel's: both wheels' when they
+    are on one slope, the flat side's when one wheel is on an obstacle (the paper's premise).
+    Evaluated at the measured steers: it changes with the steer at second order only, so the
+    Newton solve keeps it fixed.
+    """
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = tilt
+    points = body_contact_points(geometry, steer[0], steer[1], front_roll, math.cos, math.sin)
+    aim = []
+    for k in (0, 1):
+        left, right = points[2 * k], points[2 * k + 1]
+        bx, by, bz = right[0] - left[0], right[1] - left[1], right[2] - left[2]
+        axle = (r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz,
+                r20 * bx + r21 * by + r22 * bz)
+        sine = min(slopes[2 * k], slopes[2 * k + 1], key=abs)
+        aim.append(nominal[k] - travel_heading_offset(axle, math.asin(max(-1.0, min(1.0,
+                                                                                sine)))))
+    return tuple(aim)
 
 
 class GroundTilt:

@@ -209,6 +209,38 @@ def axel_headings(points):
     return np.stack([rear, front], -1)
 
 
+def travel_heading_offset(axle, slope):
+    """Heading of an Axel's travel on ground rising along it, less Eq. 10's heading, rad (CCW +).
+
+    Eq. 10 takes an Axel's heading as the normal of its axle projected onto the level plane:
+    the direction a wheel rolls on level ground. A wheel rolls perpendicular to its axle and
+    tangent to its ground, ``t = n x B`` (``B`` the axle, ``n`` the ground normal), and when the
+    axle is tilted (an Axel rolled by ``a_z / d``) on ground that rises along the travel by
+    ``slope``, ``t``'s horizontal heading differs from Eq. 10's by about ``slope * B_z / |B|``:
+    the Axel moves sideways of the heading Eq. 10 assigns it, as long as both last (both
+    Axels' share is what Alg. 1 must steer against; docs/model.md, "Ground reference").
+
+    Args:
+        axle: ``B = P_right - P_left`` of the Axel's contact points in {W} (m), 3 floats.
+        slope: rise of the ground along the Axel's travel, rad (+ climbing; a plane's slope
+            in the direction of Eq. 10's heading, ``n = cos(slope) e_z - sin(slope) f``).
+
+    Level ground or a level axle gives 0; an Axel rolled left-side-up climbing drifts right:
+
+    >>> travel_heading_offset((0.0, -1.0, 0.0), 0.2)
+    0.0
+    >>> round(travel_heading_offset((0.0, -math.cos(0.1), -math.sin(0.1)), 0.2), 6)
+    -0.020336
+    """
+    bx, by, bz = axle
+    length = math.hypot(bx, by)
+    fx, fy = -by / length, bx / length          # Eq. 10's forward direction
+    sine, cosine = math.sin(slope), math.cos(slope)
+    nx, ny, nz = -sine * fx, -sine * fy, cosine
+    tx, ty = ny * bz - nz * by, nz * bx - nx * bz  # t = n x B, horizontal part
+    return math.atan2(fx * ty - fy * tx, fx * tx + fy * ty)
+
+
 def steer_error_literal(geometry, roll, pitch, front_roll, steer, steer_nominal,
                         flat_tolerance=FLAT_TOLERANCE):
     """Alg. 1 lines 4-7 written out literally, for checking: returns ``(error, heading_offset)``.

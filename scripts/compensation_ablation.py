@@ -3,13 +3,15 @@ r"""Which compensation term wins or loses where: the ablation table of docs/resu
 Each case (a scenario, optionally shortened) is driven closed loop through the nodes, as
 ``duaxel_experiment`` drives it, in these variants:
 
-- ``on``, ``off``, ``steer-only``, ``scaling-only``: the experiment's modes;
-- ``no-ground-tilt``: ``on`` with the controller taking the IMU tilt as level ground's instead
-  of learning the ground plane's (``DuAxelController(learn_ground_tilt=False)``);
-- ``paper-reference``: ``on`` with the paper's ground reference (the two lowest contacts and
-  the learned ground tilt) instead of the terrain model (``ground_reference: contacts``);
+- ``on``, ``off``, ``steer-only``, ``scaling-only``: the experiment's modes, as shipped (the
+  terrain model's ground reference);
 - ``ideal-on``, ``ideal-off``: ``on`` and ``off`` with the ``ideal`` sensor profile (noiseless:
-  one seed, every seed is the same run).
+  one seed, every seed is the same run);
+- ``paper-on``, ``paper-steer-only``, ``paper-scaling-only``, ``paper-ideal-on``: the same with
+  the paper's ground reference (``ground_reference: contacts``: the two lowest contacts and the
+  ground tilt learnt while all four contacts are coplanar);
+- ``paper-no-ground-tilt``: ``paper-on`` with the IMU tilt taken as level ground's instead of
+  the learnt one (``DuAxelController(learn_ground_tilt=False)``).
 
 Usage (from the repository root)::
 
@@ -18,8 +20,12 @@ Usage (from the repository root)::
 
 A case is a shipped scenario's name or a scenario file, with ``@SECONDS`` to drive it for that
 long instead of its ``drive.duration`` (the run must still end with every wheel on flat
-ground). Writes ``ablation.md`` (final heading error and final lateral offset, mean and worst
-seed), ``ablation.json`` (every run's figures) and each run's CSV under ``runs/``.
+ground), and ``+flat`` for a copy of it with its obstacles removed (on an arc the final
+heading error includes the start's: the Axels swing to the arc's steer while the rover drives
+on, in every mode, so the flat copy's figures are what no terrain adds).
+
+Writes ``ablation.md`` (final heading error and final lateral offset, mean and worst seed),
+``ablation.json`` (every run's figures) and each run's CSV under ``runs/``.
 """
 
 import argparse
@@ -33,31 +39,42 @@ import sys
 
 import yaml
 
+PAPER = {'ground_reference': 'contacts'}
 VARIANTS = {
     # name: (experiment mode, controller parameter overrides, library keywords, sensors)
     'on': ('on', {}, {}, None),
     'off': ('off', {}, {}, None),
     'steer-only': ('steer-only', {}, {}, None),
     'scaling-only': ('scaling-only', {}, {}, None),
-    'no-ground-tilt': ('on', {}, {'learn_ground_tilt': False}, None),
-    'paper-reference': ('on', {'ground_reference': 'contacts'}, {}, None),
     'ideal-on': ('on', {}, {}, 'ideal'),
     'ideal-off': ('off', {}, {}, 'ideal'),
+    'paper-on': ('on', PAPER, {}, None),
+    'paper-steer-only': ('steer-only', PAPER, {}, None),
+    'paper-scaling-only': ('scaling-only', PAPER, {}, None),
+    'paper-no-ground-tilt': ('on', PAPER, {'learn_ground_tilt': False}, None),
+    'paper-ideal-on': ('on', PAPER, {}, 'ideal'),
 }
-DEFAULT_CASES = ('rough_arc', 'arc_over_obstacle', 'obstacle_course@610', 'oblique_ramp',
-                 'arc_over_ramp', 'rock_field', 'full_width_ramp', 'ramp_right', 'flat')
+DEFAULT_CASES = ('rough_arc', 'rough_arc+flat', 'arc_over_obstacle', 'arc_over_obstacle+flat',
+                 'arc_over_ramp', 'arc_over_ramp+flat', 'obstacle_course@610', 'oblique_ramp',
+                 'rock_field', 'full_width_ramp', 'ramp_right', 'flat')
 
 
-def _scenario_file(name, output, sensors):
-    """The case's scenario file; with ``sensors`` a copy under ``output`` with that profile."""
+def _scenario_file(name, output, sensors, flat=False):
+    """The case's scenario file, or a copy under ``output`` with ``sensors`` / no obstacles."""
     from duaxel_control.sim.experiment import _scenario_argument
 
     path = Path(_scenario_argument(name))
-    if sensors is None:
+    if sensors is None and not flat:
         return path
     document = yaml.safe_load(path.read_text(encoding='utf-8'))
-    document['sensors'] = {'profile': sensors}
-    document['name'] = f"{document.get('name', path.stem)}_{sensors}"
+    name = document.get('name', path.stem)
+    if flat:
+        document['obstacles'] = []
+        name += '_flat'
+    if sensors is not None:
+        document['sensors'] = {'profile': sensors}
+        name += f'_{sensors}'
+    document['name'] = name
     copy = Path(output) / 'scenarios' / f"{document['name']}.yaml"
     copy.parent.mkdir(parents=True, exist_ok=True)
     copy.write_text(yaml.safe_dump(document, sort_keys=False), encoding='utf-8')
@@ -97,8 +114,10 @@ def _init_worker(domains):
 
 
 def _case(text):
+    """``(scenario, seconds or None, flat)`` of a case ``NAME[+flat][@SECONDS]``."""
     name, _, seconds = text.partition('@')
-    return name, (float(seconds) if seconds else None)
+    name, flat = (name[:-len('+flat')], True) if name.endswith('+flat') else (name, False)
+    return name, (float(seconds) if seconds else None), flat
 
 
 def _cell(runs, key, fmt):
@@ -142,12 +161,12 @@ def main(argv=None):
     output = Path(args.output)
     jobs = []
     for case in cases:
-        name, seconds = _case(case)
+        name, seconds, flat = _case(case)
         for variant in variants:
             sensors = VARIANTS[variant][3]
-            path = _scenario_file(name, output, sensors)
+            path = _scenario_file(name, output, sensors, flat)
             for seed in range(1 if sensors == 'ideal' else args.seeds):
-                jobs.append(dict(case=case, case_stem=case.replace('@', '_'),
+                jobs.append(dict(case=case, case_stem=case.replace('@', '_').replace('+', '_'),
                                  variant=variant, seed=seed, scenario=str(path),
                                  duration=seconds, output=str(output)))
     from duaxel_control.sim.experiment import worker_domains
