@@ -23,9 +23,10 @@ import numpy as np
 from duaxel_control.control_law import (feasible_angular, feedforward_angular, nominal_steer,
                                         saturate_wheel_speeds, SteerLaw, wheel_commands)
 from duaxel_control.geometry import finite_float, finite_floats, Geometry
-from duaxel_control.kinematics import tilt_rows, tilted_contact_heights
+from duaxel_control.kinematics import body_contact_points, tilt_rows, tilted_contact_heights
 from duaxel_control.settings import check_fields, setting, shared_setting
-from duaxel_control.steer_compensation import FLAT_TOLERANCE, newton_steer
+from duaxel_control.steer_compensation import (FLAT_TOLERANCE, newton_steer,
+                                               travel_heading_offset)
 from duaxel_control.velocity_scaling import VelocityScaler
 
 #: |steer| or |front roll| reading (rad) beyond which the state is refused: a passive steer
@@ -108,6 +109,14 @@ class ControllerConfig:
         0.1, 'Wheel travel over which Alg. 2 fits the slope of each wheel, m. Too short lets '
         'sensor noise through; too long smears short obstacles (the slope shows after half '
         'of it).', unit='m', low=0.01, high=2.0)
+    ground_reference: str = setting(
+        'terrain', "What Algs. 1 and 2 measure the ground against: 'terrain' (the terrain "
+        "model: the wheels' contact points along their tracks, placed by the odometry; the "
+        "paper's reference wherever the model cannot say, and the diagnostics say why) or "
+        "'contacts' (the paper's flat ground with obstacles: the two lowest contacts and the "
+        "ground tilt learnt while all four wheels are on one plane). Wrong: 'contacts' on "
+        'ground that tilts both ways or under a whole Axel scales the wrong wheels.'
+        + _NEXT_STEP, choices=('terrain', 'contacts'))
     control_rate: float = setting(
         50.0, 'Control steps per second (timer on the node clock, so use_sim_time works), '
         'Hz; it also bounds kp. Fixed after start-up.', unit='Hz', low=1.0, high=1000.0,
@@ -156,13 +165,23 @@ class StepResult(NamedTuple):
     effective_angular: float = 0.0   #: omega they turn at, rad/s (the feasible one if clipped)
     wheels_held: bool = False        #: V = 0: every wheel commanded 0 (no feedback creep)
     limit: str = ''                  #: what a limit made the rover do instead; '' if none
+    #: what Algs. 1 and 2 measured against: 'terrain' (the terrain model's ground) or
+    #: 'contacts' (the paper's: the two lowest contacts and the learned ground tilt)
+    ground_reference: str = 'contacts'
+    ground_note: str = ''            #: why the terrain model was not used; '' if it was
 
 
 class DuAxelController:
-    """Stateful wrapper of the pure control functions; one instance per rover."""
+    """Stateful wrapper of the pure control functions; one instance per rover.
 
-    def __init__(self, config):
+    ``learn_ground_tilt=False`` takes the IMU tilt as that of level ground instead of learning
+    the ground plane's (:class:`GroundTilt`): a switch for studies of the method (the
+    compensation ablation), not a tuning of the rover.
+    """
+
+    def __init__(self, config, *, learn_ground_tilt=True):
         self._config = config
+        self._learn_ground_tilt = bool(learn_ground_tilt)
         self._scaler = self._new_scaler(config)
         self.reset()
 
@@ -195,10 +214,13 @@ class DuAxelController:
         self._correction = (0.0, 0.0)   # last good Psi_comp - Psi_hat, rad
         self._ground = GroundTilt(max_tilt=self._config.max_terrain_slope)
 
-    def step(self, linear, angular, state, dt):
+    def step(self, linear, angular, state, dt, ground=None):
         """Wheel speeds for the commanded twist ``(linear m/s, angular rad/s)`` and ``state``.
 
-        ``dt`` is the time since the previous step (s); Alg. 2 needs it. Raises ``ValueError``
+        ``dt`` is the time since the previous step (s); Alg. 2 needs it. ``ground`` is the
+        terrain model's :class:`~duaxel_control.terrain_model.GroundEstimate` of this step:
+        when valid, Algs. 1 and 2 measure against it; otherwise (or ``None``) against the
+        paper's reference, and ``StepResult.ground_note`` says why. Raises ``ValueError``
         (and only that) on a non-finite input or a steer/roll reading beyond +-pi/2, before
         touching any state; every other finite input gives finite wheel speeds within
         ``max_wheel_speed``.
@@ -232,22 +254,36 @@ class DuAxelController:
         # Algs. 1 and 2 work on the tilt relative to the ground plane last seen under all four
         # wheels (docs/model.md, "IMU tilt error"): an IMU roll or pitch error is common to that
         # reference and to the reading, and cancels.
-        ground_roll, ground_pitch = self._ground.update(roll, pitch, front_roll, dt)
+        ground_roll, ground_pitch = (self._ground.update(roll, pitch, front_roll, dt)
+                                     if self._learn_ground_tilt else (0.0, 0.0))
         tilt = tilt_rows(roll - ground_roll, pitch - ground_pitch, math.cos, math.sin)
         # Alg. 2 runs every step, so its history is current when the switch is turned on.
         scales = self._scaler.advance(
             tilted_contact_heights(g, tilt, measured[0], measured[1], front_roll),
             wheel_speeds, dt)
+        reference, ground_note = 'contacts', ''
+        aim = nominal           # Psi_hat less each Axel's drift off Eq. 10 on its ground
+        if ground is not None and ground.valid:
+            # The terrain model's slopes are level ones: Eqs. 9-10 project onto the level
+            # plane with the body tilt as it is, not onto the ground plane last seen under all
+            # four wheels (docs/model.md, "Ground reference").
+            reference, scales = 'terrain', ground.s_comp
+            tilt = tilt_rows(roll, pitch, math.cos, math.sin)
+            if c.roll_compensation and c.steer_compensation:
+                aim = _travel_aim(g, tilt, measured, front_roll, nominal, ground.slopes)
+        elif ground is not None:
+            ground_note = ground.reason
 
         target, iterations, converged, offset = nominal, 0, True, 0.0
         if c.roll_compensation and c.steer_compensation:
             # Warm start from the last good correction carried onto the new command; it is
             # also the fallback if Newton fails on this state.
             carried = (nominal[0] + self._correction[0], nominal[1] + self._correction[1])
-            solve = newton_steer(g, tilt, front_roll, nominal, initial=carried, fallback=carried,
+            solve = newton_steer(g, tilt, front_roll, aim, initial=carried, fallback=carried,
                                  tolerance=c.newton_tolerance,
                                  max_iterations=c.newton_max_iterations,
-                                 max_step=c.newton_max_step, flat_tolerance=FLAT_TOLERANCE)
+                                 max_step=c.newton_max_step, flat_tolerance=FLAT_TOLERANCE,
+                                 max_steer=c.max_steer_angle)
             limit = c.max_steer_angle
             target = (min(limit, max(-limit, solve.steer[0])),
                       min(limit, max(-limit, solve.steer[1])))
@@ -278,7 +314,31 @@ class DuAxelController:
         share = c.max_wheel_speed / float(np.max(np.abs(raw))) if wheel_saturated else 1.0
         return StepResult(speeds, nominal, target, scales, iterations, converged, offset,
                           steer_saturated, wheel_saturated, linear * share, turn * share,
-                          linear == 0.0, note)
+                          linear == 0.0, note, reference, ground_note)
+
+
+def _travel_aim(geometry, tilt, steer, front_roll, nominal, slopes):
+    """``Psi_hat`` less each Axel's travel off its Eq. 10 heading on its ground, rad.
+
+    An Axel with a tilted axle on ground that rises along its travel moves sideways of the
+    normal of its projected axle (:func:`~duaxel_control.steer_compensation.
+    travel_heading_offset`); its ground here is its flatter wheel's: both wheels' when they
+    are on one slope, the flat side's when one wheel is on an obstacle (the paper's premise).
+    Evaluated at the measured steers: it changes with the steer at second order only, so the
+    Newton solve keeps it fixed.
+    """
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = tilt
+    points = body_contact_points(geometry, steer[0], steer[1], front_roll, math.cos, math.sin)
+    aim = []
+    for k in (0, 1):
+        left, right = points[2 * k], points[2 * k + 1]
+        bx, by, bz = right[0] - left[0], right[1] - left[1], right[2] - left[2]
+        axle = (r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz,
+                r20 * bx + r21 * by + r22 * bz)
+        sine = min(slopes[2 * k], slopes[2 * k + 1], key=abs)
+        aim.append(nominal[k] - travel_heading_offset(axle, math.asin(max(-1.0, min(1.0,
+                                                                                sine)))))
+    return tuple(aim)
 
 
 class GroundTilt:

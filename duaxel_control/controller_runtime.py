@@ -11,8 +11,9 @@ the order of a control period:
 - one **control step** (:meth:`ControllerRuntime.step`): the supervisor's faults (stop at
   once, ERROR) and the inputs it still waits for at start-up (stopped, WARN), the commanded
   twist through the speed limiters, the 3D odometry
-  (:class:`~duaxel_control.odometry.Odometry3D`), the library step
-  (:class:`~duaxel_control.controller.DuAxelController`), the status.
+  (:class:`~duaxel_control.odometry.Odometry3D`), the terrain model on the odometry's pose
+  (:class:`~duaxel_control.terrain_model.TerrainModel`, with ``ground_reference: terrain``),
+  the library step (:class:`~duaxel_control.controller.DuAxelController`), the status.
 
 Messages are duck-typed: anything with the attributes of ``sensor_msgs/JointState``,
 ``sensor_msgs/Imu`` (and their ``header.stamp``) will do, so the node passes the messages it
@@ -35,6 +36,7 @@ from duaxel_control.ros_conversions import (finite_twist, imu_sample, select_joi
 from duaxel_control.speed_limiter import limit_twist
 from duaxel_control.status import ERROR, OK, result_values, short, WARN
 from duaxel_control.supervisor import Supervisor
+from duaxel_control.terrain_model import GroundEstimate, TerrainModel
 from duaxel_control.tilt_estimator import ImuOdometryPairing
 
 #: The twist limiters' axes, in ``(linear, angular)`` order.
@@ -73,6 +75,7 @@ class ControllerRuntime:
         self.supervisor = Supervisor(settings.supervision, settings.control, settings.limits,
                                      topics=topics)
         self.odometry = Odometry3D(settings.geometry, settings.odometry_config)
+        self.terrain = terrain_model(settings.control)
         self.tilt = ImuOdometryPairing(time_constant=settings.tilt.tilt_time_constant)
         self._limits_of(settings)
         self._gyro = None                 # body rates of the latest usable imu, rad/s
@@ -107,6 +110,8 @@ class ControllerRuntime:
         self.supervisor.configure(settings.supervision, settings.control, settings.limits)
         if (settings.geometry, settings.odometry_config) != (old.geometry, old.odometry_config):
             self.odometry = self.odometry.with_model(settings.geometry, settings.odometry_config)
+        if _terrain_settings(settings.control) != _terrain_settings(old.control):
+            self.terrain = terrain_model(settings.control)
         if settings.tilt != old.tilt:
             self.tilt = ImuOdometryPairing(time_constant=settings.tilt.tilt_time_constant)
         self._limits_of(settings)
@@ -208,8 +213,9 @@ class ControllerRuntime:
         joints = supervisor.joints.value
         state = self._rover_state(joints)
         odometry = self._update_odometry(now_ns, dt, state, joints.velocities, log)
+        ground = self._ground(odometry, state, dt)
         try:
-            result = self.controller.step(linear, angular, state, dt)
+            result = self.controller.step(linear, angular, state, dt, ground)
         except ValueError as error:
             supervisor.hold(now_ns, 'a failed control step')
             return self._stop(f'control step failed ({error}): wheels stopped', log, odometry)
@@ -253,6 +259,7 @@ class ControllerRuntime:
             limiter.reset()
         self.supervisor.clock_jumped_back(now_ns)
         self.odometry.reset(_pose(self.odometry.state))   # the pose is kept
+        self.terrain.reset()
         self.tilt.reset()
         log.append((WARN, f'clock jumped back by {(previous - now_ns) / 1e9:.3f} s (simulation '
                           'reset?): controller history reset, inputs received before the jump '
@@ -287,6 +294,20 @@ class ControllerRuntime:
         if dt > 0.0:
             self.tilt.odometry_step(now_ns, odometry.linear)
         return odometry
+
+    def _ground(self, odometry, state, dt):
+        """The ground of this step for the library step: the terrain model's, or None.
+
+        ``ground_reference: contacts`` gives None (the paper's reference, nothing to say);
+        without an odometry estimate the model has no pose to place the contacts with.
+        """
+        if self.settings.control.ground_reference != 'terrain':
+            return None
+        if odometry is None:
+            return GroundEstimate(False, 'no odometry to place the contact points with')
+        return self.terrain.update((odometry.x, odometry.y, odometry.yaw, state.body_roll,
+                                    state.body_pitch), state.steer_rear, state.steer_front,
+                                   state.front_roll, state.wheel_speeds, dt)
 
     def _stop(self, reason, log, odometry=None, level=ERROR):
         """Zero command, limiters and library history reset, ``reason`` at ``level``."""
@@ -333,6 +354,17 @@ class ControllerRuntime:
                           'odom_gyro_bias_z': state.gyro_bias[2]})
         pairs.update(self.supervisor.ages(now_ns))
         return pairs
+
+
+def terrain_model(config):
+    """The :class:`TerrainModel` of a :class:`~duaxel_control.controller.ControllerConfig`."""
+    return TerrainModel(config.geometry, max_slope=config.max_terrain_slope,
+                        min_travel=config.slope_min_travel, slope_window=config.slope_window)
+
+
+def _terrain_settings(config):
+    return (config.geometry, config.max_terrain_slope, config.slope_min_travel,
+            config.slope_window)
 
 
 def _pose(state):

@@ -15,6 +15,10 @@ COMMAND_TOPIC = 'wheel_velocity_controller/commands'
 HEADING_OFFSET_TOPIC = 'heading_offset'
 #: The plant's ground truth (``nav_msgs/Odometry``); nothing on the rover side reads it.
 GROUND_TRUTH_TOPIC = 'ground_truth/odom'
+#: The controller's terrain model: its track samples (``sensor_msgs/PointCloud2``) and the
+#: surface it stands on (``visualization_msgs/MarkerArray``), for RViz or Foxglove.
+TERRAIN_POINTS_TOPIC = 'terrain/contact_points'
+TERRAIN_SURFACE_TOPIC = 'terrain/surface'
 #: Wheel order of every command, measurement and per-wheel value.
 WHEELS = ('rear_left', 'rear_right', 'front_left', 'front_right')
 #: Nanoseconds per second, for ROS stamps and clocks.
@@ -51,6 +55,12 @@ CONTROLLER_TOPICS = (
     Topic('out', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray',
           'status with a message to act on, compensation terms, Newton status, input ages, '
           'odometry slip residual'),
+    Topic('out', TERRAIN_POINTS_TOPIC, 'sensor_msgs/msg/PointCloud2',
+          "the terrain model's samples of both wheel tracks in odom (x, y, z, track), at "
+          'terrain_publish_rate'),
+    Topic('out', TERRAIN_SURFACE_TOPIC, 'visualization_msgs/msg/MarkerArray',
+          'the ground the rover stands on as the model holds it: a ribbon between the tracks '
+          "coloured by height, each wheel's slope"),
     Topic('out', '/tf', 'tf2_msgs/msg/TFMessage',
           'odom -> base_link, only with enable_odom_tf (needs tf2_msgs)'),
 )

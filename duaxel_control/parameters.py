@@ -114,6 +114,10 @@ class ControllerNodeConfig:
     diagnostics_rate: float = setting(
         2.0, 'Rate of /diagnostics, Hz.' + _FIXED, unit='Hz', low=1.0, high=100.0,
         read_only=True)
+    terrain_publish_rate: float = setting(
+        2.0, 'Rate at which the terrain model goes out on terrain/contact_points and '
+        'terrain/surface, Hz; 0 = not published (the model still runs).' + _FIXED, unit='Hz',
+        low=0.0, high=50.0, read_only=True)
     max_message_size: int = setting(
         65536, 'Largest serialized joint_states, imu or cmd_vel read, bytes; a larger one is '
         'dropped unread (its arrival counted, the last good reading kept) so one huge message '

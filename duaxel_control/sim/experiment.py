@@ -17,6 +17,8 @@ Output layout (``--output``, default ``results/<scenario>``)::
     summary.json, summary.md         {mode: {metric: value}}; with --seeds N the mean over the
                                      seeds, <metric>_worst and per_seed
     fig8.png, paths.png              the first seed's runs
+    terrain_<mode>.png               the terrain model's contact points, top-down, coloured
+                                     by height (the first seed's bag; with bags only)
     top_down_<mode>.png              planned path, ground truth and both odometries, top-down
                                      (the follow modes)
 

@@ -101,15 +101,16 @@ def report_scenario(scenario, jobs, results, output_dir, modes, seeded, plots):
     ``jobs`` and ``results`` are parallel lists (the job dicts and what
     :func:`~duaxel_control.sim.jobs.run_job` returned); ``seeded`` selects the multi-seed
     summary (:func:`~duaxel_control.sim.metrics.aggregate`), else each mode's one run.
-    The figures (``fig8.png``, ``paths.png``, ``top_down_<mode>.png`` for the follow modes) show
-    each mode's first seed. Returns ``(summaries, table, bag paths)``.
+    The figures (``fig8.png``, ``paths.png``, ``top_down_<mode>.png`` for the follow modes,
+    ``terrain_<mode>.png`` from a bag) show each mode's first seed. Returns ``(summaries, table, bag paths)``.
     """
-    summaries, runs, bags = {}, {}, []
+    summaries, runs, bags, first_bags = {}, {}, [], {}
     for mode in modes:
         mine = [(job, result) for job, result in zip(jobs, results) if job['mode'] == mode]
         per_seed = [result['summary'] for _, result in mine]
         summaries[mode] = aggregate(per_seed) if seeded else per_seed[0]
         runs[mode] = mine[0][1]['series']
+        first_bags[mode] = mine[0][1]['bag']
         bags += [result['bag'] for _, result in mine if result['bag']]
     table = format_table(summaries)
     output_dir = Path(output_dir)
@@ -130,6 +131,12 @@ def report_scenario(scenario, jobs, results, output_dir, modes, seeded, plots):
         separation = controller_values(scenario)['wheel_separation']
         footprints = obstacle_footprints(scenario, separation)
         figures.plot_paths(runs, footprints, output_dir / 'paths.png', title)
+        for mode, bag in first_bags.items():
+            points = figures.terrain_points(bag) if bag else None
+            if points is not None and len(points):
+                figures.plot_terrain(points, output_dir / f'terrain_{mode}.png',
+                                     f'{scenario.name}, {mode_label(mode)}: the terrain model '
+                                     '(its last contact points, top-down)')
         for mode, series in runs.items():
             planned = waypoints_of(scenario) if mode in FOLLOW_MODES else None
             if planned is None:

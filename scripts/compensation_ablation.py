@@ -1,0 +1,203 @@
+r"""Which compensation term wins or loses where: the ablation table of docs/results_notes.md.
+
+Each case (a scenario, optionally shortened) is driven closed loop through the nodes, as
+``duaxel_experiment`` drives it, in these variants:
+
+- ``on``, ``off``, ``steer-only``, ``scaling-only``: the experiment's modes, as shipped (the
+  terrain model's ground reference);
+- ``ideal-on``, ``ideal-off``: ``on`` and ``off`` with the ``ideal`` sensor profile (noiseless:
+  one seed, every seed is the same run);
+- ``paper-on``, ``paper-steer-only``, ``paper-scaling-only``, ``paper-ideal-on``: the same with
+  the paper's ground reference (``ground_reference: contacts``: the two lowest contacts and the
+  ground tilt learnt while all four contacts are coplanar);
+- ``paper-no-ground-tilt``: ``paper-on`` with the IMU tilt taken as level ground's instead of
+  the learnt one (``DuAxelController(learn_ground_tilt=False)``).
+
+Usage (from the repository root)::
+
+    scripts/run.sh python scripts/compensation_ablation.py --seeds 3 --jobs 2 \\
+        --output results/ablation [--cases rough_arc,obstacle_course@610] [--variants on,off]
+
+A case is a shipped scenario's name or a scenario file, with ``@SECONDS`` to drive it for that
+long instead of its ``drive.duration`` (the run must still end with every wheel on flat
+ground), and ``+flat`` for a copy of it with its obstacles removed (on an arc the final
+heading error includes the start's: the Axels swing to the arc's steer while the rover drives
+on, in every mode, so the flat copy's figures are what no terrain adds).
+
+Writes ``ablation.md`` (final heading error and final lateral offset, mean and worst seed),
+``ablation.json`` (every run's figures) and each run's CSV under ``runs/``.
+"""
+
+import argparse
+import functools
+import json
+import math
+import multiprocessing
+import os
+from pathlib import Path
+import sys
+
+import yaml
+
+PAPER = {'ground_reference': 'contacts'}
+VARIANTS = {
+    # name: (experiment mode, controller parameter overrides, library keywords, sensors)
+    'on': ('on', {}, {}, None),
+    'off': ('off', {}, {}, None),
+    'steer-only': ('steer-only', {}, {}, None),
+    'scaling-only': ('scaling-only', {}, {}, None),
+    'ideal-on': ('on', {}, {}, 'ideal'),
+    'ideal-off': ('off', {}, {}, 'ideal'),
+    'paper-on': ('on', PAPER, {}, None),
+    'paper-steer-only': ('steer-only', PAPER, {}, None),
+    'paper-scaling-only': ('scaling-only', PAPER, {}, None),
+    'paper-no-ground-tilt': ('on', PAPER, {'learn_ground_tilt': False}, None),
+    'paper-ideal-on': ('on', PAPER, {}, 'ideal'),
+}
+DEFAULT_CASES = ('rough_arc', 'rough_arc+flat', 'arc_over_obstacle', 'arc_over_obstacle+flat',
+                 'arc_over_ramp', 'arc_over_ramp+flat', 'obstacle_course@610', 'oblique_ramp',
+                 'rock_field', 'full_width_ramp', 'ramp_right', 'flat')
+
+
+def _scenario_file(name, output, sensors, flat=False):
+    """The case's scenario file, or a copy under ``output`` with ``sensors`` / no obstacles."""
+    from duaxel_control.sim.experiment import _scenario_argument
+
+    path = Path(_scenario_argument(name))
+    if sensors is None and not flat:
+        return path
+    document = yaml.safe_load(path.read_text(encoding='utf-8'))
+    name = document.get('name', path.stem)
+    if flat:
+        document['obstacles'] = []
+        name += '_flat'
+    if sensors is not None:
+        document['sensors'] = {'profile': sensors}
+        name += f'_{sensors}'
+    document['name'] = name
+    copy = Path(output) / 'scenarios' / f"{document['name']}.yaml"
+    copy.parent.mkdir(parents=True, exist_ok=True)
+    copy.write_text(yaml.safe_dump(document, sort_keys=False), encoding='utf-8')
+    return copy
+
+
+def _run(job):
+    """One run in this (worker) process: the variant's switches, the closed loop, its figures."""
+    from duaxel_control import controller, controller_runtime
+    from duaxel_control.sim import experiment
+    from duaxel_control.sim.metrics import summarise
+
+    mode, overrides, keywords, _ = VARIANTS[job['variant']]
+    # The runtime builds its library controller through this name: the variant's keywords
+    # reach it (and a variant without any gets the plain class back).
+    controller_runtime.DuAxelController = functools.partial(controller.DuAxelController,
+                                                            **keywords)
+    values = None
+    if overrides:
+        from duaxel_control.sim.closed_loop import controller_values
+        from duaxel_control.sim.scenario import load_scenario
+
+        values = dict(controller_values(load_scenario(job['scenario'])), **overrides)
+    record = experiment.run_scenario(job['scenario'], mode, seed=job['seed'],
+                                     duration=job['duration'], controller=values)
+    name = f"{job['case_stem']}_{job['variant']}_seed{job['seed']}.csv"
+    csv = Path(job['output']) / 'runs' / name
+    csv.parent.mkdir(parents=True, exist_ok=True)
+    experiment.write_csv(record, csv)
+    summary = summarise(record)
+    return {key: summary[key] for key in ('final_heading_error_deg', 'final_lateral_offset_cm',
+                                          'max_lateral_offset_cm', 'settled_on_flat_ground')}
+
+
+def _init_worker(domains):
+    os.environ['ROS_DOMAIN_ID'] = str(domains.get())
+
+
+def _case(text):
+    """``(scenario, seconds or None, flat)`` of a case ``NAME[+flat][@SECONDS]``."""
+    name, _, seconds = text.partition('@')
+    name, flat = (name[:-len('+flat')], True) if name.endswith('+flat') else (name, False)
+    return name, (float(seconds) if seconds else None), flat
+
+
+def _cell(runs, key, fmt):
+    values = [run[key] for run in runs]
+    if not all(run['settled_on_flat_ground'] for run in runs):
+        return 'not settled'
+    if len(values) == 1:
+        return fmt.format(values[0])
+    return f'{fmt.format(sum(values) / len(values))} ({fmt.format(max(values))})'
+
+
+def table(results, cases, variants):
+    """Markdown: per case and variant, the final heading error and lateral offset."""
+    header = ['case', 'figure'] + list(variants)
+    lines = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
+    for case in cases:
+        for key, label, fmt in (('final_heading_error_deg', 'heading [deg]', '{:.3f}'),
+                                ('final_lateral_offset_cm', 'lateral [cm]', '{:.2f}')):
+            cells = [f'`{case}`', label]
+            for variant in variants:
+                runs = results.get(case, {}).get(variant)
+                cells.append(_cell(runs, key, fmt) if runs else '')
+            lines.append('| ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def main(argv=None):
+    """Run the cases in the variants, print the table; returns the exit code."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n', 1)[0])
+    parser.add_argument('--cases', default=','.join(DEFAULT_CASES))
+    parser.add_argument('--variants', default=','.join(VARIANTS))
+    parser.add_argument('--seeds', type=int, default=3)
+    parser.add_argument('--jobs', type=int, default=1)
+    parser.add_argument('--output', default='results/ablation')
+    args = parser.parse_args(argv)
+    cases = [c.strip() for c in args.cases.split(',') if c.strip()]
+    variants = [v.strip() for v in args.variants.split(',') if v.strip()]
+    unknown = [v for v in variants if v not in VARIANTS]
+    if unknown:
+        parser.error(f'unknown variants {unknown}: expected some of {list(VARIANTS)}')
+    output = Path(args.output)
+    jobs = []
+    for case in cases:
+        name, seconds, flat = _case(case)
+        for variant in variants:
+            sensors = VARIANTS[variant][3]
+            path = _scenario_file(name, output, sensors, flat)
+            for seed in range(1 if sensors == 'ideal' else args.seeds):
+                jobs.append(dict(case=case, case_stem=case.replace('@', '_').replace('+', '_'),
+                                 variant=variant, seed=seed, scenario=str(path),
+                                 duration=seconds, output=str(output)))
+    from duaxel_control.sim.experiment import worker_domains
+
+    context = multiprocessing.get_context('spawn')
+    queue = context.Queue()
+    for domain in worker_domains(args.jobs):
+        queue.put(domain)
+    results = {}
+    with context.Pool(args.jobs, initializer=_init_worker, initargs=(queue,)) as pool:
+        pending = [(job, pool.apply_async(_run, (job,))) for job in jobs]
+        for done, (job, result) in enumerate(pending, 1):
+            figures = dict(result.get(), seed=job['seed'])
+            results.setdefault(job['case'], {}).setdefault(job['variant'], []).append(figures)
+            print(f"[{done}/{len(jobs)}] {job['case']} {job['variant']} seed {job['seed']}: "
+                  f"heading {figures['final_heading_error_deg']:.3f} deg, lateral "
+                  f"{figures['final_lateral_offset_cm']:.2f} cm", file=sys.stderr, flush=True)
+    output.mkdir(parents=True, exist_ok=True)
+    (output / 'ablation.json').write_text(json.dumps(results, indent=2, default=_plain) + '\n',
+                                          encoding='utf-8')
+    text = table(results, cases, variants)
+    (output / 'ablation.md').write_text(
+        f'Final heading error and final lateral offset, mean over seeds 0-{args.seeds - 1} '
+        f'(worst seed); ideal sensors: one run.\n\n{text}\n', encoding='utf-8')
+    print(text)
+    return 0
+
+
+def _plain(value):
+    return None if isinstance(value, float) and math.isnan(value) else str(value)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
