@@ -102,7 +102,8 @@ def report_scenario(scenario, jobs, results, output_dir, modes, seeded, plots):
     :func:`~duaxel_control.sim.jobs.run_job` returned); ``seeded`` selects the multi-seed
     summary (:func:`~duaxel_control.sim.metrics.aggregate`), else each mode's one run.
     The figures (``fig8.png``, ``paths.png``, ``top_down_<mode>.png`` for the follow modes,
-    ``terrain_<mode>.png`` from a bag) show each mode's first seed. Returns ``(summaries, table, bag paths)``.
+    ``terrain_<mode>.png`` from a bag) show each mode's first seed. Returns ``(summaries,
+    table, bag paths)``.
     """
     summaries, runs, bags, first_bags = {}, {}, [], {}
     for mode in modes:
