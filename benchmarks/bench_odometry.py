@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from duaxel_control.geometry import Geometry
+from duaxel_control.gyro_bias import GyroBias
 from duaxel_control.kinematics import contact_heights, contact_points, rot_x, rot_z, rotation_zyx
 from duaxel_control.odometry import _chord_factor, Odometry3D, OdometryConfig
 from duaxel_control.velocity_scaling import VelocityScaler
@@ -53,7 +54,7 @@ class NaiveOdometry:
         self.covariance = np.zeros((6, 6))
         self.joints = None
         self.first = True
-        self.bias_z = 0.0
+        self.bias = GyroBias(config)
         self.slopes = VelocityScaler(geometry.wheel_radius, max_slope=config.max_terrain_slope,
                                      min_travel=config.slope_min_travel)
 
@@ -81,7 +82,7 @@ class NaiveOdometry:
                 targets.append(g.wheel_radius * wheel_rates[k] if i == 0 else 0.0)
         rows = np.vstack([np.array(rows), np.eye(9)[3:]])
         rates = np.zeros(3) if self.joints is None else (joints - self.joints) / dt
-        gyro = np.asarray(gyro) - [0.0, 0.0, self.bias_z]
+        gyro = np.asarray(gyro) - self.bias.bias
         targets = np.concatenate([targets, gyro, rates])
         weights = 1.0 / self.sigmas
         first = self.joints is None
@@ -95,8 +96,12 @@ class NaiveOdometry:
             kinematic = np.delete(np.arange(len(targets)), [12, 13, 14])
             alone = np.linalg.lstsq(weighted[kinematic], (targets * weights)[kinematic],
                                     rcond=None)[0]
-            self.bias_z += min(1.0, dt / self.c.gyro_bias_tracking_time) * (gyro[2] - alone[5])
-        twist_covariance = np.linalg.inv(weighted.T @ weighted)[:6, :6]
+            self.bias.track(dt, gyro[2] - alone[5])
+        # The twist covariance, grown by the weighted misfit over the redundancy if above 1.
+        chi_square = float(np.sum((weighted @ solution - targets * weights) ** 2))
+        # 18 rows less the duplicated lateral row of each Axel, 9 unknowns
+        inflation = max(1.0, chi_square / (len(targets) - 2 - 9 - (3 if first else 0)))
+        twist_covariance = inflation * np.linalg.inv(weighted.T @ weighted)[:6, :6]
         residual = math.sqrt(np.mean((rows[:12] @ solution - targets[:12]) ** 2))
         v, w = solution[:3], solution[3:6]
         x, y, z, roll0, pitch0, yaw0 = self.pose
@@ -157,7 +162,8 @@ def main():
     parser.add_argument('--repeat', type=int, default=5, help='passes per implementation')
     args = parser.parse_args()
     samples = inputs(args.steps)
-    config = OdometryConfig()
+    # Calibrated from the start (the drive has no standstill), so step 2b runs every step.
+    config = OdometryConfig(startup_calibration=False)
 
     pose_error, covariance_error, residual_error = agreement(
         Odometry3D(GEOMETRY, config), NaiveOdometry(GEOMETRY, config), samples)
@@ -166,8 +172,8 @@ def main():
 
     fast_time = median_time(Odometry3D(GEOMETRY, config).update, samples, args.repeat)
     naive_time = median_time(NaiveOdometry(GEOMETRY, config).update, samples, args.repeat)
-    plain_time = median_time(Odometry3D(GEOMETRY, OdometryConfig(slope_correction=False)).update,
-                             samples, args.repeat)
+    plain_time = median_time(Odometry3D(GEOMETRY, OdometryConfig(
+        startup_calibration=False, slope_correction=False)).update, samples, args.repeat)
     print(f'Odometry3D.update        median {fast_time * 1e6:8.2f} us')
     print(f'  without slope_correction      {plain_time * 1e6:8.2f} us')
     print(f'naive numpy lstsq update median {naive_time * 1e6:8.2f} us')

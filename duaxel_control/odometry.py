@@ -57,13 +57,9 @@ from typing import NamedTuple
 import numpy as np
 
 from duaxel_control.geometry import finite_float, finite_floats, Geometry, wrap_angle
+from duaxel_control.gyro_bias import GyroBias
+from duaxel_control.kinematics import rot_x, rot_z
 from duaxel_control.velocity_scaling import VelocityScaler
-
-try:   # numpy's own inverse kernel (LAPACK gesv), without np.linalg.inv's per-call wrapper
-    from numpy.linalg import _umath_linalg
-    _LAPACK_INVERSE = _umath_linalg.inv
-except (ImportError, AttributeError):   # pragma: no cover - another numpy layout
-    _LAPACK_INVERSE = None
 
 # Entries of the 6 x 14 propagation Jacobian written each step (the rest are constant):
 # row x: d/dyaw, d/dv, d/droll, d/dpitch; row y: the same; row z: d/dv, tilt; row yaw: d/domega.
@@ -75,29 +71,6 @@ _JACOBIAN_INDEX = np.array([5, 6, 7, 8, 12, 13,
 _SINGULAR_KINEMATICS = 1e-12
 #: Below this |heading change| per step the arc is integrated as a straight chord, rad.
 _ARC_EPSILON = 1e-6
-
-
-def _flat_indices(cells):
-    """Row-major indices into a 10-column ``[A | y]`` of ``(row, column)`` pairs."""
-    return np.array([10 * row + column for row, column in cells], dtype=np.intp)
-
-
-# Entries of [A | y] (see _system) that change from step to step, in the order Odometry3D
-# writes them; every other entry is a constant 0, 1 or +-L/2 written once.
-_SYSTEM_CELLS = (
-    # rear: rolling mean, rolling difference, lateral, normal Omega_x (normal u_z is constant)
-    (0, 0), (0, 1), (0, 3), (0, 4), (0, 5), (0, 9), (1, 9),
-    (2, 0), (2, 1), (2, 3), (2, 4), (2, 5), (4, 3), (4, 4),
-    # front: rolling mean, rolling difference, lateral, normal u_z, normal Omega_x
-    (5, 0), (5, 1), (5, 2), (5, 3), (5, 4), (5, 5), (5, 8), (5, 9),
-    (6, 4), (6, 5), (6, 9),
-    (7, 0), (7, 1), (7, 2), (7, 3), (7, 4), (7, 5), (7, 8),
-    (8, 1), (8, 2), (8, 4), (8, 5),
-    (9, 3), (9, 4), (9, 5), (9, 8),
-    # gyro targets, then the joint-rate targets
-    (10, 9), (11, 9), (12, 9), (13, 9), (14, 9), (15, 9))
-_SYSTEM_INDEX = _flat_indices(_SYSTEM_CELLS)            # 16 rows: with the joint-rate rows
-_SYSTEM_INDEX_FIRST = _flat_indices(_SYSTEM_CELLS[:-3])  # 13 rows: before a joint history
 
 
 @dataclass(frozen=True)
@@ -114,21 +87,36 @@ class OdometryConfig:
     gyro_noise: float = 0.002           #: rad/s per axis
     joint_rate_noise: float = 0.05      #: steer/roll joint rates by differencing, rad/s
     tilt_noise: float = 0.005           #: IMU roll/pitch, rad (pose covariance and process)
-    #: all |wheel rates| below this (rad/s) and the joints still = standing: the gyro reads
-    #: its bias, which is averaged over ``gyro_bias_time`` (s; ``inf`` disables the average).
+    #: all |wheel rates| below this (rad/s) and the joints still, and the gyro and
+    #: accelerometer as still as their white noise allows (``gyro_bias``): standing, the gyro
+    #: reads its bias. The first still ``gyro_bias_time`` s calibrate it (s; ``inf``: no
+    #: standstill learning); later standstills update it with gain ``dt / gyro_bias_time``.
     #: The window trades the white noise left in the average (variance ``N^2 / (4 T)``, ``N``
     #: the rate noise density) against the bias's drift within it (``sigma_b^2 T / tau``, a
     #: Gauss-Markov bias of correlation time ``tau``): least at ``T = N sqrt(tau) / (2
     #: sigma_b)``, 11 s for a VN-100 class gyro (6.1e-5 rad/s/sqrt(Hz), 4.8e-5 rad/s, 300 s).
-    #: A 10 s start-up standstill leaves 1.4e-5 rad/s (1 s: 3.1e-5; docs/results_notes.md)
     standstill_wheel_rate: float = 0.02
     gyro_bias_time: float = 10.0
+    #: hold ``calibrated`` false (the controller holds the wheels) until a still window of
+    #: ``gyro_bias_time`` has given the bias; False: start from a zero bias (an IMU whose
+    #: driver removes its own), learnt at standstills
+    startup_calibration: bool = True
+    #: the IMU's own figures (1 sigma), which the stillness test and the bias bounds read
+    #: (``gyro_bias``): white noise of one gyro reading (rad/s) and one accelerometer reading
+    #: (m/s^2), and the gyro's in-run bias stability (rad/s, the Gauss-Markov bias's sigma).
+    #: A VN-100 class unit at 50 Hz (docs/plant.md, ``mems_vn100``); a figure set too low
+    #: makes the rover's own vibration look like a hand on it (calibration never ends).
+    #: ``gyro_turn_on_bias``: the largest bias the gyro can have at power-on (rad/s); with the
+    #: wheels still, a faster reading is the rover being moved
+    gyro_white_noise: float = 3.1e-4
+    accelerometer_white_noise: float = 6.9e-3
+    gyro_bias_stability: float = 4.8e-5
+    gyro_turn_on_bias: float = 0.01
     #: while driving, the yaw-axis bias follows the disagreement of the gyro with the body
     #: rate the wheels and joints alone give (step 2b), averaged over this time (s; ``inf``
     #: disables): the bias's own correlation time, 300 s for a VN-100 class gyro (the
-    #: plant's ``bias_correlation_time``). Without it a drifting bias integrates into the
-    #: heading without bound (1.8 deg in 10 minutes on ``obstacle_course``;
-    #: docs/odometry.md, "Gyro bias while driving"). The controller's parameter
+    #: plant's ``bias_correlation_time``), where the disagreement stays within what the
+    #: bias can have moved (``gyro_bias``; beyond it, it is slip). The controller's parameter
     #: ``odom_gyro_bias_tracking_time`` (0 there = ``inf`` here)
     gyro_bias_tracking_time: float = 300.0
     #: per-wheel terrain slope from Alg. 2 (``velocity_scaling.VelocityScaler``, with the
@@ -141,7 +129,9 @@ class OdometryConfig:
 
     def __post_init__(self):
         for name in ('wheel_speed_noise', 'lateral_noise', 'normal_noise', 'gyro_noise',
-                     'joint_rate_noise', 'tilt_noise'):
+                     'joint_rate_noise', 'tilt_noise', 'gyro_white_noise',
+                     'accelerometer_white_noise', 'gyro_bias_stability',
+                     'gyro_turn_on_bias'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f'{name} must be a finite standard deviation > 0, got {value!r}')
@@ -210,48 +200,105 @@ def quaternion_from_rpy(roll, pitch, yaw):
             cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
 
 
+def constraint_system(geometry, wheel_rates, steer_rear, steer_front, front_roll):
+    """The 10 reduced contact-constraint rows of step 1 beside their targets: ``[A | y]``.
+
+    Returns a ``(10, 10)`` array. Row order: rear ``[rolling mean, rolling difference,
+    lateral, normal u_z, normal Omega_x]``, then the same for the front Axel. Columns of ``A``:
+    ``v (3), omega (3), dPsi_r, dPsi_f, dPhi_f`` (body frame, m/s and rad/s); ``y = [V_r, W_r,
+    0, 0, 0, V_f, W_f, 0, 0, 0]`` with ``V_a = r (omega_l + omega_r) / 2`` and ``W_a =
+    r (omega_r - omega_l) / d`` (``wheel_rates`` in rad/s, order ``[RL, RR, FL, FR]``). An Axel
+    with axes ``m_x, m_y, m_z`` (columns of ``R_a`` in the body frame) and joint at
+    ``p = [p_x, 0, 0]`` has::
+
+        rolling mean:   v . m_x + omega . (p x m_x - h m_y) - h a_y qdot_a
+        rolling diff.:  omega . m_z + a_z qdot_a
+        lateral:        v . m_y + omega . (p x m_y + h m_x) + h a_x qdot_a
+        normal u_z:     v . m_z + omega . (p x m_z)
+        normal Omega_x: omega . m_x + a_x qdot_a
+
+    where ``a`` is a joint's axis in the Axel frame: ``e_z`` for a steer, ``(cos Psi_f,
+    -sin Psi_f, 0)`` for the front roll. This is the reference form; :class:`Odometry3D`
+    writes the same entries in place (:func:`_contact_entries`).
+
+    >>> g = Geometry(1.2, 1.0, 0.25, 0.15)
+    >>> (constraint_system(g, (4.0,) * 4, 0, 0, 0)[0] + 0.0).tolist()   # v_x - h omega_y = V_r
+    [1.0, 0.0, 0.0, 0.0, -0.4, 0.0, 0.0, 0.0, 0.0, 1.0]
+    """
+    rl, rr, fl, fr = finite_floats('wheel_rates', wheel_rates)
+    steer_rear = finite_float('steer_rear', steer_rear)
+    steer_front = finite_float('steer_front', steer_front)
+    front_roll = finite_float('front_roll', front_roll)
+    h, r, d = geometry.contact_drop, geometry.wheel_radius, geometry.wheel_separation
+    half_base = geometry.wheelbase / 2
+    rear_axes = rot_z(steer_rear)
+    front_axes = rot_x(front_roll) @ rot_z(steer_front)
+    # Joint axes in each Axel's frame, one column per joint (dPsi_r, dPsi_f, dPhi_f).
+    rear_joints = np.zeros((3, 3))
+    rear_joints[2, 0] = 1.0
+    front_joints = np.zeros((3, 3))
+    front_joints[2, 1] = 1.0
+    front_joints[:, 2] = (math.cos(steer_front), -math.sin(steer_front), 0.0)
+    rows = np.vstack([_axel_rows(rear_axes, -half_base, h, rear_joints),
+                      _axel_rows(front_axes, half_base, h, front_joints)])
+    targets = np.array([r * (rl + rr) / 2, r * (rr - rl) / d, 0.0, 0.0, 0.0,
+                        r * (fl + fr) / 2, r * (fr - fl) / d, 0.0, 0.0, 0.0])
+    return np.column_stack([rows, targets])
+
+
+def _axel_rows(axes, joint_x, h, joint_axes):
+    """The five reduced rows of one Axel (:func:`constraint_system`), ``(5, 9)``.
+
+    ``axes``: ``R_a`` (columns ``m_x, m_y, m_z``); ``joint_x``: ``p_x`` of its steering joint;
+    ``joint_axes``: ``(3, 3)``, column ``j`` the axis of joint ``j`` in the Axel frame.
+    """
+    m_x, m_y, m_z = axes.T
+    p = np.array([joint_x, 0.0, 0.0])
+    a_x, a_y, a_z = joint_axes
+    zero = np.zeros(3)
+    return np.array([
+        np.concatenate([m_x, np.cross(p, m_x) - h * m_y, -h * a_y]),    # rolling mean
+        np.concatenate([zero, m_z, a_z]),                               # rolling difference
+        np.concatenate([m_y, np.cross(p, m_y) + h * m_x, h * a_x]),     # lateral
+        np.concatenate([m_z, np.cross(p, m_z), zero]),                  # normal u_z
+        np.concatenate([zero, m_x, a_x]),                               # normal Omega_x
+    ])
+
+
+# The entries of [A | y] (constraint_system) that change with the inputs, in the order
+# _contact_entries returns them, as (row, column); every other entry is a constant (0, 1,
+# +-L/2, h) that Odometry3D writes once. test_odometry.py checks the two agree.
+_CONTACT_CELLS = (
+    # rear: rolling mean, rolling difference, lateral, normal Omega_x (normal u_z is constant)
+    (0, 0), (0, 1), (0, 3), (0, 4), (0, 5), (0, 9), (1, 9),
+    (2, 0), (2, 1), (2, 3), (2, 4), (2, 5), (4, 3), (4, 4),
+    # front: rolling mean, rolling difference, lateral, normal u_z, normal Omega_x
+    (5, 0), (5, 1), (5, 2), (5, 3), (5, 4), (5, 5), (5, 8), (5, 9),
+    (6, 4), (6, 5), (6, 9),
+    (7, 0), (7, 1), (7, 2), (7, 3), (7, 4), (7, 5), (7, 8),
+    (8, 1), (8, 2), (8, 4), (8, 5),
+    (9, 3), (9, 4), (9, 5), (9, 8))
+
+
 def _trig(steer_rear, steer_front, front_roll):
     """``(cos, sin)`` of the three joint angles, flat."""
     return (math.cos(steer_rear), math.sin(steer_rear), math.cos(steer_front),
             math.sin(steer_front), math.cos(front_roll), math.sin(front_roll))
 
 
-def _system(geometry, wheel_rates, trig):
-    """Flat row-major list of ``[A | y]`` (10 x 10) for :func:`constraint_system`."""
-    h = geometry.contact_drop
-    half_base = geometry.wheelbase / 2
-    r, d = geometry.wheel_radius, geometry.wheel_separation
-    rl, rr, fl, fr = wheel_rates
-    c, s, cf, sf, cr, sr = trig
-    # Rear: m_x = (c, s, 0), m_y = (-s, c, 0), m_z = (0, 0, 1), p_x = -L/2.
-    p = -half_base
-    rear = [
-        c, s, 0.0, h * s, -h * c, p * s, 0.0, 0.0, 0.0, r * (rl + rr) / 2,
-        0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, r * (rr - rl) / d,
-        -s, c, 0.0, h * c, h * s, p * c, 0.0, 0.0, 0.0, 0.0,
-        0.0, 0.0, 1.0, 0.0, -p, 0.0, 0.0, 0.0, 0.0, 0.0,
-        0.0, 0.0, 0.0, c, s, 0.0, 0.0, 0.0, 0.0, 0.0,
-    ]
-    # Front: m_x = (cf, cr sf, sr sf), m_y = (-sf, cr cf, sr cf), m_z = (0, -sr, cr), p_x = L/2.
-    p = half_base
-    mx0, mx1, mx2 = cf, cr * sf, sr * sf
-    my0, my1, my2 = -sf, cr * cf, sr * cf
-    front = [
-        mx0, mx1, mx2, -h * my0, -p * mx2 - h * my1, p * mx1 - h * my2, 0.0, 0.0, h * sf,
-        r * (fl + fr) / 2,
-        0.0, 0.0, 0.0, 0.0, -sr, cr, 0.0, 1.0, 0.0, r * (fr - fl) / d,
-        my0, my1, my2, h * mx0, -p * my2 + h * mx1, p * my1 + h * mx2, 0.0, 0.0, h * cf, 0.0,
-        0.0, -sr, cr, 0.0, -p * cr, -p * sr, 0.0, 0.0, 0.0, 0.0,
-        0.0, 0.0, 0.0, mx0, mx1, mx2, 0.0, 0.0, cf, 0.0,
-    ]
-    return rear + front
+def _contact_lengths(geometry):
+    """``(h, -h, L/2, -L/2, r, d)``, the lengths :func:`_contact_entries` takes."""
+    h, half_base = geometry.contact_drop, geometry.wheelbase / 2
+    return (h, -h, half_base, -half_base, geometry.wheel_radius, geometry.wheel_separation)
 
 
-def _system_entries(lengths, wheel_rates, trig):
-    """The entries of :func:`_system` at ``_SYSTEM_CELLS[:40]`` (the same expressions), a list.
+def _contact_entries(lengths, wheel_rates, trig):
+    """The entries of :func:`constraint_system` at :data:`_CONTACT_CELLS`, a list.
 
-    ``lengths = (h, -h, L/2, -L/2, r, d)``. :class:`Odometry3D` writes them into an ``[A | y]``
-    kept from step to step, whose other entries do not change.
+    The optimised form of the per-step path: the products written out in plain floats, with
+    ``lengths`` from :func:`_contact_lengths` and ``trig`` from :func:`_trig`. The rear Axel has
+    ``m_x = (c, s, 0)``, ``m_y = (-s, c, 0)``, ``m_z = e_z``; the front ``m_x = (c_f, c_r s_f,
+    s_r s_f)``, ``m_y = (-s_f, c_r c_f, s_r c_f)``, ``m_z = (0, -s_r, c_r)``.
     """
     h, neg_h, half_base, neg_half_base, r, d = lengths
     rl, rr, fl, fr = wheel_rates
@@ -273,36 +320,6 @@ def _system_entries(lengths, wheel_rates, trig):
         -sr, cr, neg_half_base * cr, neg_half_base * sr,
         mx0, mx1, mx2, cf,
     ]
-
-
-def constraint_system(geometry, wheel_rates, steer_rear, steer_front, front_roll):
-    """The 10 reduced contact-constraint rows of step 1 beside their targets: ``[A | y]``.
-
-    Returns a ``(10, 10)`` array. Row order: rear ``[rolling mean, rolling difference,
-    lateral, normal u_z, normal Omega_x]``, then the same for the front Axel. Columns of ``A``:
-    ``v (3), omega (3), dPsi_r, dPsi_f, dPhi_f`` (body frame, m/s and rad/s); ``y = [V_r, W_r,
-    0, 0, 0, V_f, W_f, 0, 0, 0]`` with ``V_a = r (omega_l + omega_r) / 2`` and ``W_a =
-    r (omega_r - omega_l) / d`` (``wheel_rates`` in rad/s, order ``[RL, RR, FL, FR]``). An Axel
-    with axes ``m_x, m_y, m_z`` (columns of ``R_a`` in the body frame) and joint at
-    ``p = [p_x, 0, 0]`` has, with ``p x m = (0, -p_x m[2], p_x m[1])``::
-
-        rolling mean:   v . m_x + omega . (p x m_x - h m_y) - h a_y qdot_a
-        rolling diff.:  omega . m_z + a_z qdot_a
-        lateral:        v . m_y + omega . (p x m_y + h m_x) + h a_x qdot_a
-        normal u_z:     v . m_z + omega . (p x m_z)
-        normal Omega_x: omega . m_x + a_x qdot_a
-
-    where ``a`` is a joint's axis in the Axel frame: ``e_z`` for a steer, ``(cos Psi_f,
-    -sin Psi_f, 0)`` for the front roll.
-
-    >>> g = Geometry(1.2, 1.0, 0.25, 0.15)
-    >>> (constraint_system(g, (4.0,) * 4, 0, 0, 0)[0] + 0.0).tolist()   # v_x - h omega_y = V_r
-    [1.0, 0.0, 0.0, 0.0, -0.4, 0.0, 0.0, 0.0, 0.0, 1.0]
-    """
-    trig = _trig(finite_float('steer_rear', steer_rear), finite_float('steer_front', steer_front),
-                 finite_float('front_roll', front_roll))
-    return np.array(_system(geometry, finite_floats('wheel_rates', wheel_rates),
-                            trig)).reshape(10, 10)
 
 
 def _row_weights(geometry, config):
@@ -369,6 +386,14 @@ def _checked(dt, wheel_rates, steer_rear, steer_front, front_roll, body_roll, bo
         raise ValueError(f'dt must be >= 0 s, got {dt}')
     return (dt, (rl, rr, fl, fr), steer_rear, steer_front, front_roll, body_roll, body_pitch,
             (gx, gy, gz))
+
+
+def _checked_force(specific_force):
+    """An accelerometer reading as 3 finite floats, or ``ValueError``."""
+    if len(specific_force) != 3:
+        raise ValueError('specific_force must be 3 accelerometer values (x, y, z) m/s^2, got '
+                         f'{len(specific_force)}')
+    return finite_floats('specific_force', specific_force)
 
 
 class _PoseKeeper:
@@ -445,21 +470,23 @@ class Odometry3D(_PoseKeeper):
         self._weights = np.concatenate([contact, [gyro_w] * 3, [joint_w] * 3])[:, None]
         self._weights_first = np.concatenate([contact, [gyro_w] * 3])[:, None]
         self._scales = _residual_scales(geometry)
-        h, half_base = geometry.contact_drop, geometry.wheelbase / 2
-        self._lengths = (h, -h, half_base, -half_base, geometry.wheel_radius,
-                         geometry.wheel_separation)
-        # [A | y] of step 1-2, kept: the constant entries are written here, the others
-        # (_SYSTEM_CELLS) every step. With the joint-rate rows (16) and without (13).
-        prior = [0.0] * 60
-        for row in range(6):
-            prior[10 * row + 3 + row] = 1.0
-        self._system = np.array(_system(geometry, (0.0,) * 4, _trig(0.0, 0.0, 0.0))
-                                + prior).reshape(16, 10)
+        self._lengths = _contact_lengths(geometry)
+        h = geometry.contact_drop
+        # [A | y] of steps 1-2, kept from step to step: the contact rows' constant entries
+        # come from constraint_system, _contact_entries rewrites the others in place, then
+        # the targets of the gyro rows and the joint-rate rows. With the joint-rate rows (16)
+        # and without (13).
+        self._system = np.zeros((16, 10))
+        self._system[:10] = constraint_system(geometry, (0.0,) * 4, 0.0, 0.0, 0.0)
+        self._system[10:, 3:9] = np.eye(6)
         self._system_first = self._system[:13].copy()
         self._system_flat = self._system.reshape(-1)
         self._system_first_flat = self._system_first.reshape(-1)
+        cells = _CONTACT_CELLS + tuple((row, 9) for row in range(10, 16))
+        self._index = np.array([10 * row + column for row, column in cells], dtype=np.intp)
+        self._index_first = self._index[:-3]
         # Buffers and views of steps 1-3, made once: at this size numpy's per-call allocation
-        # and slicing cost as much as the arithmetic (the same kernels, so the same numbers).
+        # and slicing cost as much as the arithmetic.
         self._weighted = np.empty_like(self._system)              # W [A | y]
         self._weighted_first = np.empty_like(self._system_first)
         self._system_t, self._system_first_t = self._system.T, self._system_first.T
@@ -468,13 +495,6 @@ class Odometry3D(_PoseKeeper):
         self._normal = np.empty((10, 10))                         # [A | y]' W [A | y]
         self._normal_matrix, self._normal_rhs = self._normal[:9, :9], self._normal[:9, 9]
         self._misfit, self._scaled_misfit = np.empty(10), np.empty(10)
-        # The 9x9 inverse without np.linalg.inv's wrapper (the same LAPACK kernel, so the same
-        # numbers), where the weights cannot make A'WA overflow or lose its rank (A's entries
-        # are bounded by the geometry); a failed inverse (NaN) falls back to np.linalg.inv,
-        # which raises its LinAlgError.
-        usable = float(np.max(self._weights)) < 1e100 and float(np.min(self._weights)) > 1e-100
-        self._inverse = (_LAPACK_INVERSE if usable and _LAPACK_INVERSE is not None
-                         else np.linalg.inv)
         base, half = geometry.wheelbase / 2, geometry.wheel_separation / 2
         self._slope_lengths = (half, h, base, -base)
         self._slopes = VelocityScaler(geometry.wheel_radius,
@@ -484,12 +504,10 @@ class Odometry3D(_PoseKeeper):
         self._blocks = np.zeros((14, 14))
         tilt_variance = self._config.tilt_noise ** 2
         self._blocks[12, 12] = self._blocks[13, 13] = tilt_variance
-        self._gyro_bias = (0.0, 0.0, 0.0)
+        self._bias = GyroBias(self._config)
         self._gyro_weight = gyro_w
-        self._tracking_time = self._config.gyro_bias_tracking_time
         self._standstill_limit = self._config.standstill_wheel_rate
         self._slope_correction = self._config.slope_correction
-        self._standstill_samples = 0
         self._standing = False
         # joints count as still below 3 sigma of the differenced-angle noise, each
         self._joint_still = 9 * self._config.joint_rate_noise
@@ -514,6 +532,16 @@ class Odometry3D(_PoseKeeper):
         """The :class:`OdometryConfig` noise model."""
         return self._config
 
+    @property
+    def gyro_bias(self):
+        """The :class:`~duaxel_control.gyro_bias.GyroBias` estimate subtracted from the gyro."""
+        return self._bias
+
+    @property
+    def calibration(self):
+        """The start-up calibration's :class:`~duaxel_control.gyro_bias.CalibrationStatus`."""
+        return self._bias.calibration
+
     def reset(self, pose=None):
         """Restart at ``pose`` (see ``_PoseKeeper.reset``) and forget the joint history.
 
@@ -525,7 +553,7 @@ class Odometry3D(_PoseKeeper):
         self._cosines = [1.0] * 4            # cos(slope) per wheel
 
     def update(self, dt, wheel_rates, steer_rear, steer_front, front_roll, body_roll,
-               body_pitch, gyro):
+               body_pitch, gyro, specific_force=None):
         """Advance the estimate by one step of ``dt`` seconds; return the :class:`OdometryState`.
 
         Args:
@@ -535,39 +563,35 @@ class Odometry3D(_PoseKeeper):
             steer_rear, steer_front: Psi_r, Psi_f, rad (CCW +, relative to the body).
             front_roll: Phi_f, rad.
             body_roll, body_pitch: the IMU's phi, theta, rad (its yaw is not an input).
-            gyro: body angular rates ``(x, y, z)`` in base_link, rad/s.
+            gyro: body angular rates ``(x, y, z)`` in base_link, rad/s (raw: the bias
+                estimate is subtracted here).
+            specific_force: the accelerometer ``(x, y, z)``, m/s^2, or ``None``: with it a
+                standstill must be still to the accelerometer too (``gyro_bias``).
 
         Raises ``ValueError`` on a non-finite or malformed input, before changing any state.
         """
         # A plain tuple, unpacked at once: this runs every control step.
         dt, rates, steer_rear, steer_front, front_roll, roll, pitch, g = _checked(
             dt, wheel_rates, steer_rear, steer_front, front_roll, body_roll, body_pitch, gyro)
+        force = None if specific_force is None else _checked_force(specific_force)
         joints = (steer_rear, steer_front, front_roll)
         previous = self._joints
         self._joints = joints
-        # Standstill: the wheels and joints are still, so the gyro reads its bias.
-        bias = self._gyro_bias
+        # Standstill: the wheels and joints are still, and the IMU agrees (a hand on the
+        # rover moves the gyro and the tilt while the wheels stay still): the gyro reads its
+        # bias alone.
         limit = self._standstill_limit
         rl, rr, fl, fr = rates
-        standing = (previous is not None and dt > 0.0 and abs(rl) < limit and abs(rr) < limit
-                    and abs(fl) < limit and abs(fr) < limit
-                    and abs(steer_rear - previous[0]) + abs(steer_front - previous[1])
-                    + abs(front_roll - previous[2]) < self._joint_still * dt)
+        kinematic_still = (previous is not None and dt > 0.0 and abs(rl) < limit
+                           and abs(rr) < limit and abs(fl) < limit and abs(fr) < limit
+                           and abs(steer_rear - previous[0]) + abs(steer_front - previous[1])
+                           + abs(front_roll - previous[2]) < self._joint_still * dt)
+        standing = self._standing = self._bias.update(dt, kinematic_still, g, force)
         if standing:
-            # The running mean of the standstill samples, then an average over the last
-            # gyro_bias_time seconds (a slowly drifting bias).
-            self._standstill_samples += 1
-            gain = max(min(1.0, dt / self._config.gyro_bias_time),
-                       1.0 / self._standstill_samples)
-            if math.isinf(self._config.gyro_bias_time):
-                gain = 0.0
-            bias = self._gyro_bias = (bias[0] + gain * (g[0] - bias[0]),
-                                      bias[1] + gain * (g[1] - bias[1]),
-                                      bias[2] + gain * (g[2] - bias[2]))
             g = (0.0, 0.0, 0.0)          # standing wheels on the ground: no rotation
         else:
+            bias = self._bias.bias
             g = (g[0] - bias[0], g[1] - bias[1], g[2] - bias[2])
-        self._standing = standing
         trig = _trig(steer_rear, steer_front, front_roll)
         tilt = (math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch))
         if self._slope_correction:
@@ -575,7 +599,7 @@ class Odometry3D(_PoseKeeper):
             # along it, r omega cos(slope) along its Axel (step 1's rolling targets).
             cosines = self._slope_cosines(trig, tilt, rates, dt)
             rates = (rl * cosines[0], rr * cosines[1], fl * cosines[2], fr * cosines[3])
-        entries = _system_entries(self._lengths, rates, trig)
+        entries = _contact_entries(self._lengths, rates, trig)
         entries += g                            # the gyro rows' targets
         joint_rows = previous is not None and dt > 0.0
         if joint_rows:                          # the joint-rate rows' targets
@@ -583,30 +607,37 @@ class Odometry3D(_PoseKeeper):
                         (front_roll - previous[2]) / dt]
             system, weights, weighted = self._system, self._weights, self._weighted
             system_t, contact_rows = self._system_t, self._contact_rows
-            self._system_flat[_SYSTEM_INDEX] = entries
+            self._system_flat[self._index] = entries
+            redundancy = 7                      # 16 rows, 9 unknowns
         else:                                   # no joint history yet: no joint-rate rows
             system, weights, weighted = self._system_first, self._weights_first, \
                 self._weighted_first
             system_t, contact_rows = self._system_first_t, self._contact_rows_first
-            self._system_first_flat[_SYSTEM_INDEX_FIRST] = entries
+            self._system_first_flat[self._index_first] = entries
+            redundancy = 4
         # system: [A | y], prior rows included; normal = [[A'WA, A'Wy], [y'WA, y'Wy]].
         np.matmul(system_t, np.multiply(system, weights, out=weighted), out=self._normal)
-        covariance = self._inverse(self._normal_matrix)
-        if covariance[0, 0] != covariance[0, 0]:         # NaN: the kernel found it singular
-            covariance = np.linalg.inv(self._normal_matrix)
-        augmented = self._augmented
+        covariance = np.linalg.inv(self._normal_matrix)            # Sigma_x = (A'WA)^-1
         np.dot(covariance, self._normal_rhs, out=self._solution)    # the solution x
-        misfit = np.matmul(contact_rows, augmented, out=self._misfit)  # A x - y, contact rows
+        misfit = np.matmul(contact_rows, self._augmented, out=self._misfit)  # A x - y
         residual = math.sqrt(float(np.dot(misfit, np.multiply(
             misfit, self._scales, out=self._scaled_misfit))) / 12.0)
+        # The weighted misfit of every row, y'Wy - x'A'Wy, against its expectation (the
+        # redundancy): more than that and the rows' noise figures understate this step's
+        # errors (slip), so the twist covariance grows by the ratio.
+        chi_square = float(self._normal[9, 9] - np.dot(self._normal_rhs, self._solution))
+        inflation = max(1.0, chi_square / redundancy)
         vx, vy, vz, wx, wy, wz = self._twist.tolist()
-        if not standing and joint_rows and self._tracking_time < math.inf:
+        if joint_rows and not kinematic_still and self._bias.calibrated:
             self._track_yaw_bias(covariance, (wx, wy, wz), g, dt)
+        twist_covariance = covariance[:6, :6]
+        if inflation > 1.0:
+            twist_covariance = twist_covariance * inflation
         return self._integrate(dt, roll, pitch, tilt, (vx, vy, vz), (wx, wy, wz),
-                               covariance[:6, :6], residual)
+                               twist_covariance, residual)
 
     def _track_yaw_bias(self, covariance, angular, gyro, dt):
-        """Step 2b: the z gyro bias while driving, from its disagreement with the wheels.
+        """Step 2b: the gyro's z disagreement with the wheels, to the bias tracking.
 
         The gyro rows (weight ``w``, targets ``g``, the bias-corrected rates) taken out of the
         normal equations leave the body rate ``omega_kin`` that the contact and joint-rate rows
@@ -614,9 +645,9 @@ class Odometry3D(_PoseKeeper):
         covariance's omega block, ``J_k`` the kinematic rows' information about omega) and
         ``C^-1 omega = J_k omega_kin + w g``, so ``omega_kin - g = (I - w C)^-1 (omega - g)``: one
         symmetric 3x3 solve (its z row by Cramer's rule). ``g_z - omega_kin,z`` is the bias left
-        in the gyro's z rate plus the kinematics' own error (slip); ``b_g,z`` moves towards it by
-        ``dt / T``, a first-order average over ``T = gyro_bias_tracking_time``. Skipped where
-        the wheels and joints alone do not fix the rate (``I - w C`` singular).
+        in the gyro's z rate plus the kinematics' own error (slip); :meth:`GyroBias.track
+        <duaxel_control.gyro_bias.GyroBias.track>` judges which. Skipped where the wheels and
+        joints alone do not fix the rate (``I - w C`` singular).
         """
         entry = covariance.item          # C is symmetric: its upper triangle
         w = self._gyro_weight
@@ -630,8 +661,7 @@ class Odometry3D(_PoseKeeper):
         # (omega_kin - g)_z = det([M_0 | M_1 | r]) / det(M), Cramer's rule on the z row
         excess_z = (m00 * (m11 * r2 + p12 * r1) + p01 * (p02 * r1 - p01 * r2)
                     + r0 * shared) / det
-        bx, by, bz = self._gyro_bias
-        self._gyro_bias = (bx, by, bz - min(1.0, dt / self._tracking_time) * excess_z)
+        self._bias.track(dt, -excess_z)
 
     def _slope_cosines(self, trig, tilt, rates, dt):
         """``cos(slope)`` per wheel from Alg. 2 (``velocity_scaling.VelocityScaler``).
@@ -711,7 +741,7 @@ class Odometry3D(_PoseKeeper):
         self._last = OdometryState(pose[0], pose[1], pose[2], roll, pitch,
                                    pose[5], linear, angular, covariance,
                                    twist_covariance, residual, self._distance,
-                                   self._gyro_bias, self._standing)
+                                   self._bias.bias, self._standing)
         return self._last
 
 
@@ -737,10 +767,12 @@ class PlanarOdometry(_PoseKeeper):
         self.reset(pose)
 
     def update(self, dt, wheel_rates, steer_rear, steer_front, front_roll, body_roll,
-               body_pitch, gyro):
+               body_pitch, gyro, specific_force=None):
         """Advance by ``dt`` s from the wheel rates; the other inputs are checked, not used."""
         inputs = _Inputs(*_checked(dt, wheel_rates, steer_rear, steer_front, front_roll,
                                    body_roll, body_pitch, gyro))
+        if specific_force is not None:
+            _checked_force(specific_force)
         g = self._geometry
         r, d, dt = g.wheel_radius, g.wheel_separation, inputs.dt
         rl, rr, fl, fr = (r * w for w in inputs.wheel_rates)

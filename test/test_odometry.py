@@ -7,6 +7,7 @@ below can be worked out by hand from the formulas in the comments.
 import dataclasses
 import math
 
+from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 
@@ -94,6 +95,29 @@ def test_constraint_rows_are_the_contact_point_velocities_of_the_kinematics_mode
                          (zl - zr) / D]
         system = constraint_system(GEOMETRY, (0.0,) * 4, *joints)
         np.testing.assert_allclose(system[:, :9] @ motion, expected, atol=1e-6)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(st.lists(st.floats(-30.0, 30.0), min_size=4, max_size=4), st.floats(-1.5, 1.5),
+       st.floats(-1.5, 1.5), st.floats(-0.8, 0.8),
+       st.tuples(st.floats(0.3, 3.0), st.floats(0.3, 3.0), st.floats(0.05, 0.5),
+                 st.floats(0.0, 0.5)))
+def test_the_entries_written_in_place_equal_the_reference_system(rates, steer_rear, steer_front,
+                                                                 front_roll, lengths):
+    # Odometry3D writes constraint_system's constant entries once and _contact_entries'
+    # others every step: together they must be constraint_system at any input and geometry.
+    from duaxel_control.odometry import (_CONTACT_CELLS, _contact_entries, _contact_lengths,
+                                         _trig)
+    geometry = Geometry(*lengths)
+    system = constraint_system(geometry, (0.0,) * 4, 0.0, 0.0, 0.0)
+    entries = _contact_entries(_contact_lengths(geometry), rates,
+                               _trig(steer_rear, steer_front, front_roll))
+    assert len(entries) == len(_CONTACT_CELLS)
+    for (row, column), value in zip(_CONTACT_CELLS, entries):
+        system[row, column] = value
+    np.testing.assert_allclose(
+        system, constraint_system(geometry, rates, steer_rear, steer_front, front_roll),
+        rtol=1e-13, atol=1e-12)
 
 
 def per_wheel_least_squares(joints, wheel_rates, gyro, joint_rates, config, h=1e-6):
@@ -321,8 +345,10 @@ def test_pose_follows_the_tilt_and_yaw_ignores_it_when_standing():
 def test_the_gyro_bias_is_learnt_while_standing_and_keeps_the_heading_while_driving():
     bias = (0.001, -0.002, 0.003)                    # rad/s, a poorly calibrated MEMS gyro
     learning = Odometry3D(GEOMETRY)
-    standing = drive(learning, 250, 0.02, (0.0,) * 4, gyro=bias)     # 5 s still
+    assert learning.calibration.message == 'calibrating gyro: keep still, 10 s left'
+    standing = drive(learning, 501, 0.02, (0.0,) * 4, gyro=bias)     # 10 s still
     assert standing[-1].standing and standing[-1].gyro_bias == pytest.approx(bias, rel=1e-6)
+    assert learning.calibration.calibrated
     # No rotation while standing; only the very first step (no joint history yet to tell a
     # standstill) integrates the raw gyro.
     assert standing[-1].yaw == pytest.approx(0.003 * 0.02, rel=0.01)
@@ -334,26 +360,30 @@ def test_the_gyro_bias_is_learnt_while_standing_and_keeps_the_heading_while_driv
     assert driving[-1].yaw == pytest.approx(before, abs=1e-12)
     ignorant = Odometry3D(GEOMETRY, OdometryConfig(gyro_bias_time=math.inf,
                                                    gyro_bias_tracking_time=math.inf))
+    assert ignorant.calibration.calibrated            # nothing to calibrate
     drive(ignorant, 250, 0.02, (0.0,) * 4, gyro=bias)
     drifted = drive(ignorant, 500, 0.02, (2.0,) * 4, gyro=bias)[-1]
     assert drifted.gyro_bias == (0.0, 0.0, 0.0)
     assert drifted.yaw > 0.02                        # most of 0.003 rad/s over 10 s
 
 
-def test_while_driving_the_z_bias_follows_the_wheels_at_the_tracking_time():
-    # An uncalibrated z bias on a steady flat turn: the wheels and steer angles give the true
-    # yaw rate, so the disagreement is the bias itself and the estimate is its first-order
-    # average, b (1 - (1 - dt / T)^n) after n steps (the first step has no joint history).
+def test_while_driving_the_z_bias_follows_the_wheels_window_by_window():
+    # A z bias left after the calibration, within what the gyro's stability allows, on a
+    # steady flat turn: the wheels and steer angles give the true yaw rate, so each 10 s
+    # window's mean disagreement is the bias left, and each accepted window moves the
+    # estimate by W / T of it: b (1 - (1 - W / T)^n) after n windows (gyro_bias).
     steer_rear, steer_front, rates = steady_turn(3.0, 0.1)
-    bias, dt, tracking = 0.003, 0.02, 20.0
+    bias, dt, tracking, window = 1e-4, 0.02, 20.0, 10.0
     gyro = (0.0, 0.0, 0.1 + bias)
-    config = OdometryConfig(gyro_bias_time=math.inf, gyro_bias_tracking_time=tracking)
-    tracked = drive(Odometry3D(GEOMETRY, config), 3001, dt, rates, (steer_rear, steer_front),
-                    gyro=gyro)
-    for n in (1000, 3000):
-        expected = bias * (1 - (1 - dt / tracking) ** n)
-        assert tracked[n].gyro_bias[2] == pytest.approx(expected, rel=1e-3)
+    config = OdometryConfig(startup_calibration=False, gyro_bias_tracking_time=tracking)
+    odometry = Odometry3D(GEOMETRY, config)
+    tracked = drive(odometry, 3001, dt, rates, (steer_rear, steer_front), gyro=gyro)
+    for n in (2, 6):                   # the first step has no joint history
+        expected = bias * (1 - (1 - window / tracking) ** n)
+        assert tracked[round(n * window / dt)].gyro_bias[2] == pytest.approx(expected,
+                                                                             rel=1e-3)
     assert tracked[-1].gyro_bias[:2] == (0.0, 0.0)
+    assert odometry.gyro_bias.windows_refused == 0
     untracked = drive(Odometry3D(GEOMETRY, dataclasses.replace(
         config, gyro_bias_tracking_time=math.inf)), 3001, dt, rates, (steer_rear, steer_front),
         gyro=gyro)
@@ -361,29 +391,35 @@ def test_while_driving_the_z_bias_follows_the_wheels_at_the_tracking_time():
 
     def yaw_error(state):
         return abs(math.remainder(state.yaw - true_yaw, math.tau))
-    # Without tracking nearly all of b t (0.18 rad over 60 s) is heading error; with it, the
-    # part integrated before the average caught up, b T (1 - ...), a third of it.
+    # Without tracking nearly all of b t (6e-3 rad over 60 s) is heading error; with it,
+    # the part integrated before the average caught up, about b T, a third of it.
     assert yaw_error(untracked[-1]) > 0.9 * bias * 60
-    assert yaw_error(tracked[-1]) < 0.4 * yaw_error(untracked[-1])
+    assert yaw_error(tracked[-1]) < 0.5 * yaw_error(untracked[-1])
 
 
 def test_the_tracked_disagreement_is_the_rate_of_the_wheels_and_joints_alone():
-    # With T = dt one step sets b_g,z = g_z - omega_kin,z. The kinematic rate omega_kin is what
-    # an odometry that (nearly) ignores its gyro estimates from the same rows.
+    # With T = W (one window moves the estimate by its whole mean) and a bound wide enough
+    # to accept anything, one window of identical steps sets b_g,z = g_z - omega_kin,z. The
+    # kinematic rate omega_kin is what an odometry that (nearly) ignores its gyro estimates
+    # from the same rows.
     rng = np.random.default_rng(3)
     for _ in range(5):
         first, second = rng.uniform(0.3, 1.0, 4), rng.uniform(0.3, 1.0, 4)
         joints = rng.normal(0.0, 0.2, 3)
-        moved = joints + rng.normal(0.0, 0.01, 3)
         roll, pitch = rng.normal(0.0, 0.1, 2)
         gyro = tuple(rng.normal(0.0, 0.05, 3))
-        one_step = Odometry3D(GEOMETRY, OdometryConfig(gyro_bias_tracking_time=0.02))
-        wheels_only = Odometry3D(GEOMETRY, OdometryConfig(gyro_noise=1e5))
-        for odometry in (one_step, wheels_only):
+        config = OdometryConfig(startup_calibration=False, gyro_bias_tracking_time=10.0,
+                                gyro_bias_stability=10.0, slope_correction=False)
+        one_window = Odometry3D(GEOMETRY, config)
+        wheels_only = Odometry3D(GEOMETRY, OdometryConfig(gyro_noise=1e5,
+                                                          slope_correction=False))
+        for odometry in (one_window, wheels_only):
             odometry.update(0.02, tuple(first), *joints, roll, pitch, gyro)
-            odometry.update(0.02, tuple(second), *moved, roll, pitch, gyro)
-        assert one_step.state.gyro_bias[:2] == (0.0, 0.0)
-        assert gyro[2] - one_step.state.gyro_bias[2] == pytest.approx(
+        for _ in range(500):
+            one_window.update(0.02, tuple(second), *joints, roll, pitch, gyro)
+        wheels_only.update(0.02, tuple(second), *joints, roll, pitch, gyro)
+        assert one_window.state.gyro_bias[:2] == (0.0, 0.0)
+        assert gyro[2] - one_window.state.gyro_bias[2] == pytest.approx(
             wheels_only.state.angular[2], abs=1e-9)
 
 

@@ -1,0 +1,327 @@
+"""The gyro's bias: start-up calibration, zero-velocity updates, yaw tracking that slip cannot drag.
+
+No ROS. :class:`Odometry3D <duaxel_control.odometry.Odometry3D>` owns one :class:`GyroBias` and
+subtracts its estimate ``b_g`` from the gyro; the figures come from
+:class:`~duaxel_control.odometry.OdometryConfig` (a VN-100 class MEMS gyro by default). What it
+does, per sample (``docs/odometry.md``, "Gyro bias"):
+
+1. **Stillness.** A sample is still when the wheels and joints are (the odometry's kinematic
+   test) *and* the gyro and the accelerometer agree with the mean of the current still window:
+   per axis ``|x - mean| <= K sigma sqrt(1 + 1/n)`` with ``sigma`` the sensor's white noise per
+   sample (``gyro_white_noise``, ``accelerometer_white_noise``), ``n`` the samples in the window
+   and ``K =`` :data:`STILL_SIGMAS`; and the gyro reads no more than ``K sigma`` plus what the
+   bias can be: ``gyro_turn_on_bias`` before the calibration, ``K_b sqrt 2 sigma_b`` from the
+   estimate after it. A hand on the rover (a nudge, a lift) moves the gyro or the tilt far
+   beyond that while the wheels stay still. At the end of a calibration window the means of its
+   two halves must agree too, within ``K sigma sqrt(4 / n)`` (a slow tilt, a turn speeding
+   up). A rotation slower than the turn-on bias and steady for the whole window cannot be told
+   from a bias by any test on the gyro: the wheels and the accelerometer must show it.
+2. **Start-up calibration.** The bias is the mean of the first still window of
+   ``gyro_bias_time`` seconds (all three axes). A sample that is not still discards the window
+   and says so (``moved during calibration: restarting``); until a window completes,
+   :attr:`GyroBias.calibrated` is false, and the controller holds the wheels.
+3. **Zero-velocity updates.** At every later standstill the bias follows the gyro, each still
+   sample with gain ``dt / gyro_bias_time``, committed :data:`COMMIT_DELAY` seconds late: a
+   disturbance (or the wheels moving off) drops the samples not yet committed, where its
+   onset below the test's threshold lies.
+4. **Yaw tracking while driving (the odometry's step 2b).** The odometry hands in ``e = g_z -
+   omega_kin,z`` each driving step: the bias left in the gyro's z rate plus the wheels' slip.
+   Over windows of :data:`TRACKING_WINDOW` seconds of driving, the mean ``m`` says where the bias
+   would be, ``b_z + m``. A MEMS gyro's bias moves after a zero-velocity update ``b_0`` (at time
+   ``t_0``, with the variance ``s_0^2`` that update left) by a Gauss-Markov process of in-run
+   stability ``sigma_b`` (``gyro_bias_stability``) and correlation time ``tau``
+   (``gyro_bias_tracking_time``), so it lies within::
+
+       |b - b_0| <= K_b sqrt(s_0^2 + 2 sigma_b^2 (1 - exp(-(t - t_0) / tau)))
+
+   (``K_b =`` :data:`BIAS_SIGMAS`). A window whose ``b_z + m`` lies outside is slip (a steady
+   skid in a turn, a wheel spinning on loose ground), not bias: it is refused. An accepted
+   window moves ``b_z`` by ``(W / tau) m``, a first-order average over ``tau``, and ``b_z`` is
+   kept within the bound. So a slip larger than the gyro's stability never reaches the bias;
+   one within it can move the bias by at most the bound (``K_b sigma_b sqrt 2`` rad/s of heading
+   rate), the bias's own possible excursion.
+"""
+
+from collections import deque
+import math
+from typing import NamedTuple
+
+#: Still-test threshold, in standard deviations of the sensor's white noise. Six: a false
+#: restart of a Gaussian sensor's 10 s calibration once in some 10^6 (6 axes, 500 samples).
+STILL_SIGMAS = 6.0
+#: Bound of the yaw tracking, in standard deviations of the bias's possible excursion.
+BIAS_SIGMAS = 3.0
+#: Zero-velocity samples are folded into the bias this late (s), so that a disturbance, or the
+#: wheels moving off, found now drops the samples of its onset.
+COMMIT_DELAY = 0.5
+#: Driving time over which the yaw tracking averages the disagreement before judging it (s):
+#: long enough that the white noise left in the mean (some 2e-5 rad/s) is under the bound,
+#: short enough to cut a slip event out rather than dilute it.
+TRACKING_WINDOW = 10.0
+#: The restart message stays this long after a disturbance (s), long enough to reach
+#: ``/diagnostics`` at its rate.
+RESTART_MESSAGE_TIME = 1.0
+
+
+class CalibrationStatus(NamedTuple):
+    """Where the start-up calibration stands, for the controller and ``/diagnostics``."""
+
+    state: str          #: 'calibrating' | 'restarting' | 'calibrated'
+    message: str        #: what a person reads, e.g. 'calibrating gyro: keep still, 6 s left'
+    remaining: float    #: s of still samples still needed (0 once calibrated)
+    restarts: int       #: windows discarded because the rover moved
+
+    @property
+    def calibrated(self):
+        """True once a still window has given the bias."""
+        return self.state == 'calibrated'
+
+
+class _StillWindow:
+    """Running means of the gyro and the accelerometer over one still window (step 1)."""
+
+    def __init__(self, gyro_sigma, accel_sigma):
+        self._gyro_sigma = gyro_sigma
+        self._accel_sigma = accel_sigma
+        self._gyro_limit = STILL_SIGMAS * gyro_sigma
+        self.clear()
+
+    def clear(self):
+        self.n = 0
+        self.duration = 0.0
+        self.gyro = [0.0, 0.0, 0.0]          # running means
+        self.accel = None
+        # By half of the window: samples, samples with an accelerometer reading, sums.
+        self.halves = [[0, 0, [0.0] * 6], [0, 0, [0.0] * 6]]
+
+    def consistent(self, gyro, accel, bias, bias_bound):
+        """True if the sample agrees with the window's mean, and the gyro with ``bias``.
+
+        ``bias_bound``: how far (rad/s) the bias can be from ``bias``: beyond that and the
+        sensor's noise, the gyro reads a rotation (the wheels still, the rover carried).
+        """
+        limit = self._gyro_limit + bias_bound
+        if (abs(gyro[0] - bias[0]) > limit or abs(gyro[1] - bias[1]) > limit
+                or abs(gyro[2] - bias[2]) > limit):
+            return False
+        n = self.n
+        if n == 0:
+            return True
+        scale = STILL_SIGMAS * math.sqrt(1.0 + 1.0 / n)
+        limit = scale * self._gyro_sigma
+        mean = self.gyro
+        if (abs(gyro[0] - mean[0]) > limit or abs(gyro[1] - mean[1]) > limit
+                or abs(gyro[2] - mean[2]) > limit):
+            return False
+        if accel is not None and self.accel is not None:
+            limit = scale * self._accel_sigma
+            mean = self.accel
+            if (abs(accel[0] - mean[0]) > limit or abs(accel[1] - mean[1]) > limit
+                    or abs(accel[2] - mean[2]) > limit):
+                return False
+        return True
+
+    def add(self, dt, gyro, accel, half):
+        """Fold the sample into the means; ``half`` (0 or 1) is its half of the window."""
+        self.n += 1
+        self.duration += dt
+        gain = 1.0 / self.n
+        mean = self.gyro
+        mean[0] += gain * (gyro[0] - mean[0])
+        mean[1] += gain * (gyro[1] - mean[1])
+        mean[2] += gain * (gyro[2] - mean[2])
+        if accel is not None:
+            if self.accel is None:
+                self.accel = list(accel)
+            else:
+                mean = self.accel
+                mean[0] += gain * (accel[0] - mean[0])
+                mean[1] += gain * (accel[1] - mean[1])
+                mean[2] += gain * (accel[2] - mean[2])
+        counts = self.halves[half]
+        counts[0] += 1
+        sums = counts[2]
+        sums[0] += gyro[0]
+        sums[1] += gyro[1]
+        sums[2] += gyro[2]
+        if accel is not None:
+            counts[1] += 1
+            sums[3] += accel[0]
+            sums[4] += accel[1]
+            sums[5] += accel[2]
+
+    def halves_agree(self):
+        """The means of the two halves agree within ``K sigma sqrt(1/n_1 + 1/n_2)``."""
+        (n1, a1, first), (n2, a2, second) = self.halves
+        for axes, sigma, c1, c2 in ((range(3), self._gyro_sigma, n1, n2),
+                                    (range(3, 6), self._accel_sigma, a1, a2)):
+            if c1 == 0 or c2 == 0:
+                continue
+            limit = STILL_SIGMAS * math.sqrt(1.0 / c1 + 1.0 / c2) * sigma
+            for axis in axes:
+                if abs(first[axis] / c1 - second[axis] / c2) > limit:
+                    return False
+        return True
+
+
+class GyroBias:
+    """The bias estimate of one gyro (module docstring, steps 1-4).
+
+    Args:
+        config: :class:`~duaxel_control.odometry.OdometryConfig` (its ``gyro_white_noise``,
+            ``accelerometer_white_noise``, ``gyro_bias_stability``, ``gyro_bias_time``,
+            ``gyro_bias_tracking_time`` and ``startup_calibration``).
+
+    Ten still seconds of a gyro reading its bias calibrate it:
+
+    >>> from duaxel_control.odometry import OdometryConfig
+    >>> bias = GyroBias(OdometryConfig())
+    >>> bias.calibration.message
+    'calibrating gyro: keep still, 10 s left'
+    >>> for _ in range(500):
+    ...     standing = bias.update(0.02, True, (1e-3, 0.0, -2e-3), (0.0, 0.0, 9.8))
+    >>> bias.calibration.message, [round(b, 12) for b in bias.bias]
+    ('gyro calibrated', [0.001, 0.0, -0.002])
+    """
+
+    def __init__(self, config):
+        self._window_time = float(config.gyro_bias_time)
+        self._tracking_time = float(config.gyro_bias_tracking_time)
+        self._white = float(config.gyro_white_noise)
+        self._stability = float(config.gyro_bias_stability)
+        self._turn_on_bias = float(config.gyro_turn_on_bias)
+        self._window = _StillWindow(config.gyro_white_noise, config.accelerometer_white_noise)
+        self.bias = (0.0, 0.0, 0.0)
+        # No standstill learning at all with an infinite window: then nothing to calibrate.
+        self._calibrated = not (config.startup_calibration and math.isfinite(self._window_time))
+        self._restarts = 0
+        self._restarted_at = None
+        self._time = 0.0
+        self._pending = deque()               # (dt, gyro) of zero-velocity samples not folded in
+        self._pending_time = 0.0
+        # The tracking's reference: the bias of the latest zero-velocity update, when it was
+        # made and the variance it left (step 4); the window of driving disagreements.
+        self._reference = 0.0
+        # Without a calibration the bias is believed removed to the gyro's stability.
+        self._reference_variance = self._stability ** 2
+        self._since_reference = 0.0
+        self._track_sum = 0.0
+        self._track_time = 0.0
+        self.windows_refused = 0              #: driving windows taken for slip (step 4)
+        self.windows_accepted = 0
+
+    @property
+    def calibrated(self):
+        """True once the start-up calibration is done (or it is switched off)."""
+        return self._calibrated
+
+    @property
+    def calibration(self):
+        """The :class:`CalibrationStatus` now."""
+        if self._calibrated:
+            return CalibrationStatus('calibrated', 'gyro calibrated', 0.0, self._restarts)
+        remaining = max(0.0, self._window_time - self._window.duration)
+        if (self._restarted_at is not None
+                and self._time - self._restarted_at < RESTART_MESSAGE_TIME):
+            return CalibrationStatus('restarting', 'moved during calibration: restarting',
+                                     self._window_time, self._restarts)
+        return CalibrationStatus('calibrating', 'calibrating gyro: keep still, '
+                                 f'{math.ceil(remaining - 1e-9):.0f} s left', remaining,
+                                 self._restarts)
+
+    @property
+    def tracking_bound(self):
+        """Half-width of the band the z bias is kept in around ``b_0`` (step 4), rad/s."""
+        variance = self._reference_variance + 2.0 * self._stability ** 2 * (
+            1.0 - math.exp(-self._since_reference / self._tracking_time))
+        return BIAS_SIGMAS * math.sqrt(variance)
+
+    def update(self, dt, kinematic_still, gyro, specific_force=None):
+        """One sample; returns True if the rover stands (the gyro then reads its bias alone).
+
+        ``kinematic_still``: the wheels and joints did not move this step; ``gyro``: the raw
+        body rates (rad/s); ``specific_force``: the accelerometer (m/s^2) or ``None``.
+        """
+        self._time += dt
+        window = self._window
+        if not (kinematic_still and dt > 0.0):
+            if window.n:
+                self._end_window(disturbed=not self._calibrated)
+            return False
+        bound = (self._turn_on_bias if not self._calibrated
+                 else BIAS_SIGMAS * math.sqrt(2.0) * self._stability)
+        if not window.consistent(gyro, specific_force, self.bias, bound):
+            self._end_window(disturbed=True)
+            return False
+        if self._calibrated:
+            window.add(dt, gyro, specific_force, 0)
+            self._zero_velocity_update(dt, gyro)
+            return True
+        half = 0 if window.duration < self._window_time / 2 else 1
+        window.add(dt, gyro, specific_force, half)
+        if window.duration >= self._window_time - 1e-9:
+            if window.halves_agree():
+                self.bias = tuple(window.gyro)
+                self._calibrated = True
+                self._set_reference(self._white ** 2 / window.n)
+                window.clear()
+            else:
+                self._end_window(disturbed=True)
+                return False
+        return True
+
+    def track(self, dt, excess_z):
+        """Step 4: one driving step's ``g_z - omega_kin,z`` (rad/s), over ``dt`` s."""
+        if not self._calibrated or not math.isfinite(self._tracking_time):
+            return
+        self._since_reference += dt
+        self._track_sum += excess_z * dt
+        self._track_time += dt
+        if self._track_time < TRACKING_WINDOW - 1e-9:
+            return
+        mean = self._track_sum / self._track_time
+        window = self._track_time
+        self._track_sum = self._track_time = 0.0
+        bound = self.tracking_bound
+        bx, by, bz = self.bias
+        if abs(bz + mean - self._reference) > bound:
+            self.windows_refused += 1
+            return
+        self.windows_accepted += 1
+        bz += window / self._tracking_time * mean
+        bz = min(self._reference + bound, max(self._reference - bound, bz))
+        self.bias = (bx, by, bz)
+
+    def _zero_velocity_update(self, dt, gyro):
+        """Step 3: queue the sample; fold in those older than :data:`COMMIT_DELAY`."""
+        pending = self._pending
+        pending.append((dt, gyro))
+        self._pending_time += dt
+        while pending and self._pending_time - pending[0][0] >= COMMIT_DELAY:
+            old_dt, old = pending.popleft()
+            self._pending_time -= old_dt
+            gain = min(1.0, old_dt / self._window_time)
+            bx, by, bz = self.bias
+            self.bias = (bx + gain * (old[0] - bx), by + gain * (old[1] - by),
+                         bz + gain * (old[2] - bz))
+            # The z variance after the sample (white noise of the reading, gain k):
+            # (1 - k)^2 s^2 + k^2 N^2, from the variance the drive since the last update added.
+            variance = (self._reference_variance + 2.0 * self._stability ** 2 * (
+                1.0 - math.exp(-self._since_reference / self._tracking_time)))
+            self._set_reference((1.0 - gain) ** 2 * variance
+                                + gain ** 2 * self._white ** 2)
+
+    def _set_reference(self, variance):
+        self._reference = self.bias[2]
+        self._reference_variance = variance
+        self._since_reference = 0.0
+        self._track_sum = self._track_time = 0.0
+
+    def _end_window(self, disturbed):
+        """The still window ends: the rover moved off (or was moved, ``disturbed``)."""
+        self._window.clear()
+        self._pending.clear()
+        self._pending_time = 0.0
+        if disturbed and not self._calibrated:
+            self._restarts += 1
+            self._restarted_at = self._time
