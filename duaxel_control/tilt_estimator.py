@@ -26,13 +26,22 @@ fast motion; blended, each covers the other's weakness:
    not measuring gravity). Until ``time_constant`` seconds of accepted samples have been seen,
    the gain is ``1 / n`` (the running mean of the first ``n`` samples), so the estimate starts
    from the first reading instead of creeping up from zero.
+4. **Bias.** A gyro bias ``b`` left in ``(p, q)`` (one that changed after the calibration)
+   holds the estimate ``b tau`` ahead of the accelerometer. The difference drives an integral
+   term, ``b_hat += dt e / (4 tau^2)`` (``e`` the prediction less the accelerometer's tilt,
+   mapped to body rates through the Euler-rate matrix), subtracted from the gyro: a
+   critically damped second-order loop (``s^2 + s / tau + 1 / (4 tau^2)``), so a step of the
+   bias is followed with a time constant of ``2 tau`` and no error left, at most ``0.74 b tau``
+   on the way. ``b_hat`` is clamped to ``max_bias``; the accelerometer being only as good as
+   the odometry's acceleration, a lasting unmodelled acceleration ``a`` shifts it by ``a / (g
+   tau)``.
 
-What it gives up: the error of the blend is about ``gyro bias x time_constant`` plus the
-accelerometer bias over ``g``; a sustained acceleration the odometry does not see (wheels
-slipping while the body speeds up) tilts it by ``a / g`` at the time constant's pace. Without an
-accelerometer reading the gyro alone carries the tilt; without a gyro, or after a gap longer
-than ``max_gap`` s, it restarts from the accelerometer (or, if none, the IMU orientation). The
-derivation and its error budget are in ``docs/model.md``.
+What it gives up: a sustained acceleration the odometry does not see (wheels slipping while the
+body speeds up) tilts the estimate by ``a / g`` at the time constant's pace; the accelerometer
+bias over ``g`` stays. Without an accelerometer reading the gyro alone carries the tilt;
+without a gyro, or after a gap longer than ``max_gap`` s, it restarts from the accelerometer
+(or, if none, the IMU orientation). The derivation and its error budget are in
+``docs/model.md``.
 """
 
 from collections import deque
@@ -107,6 +116,8 @@ class TiltEstimator:
         time_constant: s over which the accelerometer's tilt is averaged (> 0).
         accel_gate: |norm of gravity estimate - g| above which a sample is not used, m/s^2.
         max_gap: s between samples beyond which the filter restarts.
+        max_bias: clamp of the tracked x/y gyro bias (step 4), rad/s; 0 disables the
+            tracking.
 
     Level and still, the estimate is the accelerometer's tilt, whatever the IMU's orientation
     (here biased by 0.01 rad in roll) says:
@@ -118,21 +129,39 @@ class TiltEstimator:
     (0.0, 0.0, 'fused')
     """
 
-    def __init__(self, time_constant=5.0, accel_gate=0.5, max_gap=0.5):
+    def __init__(self, time_constant=5.0, accel_gate=0.5, max_gap=0.5, max_bias=0.01):
         for name, value in (('time_constant', time_constant), ('accel_gate', accel_gate),
                             ('max_gap', max_gap)):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
+        if not (isinstance(max_bias, (int, float)) and math.isfinite(max_bias)
+                and max_bias >= 0):
+            raise ValueError(f'max_bias must be a finite rate >= 0, got {max_bias!r}')
         self.time_constant = float(time_constant)
         self.accel_gate = float(accel_gate)
         self.max_gap = float(max_gap)
+        self.max_bias = float(max_bias)
+        self._bias_gain = 1.0 / (4.0 * self.time_constant ** 2)
+        self.bias = (0.0, 0.0)    #: tracked gyro bias left in (p, q), rad/s (step 4)
         self.reset()
 
     def reset(self):
-        """Forget the estimate (it restarts from the next reading)."""
+        """Forget the estimate (it restarts from the next reading); the bias term is kept."""
         self.roll = None
         self.pitch = None
         self._samples = 0         # accelerometer samples folded in since the restart
+
+    def rebase_bias(self, change):
+        """The gyro's bias correction upstream moved by ``change`` (x, y), rad/s.
+
+        The tracked term takes it back, so that the bias subtracted in all stays continuous
+        (a zero-velocity update of the odometry is then followed by the tracking, not added
+        to what it had already found).
+        """
+        limit = self.max_bias
+        bx, by = self.bias
+        self.bias = (max(-limit, min(limit, bx - change[0])),
+                     max(-limit, min(limit, by - change[1])))
 
     def update(self, dt, orientation_tilt, gyro, specific_force, acceleration=(0.0, 0.0, 0.0)):
         """Fold in one IMU sample; return the :class:`TiltEstimate`.
@@ -167,7 +196,9 @@ class TiltEstimator:
             self._samples = 1
             return TiltEstimate(self.roll, self.pitch, 'accelerometer' if gyro is None
                                 else 'fused')
-        roll_rate, pitch_rate = euler_rates(self.roll, self.pitch, gyro)
+        bx, by = self.bias
+        roll_rate, pitch_rate = euler_rates(self.roll, self.pitch,
+                                            (gyro[0] - bx, gyro[1] - by, gyro[2]))
         roll = self.roll + roll_rate * dt
         pitch = self.pitch + pitch_rate * dt
         if gravity is None:
@@ -175,10 +206,33 @@ class TiltEstimator:
             return TiltEstimate(roll, pitch, 'gyro')
         roll_a, pitch_a = gravity_tilt(gravity)
         self._samples += 1
+        settled = self._samples * dt >= self.time_constant
         gain = max(dt / self.time_constant, 1.0 / self._samples)
-        self.roll = roll + gain * wrap_angle(roll_a - roll)
-        self.pitch = pitch + gain * (pitch_a - pitch)
+        roll_error, pitch_error = wrap_angle(roll_a - roll), pitch_a - pitch
+        self.roll = roll + gain * roll_error
+        self.pitch = pitch + gain * pitch_error
+        if settled and self.max_bias > 0.0:
+            self._track_bias(dt, roll_error, pitch_error)
         return TiltEstimate(self.roll, self.pitch, 'fused')
+
+    def _track_bias(self, dt, roll_error, pitch_error):
+        """Step 4: the prediction's lead over the accelerometer, as body-rate bias.
+
+        A bias ``(b_p, b_q)`` adds ``(b_p + b_q sin(phi) tan(theta), b_q cos(phi))`` to the
+        Euler rates (:func:`euler_rates`); the leads ``-error`` are mapped back through that
+        2x2 matrix.
+        """
+        sr, cr = math.sin(self.roll), math.cos(self.roll)
+        cr = math.copysign(max(abs(cr), 1e-6), cr)
+        cp = math.cos(self.pitch)
+        cp = math.copysign(max(abs(cp), 1e-6), cp)
+        lead_q = -pitch_error / cr
+        lead_p = -roll_error - lead_q * sr * math.sin(self.pitch) / cp
+        gain = self._bias_gain * dt
+        limit = self.max_bias
+        bx, by = self.bias
+        self.bias = (max(-limit, min(limit, bx + gain * lead_p)),
+                     max(-limit, min(limit, by + gain * lead_q)))
 
 
 
@@ -192,11 +246,17 @@ class ImuOdometryPairing:
     (no wheel velocities) the accelerometer is taken as it is; while the odometry has only one
     step, not at all. A sample without an accelerometer reading, or (once the odometry runs)
     without rates, gives the IMU's orientation and restarts the filter.
+
+    A sample stamped at or before the previous one (a driver repeating a message, two
+    samples out of order) is skipped and counted in :attr:`skipped_stamps`: the filter keeps
+    its state and the previous estimate is returned. One more than ``max_gap`` behind is a new
+    timeline (an IMU restarted): the filter starts over from it.
     """
 
     def __init__(self, time_constant=5.0):
         self.estimator = TiltEstimator(time_constant=time_constant)
         self._odometry = deque(maxlen=2)     # (stamp ns, body velocity m/s) of its steps
+        self.skipped_stamps = 0              #: samples skipped for a repeated or older stamp
         self.reset()
 
     def reset(self):
@@ -204,24 +264,41 @@ class ImuOdometryPairing:
         self.estimator.reset()
         self._stamp_ns = None               # stamp of the sample last fed
         self._pending = None                # (stamp ns, specific force) of that sample
+        self._last = None                   # the estimate it gave
+        self._bias = None                   # the upstream gyro bias correction then
         self._odometry.clear()
 
     def odometry_step(self, stamp_ns, linear):
         """One odometry step ended at ``stamp_ns`` with body velocity ``linear`` (m/s)."""
         self._odometry.append((stamp_ns, linear))
 
-    def update(self, stamp_ns, orientation_tilt, gyro, specific_force):
+    def update(self, stamp_ns, orientation_tilt, gyro, specific_force, gyro_bias=None):
         """Fold in one IMU sample; returns the :class:`TiltEstimate`.
 
         ``stamp_ns``: its stamp; ``orientation_tilt``: the IMU's own ``(roll, pitch)``, rad;
         ``gyro``: bias-corrected body rates (rad/s) or ``None``; ``specific_force``: the
-        accelerometer (m/s^2) or ``None``.
+        accelerometer (m/s^2) or ``None``; ``gyro_bias``: the bias that was subtracted from the
+        gyro (rad/s, the odometry's estimate), so that the filter's own bias term follows its
+        changes (:meth:`TiltEstimator.rebase_bias`).
         """
+        previous = self._stamp_ns
+        if previous is not None and stamp_ns <= previous:
+            if previous - stamp_ns <= self.estimator.max_gap * 1e9 and self._last is not None:
+                self.skipped_stamps += 1
+                return self._last
+            previous = self._pending = None          # a new timeline
+        if gyro_bias is not None:
+            if self._bias is not None:
+                self.estimator.rebase_bias((gyro_bias[0] - self._bias[0],
+                                            gyro_bias[1] - self._bias[1]))
+            self._bias = (gyro_bias[0], gyro_bias[1])
         if specific_force is None:
             self.estimator.reset()
             self._stamp_ns = self._pending = None
-            return TiltEstimate(float(orientation_tilt[0]), float(orientation_tilt[1]), 'imu')
-        previous, self._stamp_ns = self._stamp_ns, stamp_ns
+            self._last = TiltEstimate(float(orientation_tilt[0]), float(orientation_tilt[1]),
+                                      'imu')
+            return self._last
+        self._stamp_ns = stamp_ns
         dt = 0.0 if previous is None else (stamp_ns - previous) / 1e9
         pending, self._pending = self._pending, (stamp_ns, specific_force)
         force, acceleration = specific_force, (0.0, 0.0, 0.0)
@@ -234,4 +311,5 @@ class ImuOdometryPairing:
                                              (end - start) / 1e9)
         elif history:
             force = None      # the odometry is starting: its acceleration is not known yet
-        return self.estimator.update(dt, orientation_tilt, gyro, force, acceleration)
+        self._last = self.estimator.update(dt, orientation_tilt, gyro, force, acceleration)
+        return self._last

@@ -52,8 +52,11 @@ def test_a_roll_rate_is_followed_by_the_gyro_without_lag():
 
 
 def test_the_gyro_carries_the_tilt_when_the_accelerometer_disagrees_with_it():
-    """A tilt the accelerometer does not see moves the estimate only at the time constant."""
-    tilt = TiltEstimator(time_constant=5.0)
+    """A tilt the accelerometer does not see moves the estimate only at the time constant.
+
+    (The blend alone: the bias term, which such a disagreement would start, is off.)
+    """
+    tilt = TiltEstimator(time_constant=5.0, max_bias=0.0)
     for _ in range(int(5.0 / DT)):                       # past the running-mean start
         tilt.update(DT, (0.0, 0.0), (0.0, 0.0, 0.0), at_rest(0.0, 0.0))
     for _ in range(10):                                  # 0.2 s of a wrong accelerometer
@@ -183,3 +186,77 @@ def test_the_pairing_gives_the_orientation_without_an_accelerometer():
     pairing = ImuOdometryPairing()
     pairing.update(0, (0.0, 0.0), (0.0, 0.0, 0.0), at_rest(0.1, 0.0))
     assert pairing.update(20_000_000, (0.03, 0.01), (0.0, 0.0, 0.0), None) == (0.03, 0.01, 'imu')
+
+
+# --- a gyro bias that changes after the calibration ------------------------------------------
+def drive_with_bias_step(max_bias, seconds=120.0, step=(1e-3, -1e-3), seed=5):
+    """Roll and pitch errors (rad, per sample) rolling gently with an x/y bias step at 10 s."""
+    rng = np.random.default_rng(seed)
+    tilt = TiltEstimator(time_constant=5.0, max_bias=max_bias)
+    errors = []
+    for k in range(int(seconds / DT)):
+        t = k * DT
+        roll, pitch = 0.05 * math.sin(0.3 * t), 0.03 + 0.02 * math.sin(0.2 * t)
+        roll_rate = 0.05 * 0.3 * math.cos(0.3 * t)
+        pitch_rate = 0.02 * 0.2 * math.cos(0.2 * t)
+        # body rates of these Euler rates (no yaw): p = phi_dot, q = theta_dot cos(phi)
+        rates = np.array([roll_rate, pitch_rate * math.cos(roll), -pitch_rate * math.sin(roll)])
+        bias = np.array([*step, 0.0]) if t >= 10.0 else np.zeros(3)
+        gyro = tuple(rates + bias + rng.normal(0.0, 3.1e-4, 3))
+        force = tuple(np.array(at_rest(roll, pitch)) + rng.normal(0.0, 6.9e-3, 3))
+        estimate = tilt.update(DT if k else 0.0, (0.0, 0.0), gyro, force)
+        errors.append((estimate.roll - roll, estimate.pitch - pitch))
+    return np.abs(np.array(errors)), tilt
+
+
+def test_an_x_y_gyro_bias_step_after_the_calibration_is_tracked_out_of_the_tilt():
+    # A 1e-3 rad/s step of the x and y bias at 10 s (20 times the in-run stability). The blend
+    # alone holds the estimate bias x tau = 5e-3 rad off for as long as the step lasts; the
+    # bias term follows it with a time constant of 2 tau (10 s): at most 0.74 bias tau on the
+    # way, and after a minute the error is the noise's again.
+    untracked, _ = drive_with_bias_step(max_bias=0.0)
+    tracked, tilt = drive_with_bias_step(max_bias=0.01)
+    late = slice(int(90.0 / DT), None)                     # 80 s after the step
+    assert untracked[late].min() > 0.8 * 1e-3 * 5.0
+    assert tracked[late].max() < 3e-4
+    assert tracked.max() < 0.8 * 1e-3 * 5.0
+    assert tilt.bias == pytest.approx((1e-3, -1e-3), abs=5e-5)
+
+
+def test_the_tracked_bias_is_clamped_and_rebased_when_the_correction_upstream_moves():
+    tracked, tilt = drive_with_bias_step(max_bias=5e-4)
+    assert tilt.bias == (5e-4, -5e-4)                        # held at the clamp
+    tilt.rebase_bias((2e-4, -2e-4))                          # the odometry found 2e-4 of it
+    assert tilt.bias == pytest.approx((3e-4, -3e-4), abs=1e-12)
+
+
+# --- IMU stamps ---------------------------------------------------------------------------------
+@pytest.mark.parametrize('repeat', ['duplicated', 'backward'])
+def test_a_repeated_or_older_stamp_is_skipped_and_the_filter_keeps_its_state(repeat):
+    # Before, the filter restarted from that one accelerometer sample: 7.7e-4 rad of error
+    # (from 7.9e-5), 6.4e-2 rad under 0.3 m/s^2 of vibration.
+    rng = np.random.default_rng(2)
+    pairing = ImuOdometryPairing()
+    ms = 1_000_000
+    truth = (0.1, -0.05)
+
+    def sample(stamp_ms, vibration=0.0):
+        force = np.array(at_rest(*truth)) + rng.normal(0.0, 6.9e-3 + vibration, 3)
+        return pairing.update(stamp_ms * ms, (0.0, 0.0), (0.0, 0.0, 0.0), tuple(force))
+    for k in range(500):
+        settled = sample(20 * k)
+    stamp = 20 * 499 if repeat == 'duplicated' else 20 * 497
+    skipped = sample(stamp, vibration=0.3)
+    assert skipped == settled and pairing.skipped_stamps == 1
+    after = sample(20 * 500)
+    assert abs(after.roll - truth[0]) < 2e-4 and abs(after.pitch - truth[1]) < 2e-4
+
+
+def test_a_stamp_far_behind_is_a_new_timeline_and_restarts_the_filter():
+    pairing = ImuOdometryPairing()
+    for k in range(100):
+        pairing.update(10_000_000_000 + 20_000_000 * k, (0.0, 0.0), (0.0, 0.0, 0.0),
+                       at_rest(0.0, 0.0))
+    restarted = pairing.update(20_000_000, (0.0, 0.0), (0.0, 0.0, 0.0), at_rest(0.2, 0.0))
+    assert restarted.roll == pytest.approx(0.2, abs=1e-12)
+    assert pairing.skipped_stamps == 0
