@@ -70,22 +70,47 @@ def imu_tilt(imu):
     """:func:`quaternion_to_rpy` of a ``sensor_msgs/Imu`` (or anything shaped like one).
 
     An IMU that does not estimate orientation sets ``orientation_covariance[0] = -1``
-    (sensor_msgs convention); that is refused too, and so is a default-constructed message
-    (identity orientation with an all-zero covariance: nothing was filled in).
+    (sensor_msgs convention); that is refused too, and so is a message default in every data
+    field (identity orientation, zero rates, zero acceleration, all-zero covariances: nothing
+    was filled in; :func:`is_default_imu`). A noiseless simulated IMU at rest on level ground
+    sends the identity with zero covariances too, but reads gravity: it is taken.
 
     >>> from types import SimpleNamespace
-    >>> imu_tilt(SimpleNamespace(orientation=SimpleNamespace(x=0.0, y=0.0, z=0.0, w=1.0),
-    ...                          orientation_covariance=[0.0] * 9))[1]
-    'no orientation: identity quaternion with all-zero covariance (a default Imu message)'
+    >>> level = SimpleNamespace(orientation=SimpleNamespace(x=0.0, y=0.0, z=0.0, w=1.0),
+    ...                         orientation_covariance=[0.0] * 9)
+    >>> imu_tilt(level)[1]
+    'no orientation: every field of the Imu message is at its default (nothing filled in)'
+    >>> level.linear_acceleration = SimpleNamespace(x=0.0, y=0.0, z=9.81)
+    >>> imu_tilt(level)
+    (Tilt(roll=0.0, pitch=0.0, yaw=0.0), None)
     """
     covariance = imu.orientation_covariance
     if len(covariance) and covariance[0] == -1.0:
         return None, 'IMU reports no orientation estimate (orientation_covariance[0] = -1)'
     q = imu.orientation
-    if (q.x, q.y, q.z, q.w) == (0.0, 0.0, 0.0, 1.0) and not any(covariance):
-        return None, ('no orientation: identity quaternion with all-zero covariance (a default '
-                      'Imu message)')
+    if is_default_imu(imu):
+        return None, ('no orientation: every field of the Imu message is at its default '
+                      '(nothing filled in)')
     return quaternion_to_rpy(q.x, q.y, q.z, q.w)
+
+
+def is_default_imu(imu):
+    """True for an ``Imu`` whose every data field is its default (the header aside).
+
+    Fields an object lacks count as default (a stand-in with the orientation alone).
+    """
+    q = imu.orientation
+    if (q.x, q.y, q.z, q.w) != (0.0, 0.0, 0.0, 1.0):
+        return False
+    for name in ('angular_velocity', 'linear_acceleration'):
+        vector = getattr(imu, name, None)
+        if vector is not None and (vector.x, vector.y, vector.z) != (0.0, 0.0, 0.0):
+            return False
+    for name in ('orientation_covariance', 'angular_velocity_covariance',
+                 'linear_acceleration_covariance'):
+        if any(getattr(imu, name, ())):
+            return False
+    return True
 
 
 def imu_rates(imu):

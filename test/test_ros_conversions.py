@@ -58,6 +58,26 @@ def test_imu_without_orientation_estimate_is_refused():
     assert imu_tilt(imu) == ((0.0, 0.0, 0.0), None)
 
 
+def test_a_noiseless_simulated_imu_at_rest_is_not_taken_for_a_default_message():
+    # Gazebo's IMU without noise, level and still: the exact identity, every covariance zero,
+    # no rotation, and gravity on the accelerometer. Refused before ("a default Imu
+    # message": the wheels never turned); only a message default in every field is.
+    from sensor_msgs.msg import Imu
+    imu = Imu()
+    assert 'every field' in imu_tilt(imu)[1]
+    imu.linear_acceleration.z = 9.80665
+    assert imu_tilt(imu) == ((0.0, 0.0, 0.0), None)
+    for field in ('angular_velocity', 'linear_acceleration'):
+        other = Imu()
+        getattr(other, field).x = 1e-3
+        assert imu_tilt(other)[1] is None, field
+    for field in ('orientation_covariance', 'angular_velocity_covariance',
+                  'linear_acceleration_covariance'):
+        other = Imu()
+        getattr(other, field)[4] = 1e-6
+        assert imu_tilt(other)[1] is None, field
+
+
 def _accelerometer(x, y, z, covariance0=0.0):
     return SimpleNamespace(linear_acceleration=SimpleNamespace(x=x, y=y, z=z),
                            linear_acceleration_covariance=[covariance0] + [0.0] * 8)
