@@ -35,11 +35,15 @@ single lowest contact. A wheel dropping into a ditch below all the others is mis
 others rising; the paper's terrain (flat ground with obstacles on it) has none.
 
 Robustness: no slope is estimated before the window spans half its length (or
-``min_travel`` if longer), after a start or a restart; a (nearly) still wheel gets
-``s_comp = 1`` and adds no sample (its window stays: the terrain under it has not changed); a
-reversal, or one step longer than the window (a pause, a time jump), restarts the window;
-``dt <= 0`` changes nothing; the window holds at most ``max_samples`` samples, so neither
-memory nor time grows at creeping speeds.
+``min_travel`` if longer), after a start or a restart. Samples are spaced by travel, not by
+time: one per ``window / max_samples`` of rolling (0.2 mm by default), its height the mean of
+the steps it spans, so the window holds at most ``max_samples`` samples at any speed and a
+creeping wheel (1 mm/s) fits its slope over the same travel as a fast one. A (nearly) still
+wheel gets ``s_comp = 1`` and adds no sample: its window stays through a stop, the terrain
+under it having not changed, and its slope is there again when it moves off. A reversal
+restarts the window once the wheel has rolled back by ``window / 100`` (1 mm; the encoder
+noise of a wheel at rest, a random walk of some 0.1 mm over a minute, never does); so does one
+step longer than the window (a pause, a time jump). ``dt <= 0`` changes nothing.
 """
 
 from collections import deque
@@ -152,13 +156,18 @@ class VelocityScaler:
         # rounds to 0 while cos does not.
         self._max_scale = 1.0 / math.cos(max_slope)
         self._min_span = max(min_travel, 0.5 * window)
+        self._spacing = window / self.max_samples
+        self._reversal = 0.01 * window
         self.reset()
 
     def reset(self):
         """Forget every window (after a pause, a time jump, or re-enabling)."""
-        # Per wheel: None, or [direction, s, s0, z0, n, sx, sxx, sy, syy, sxy, samples] with
-        # s the travel since the window started (m), (s0, z0) the origin of the sums, and
-        # samples a deque of (s, z). Plain lists: this runs for four wheels every step.
+        # Per wheel: None, or [direction, s, s0, z0, n, sx, sxx, sy, syy, sxy, samples,
+        # pending travel, pending height sum, pending steps, travel back, scale] with s the
+        # travel at the latest sample since the window started (m), (s0, z0) the origin of
+        # the sums, samples a deque of (s, z), the steps rolled since that sample, the net
+        # travel the other way, and the window's s_comp. Plain lists: this runs for four
+        # wheels every step.
         self._windows = [None, None, None, None]
         self.scales = (1.0, 1.0, 1.0, 1.0)
 
@@ -194,6 +203,7 @@ class VelocityScaler:
         roll_per_speed = self.wheel_radius * dt   # m of travel per rad/s of wheel speed
         window, still, min_span = self.window, self.still_speed, self._min_span
         max_samples, max_sine2, max_scale = self.max_samples, self._max_sine2, self._max_scale
+        spacing, reversal = self._spacing, self._reversal
         for k, speed, z, state in zip(range(4), wheel_speeds, heights, windows):
             if -still < speed < still:
                 continue
@@ -201,13 +211,31 @@ class VelocityScaler:
                 direction, travel = 1, roll_per_speed * speed
             else:
                 direction, travel = -1, roll_per_speed * -speed
-            if state is None or state[0] != direction or not travel <= window:
+            if state is None or not travel <= window:
                 windows[k] = [direction, 0.0, 0.0, z, 1, 0.0, 0.0, 0.0, 0.0, 0.0,
-                              deque([(0.0, z)])]
+                              deque([(0.0, z)]), 0.0, 0.0, 0, 0.0, 1.0]
                 continue
+            if state[0] != direction:
+                # Rolling back: a reversal once it has gone on for long enough.
+                state[14] += travel
+                if state[14] > reversal:
+                    windows[k] = [direction, 0.0, 0.0, z, 1, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                  deque([(0.0, z)]), 0.0, 0.0, 0, 0.0, 1.0]
+                continue
+            if state[14] > 0.0:
+                state[14] = max(0.0, state[14] - travel)
+            # The steps since the latest sample, until they span one spacing.
+            gap = state[11] + travel
+            if gap < spacing:
+                state[11], state[12], state[13] = gap, state[12] + z, state[13] + 1
+                scales[k] = state[15]
+                continue
+            if state[13]:
+                z = (state[12] + z) / (state[13] + 1)
+            state[11], state[12], state[13] = 0.0, 0.0, 0
             # The window's list is updated in place (below) rather than rebuilt.
-            _, s, s0, z0, n, sx, sxx, sy, syy, sxy, samples = state
-            s += travel
+            _, s, s0, z0, n, sx, sxx, sy, syy, sxy, samples = state[:11]
+            s += gap
             samples.append((s, z))
             x, y = s - s0, z - z0
             sx += x
@@ -240,6 +268,7 @@ class VelocityScaler:
                     syy += y * y
                     sxy += x * y
             state[1:10] = s, s0, z0, n, sx, sxx, sy, syy, sxy
+            state[15] = 1.0
             if n >= 3 and s - oldest >= min_span:
                 # _fit_sine_squared(n, sx, sxx, sy, syy, sxy), inline: the same operations.
                 sxx -= sx * sx / n
@@ -253,7 +282,7 @@ class VelocityScaler:
                     residual = 0.0
                 sine2 = m * m - residual / ((n - 2) * sxx)
                 if sine2 > 0.0:
-                    scales[k] = (1.0 / math.sqrt(1.0 - sine2) if sine2 < max_sine2
-                                 else max_scale)
+                    scales[k] = state[15] = (1.0 / math.sqrt(1.0 - sine2) if sine2 < max_sine2
+                                             else max_scale)
         self.scales = tuple(scales)
         return self.scales

@@ -148,8 +148,37 @@ def test_a_step_longer_than_the_window_restarts_it():
 
 def test_samples_are_bounded_at_creeping_speed():
     scaler = VelocityScaler(RADIUS, max_samples=50)
-    climb(scaler, math.radians(10), speed=0.01, steps=400)
-    assert max(scaler.window_sizes()) == 50
+    climb(scaler, math.radians(10), speed=0.01, steps=40000)
+    assert max(scaler.window_sizes()) <= 51
+
+
+@pytest.mark.parametrize('speed_mm_s', [1.0, 2.0, 5.0])
+def test_a_creeping_wheel_fits_its_slope_over_the_same_travel(speed_mm_s):
+    # Samples are spaced by travel (0.2 mm), not by time: below 5 mm/s the 500-sample cap
+    # used to hold less than the 5 cm the fit needs, and no slope was ever estimated.
+    slope = math.radians(10.0)
+    speed = speed_mm_s / 1000 / RADIUS
+    steps = round(0.12 / (RADIUS * speed * 0.02))             # 12 cm of travel
+    scaler = VelocityScaler(RADIUS)
+    scales = climb(scaler, slope, speed=speed, steps=steps)
+    assert scales[3] == pytest.approx(1.0 / math.cos(slope), abs=1e-6)
+    assert max(scaler.window_sizes()) <= 501
+
+
+@pytest.mark.parametrize('seed', range(3))
+def test_a_stop_with_encoder_noise_keeps_the_window(seed):
+    # At rest the measured wheel speeds are the encoders' noise (1e-3 rad/s), as large as the
+    # still threshold: each sign flip used to count as a reversal, so the window restarted
+    # and s_comp was 1 for 5 cm after moving off. Now only 1 mm of rolling back does.
+    rng = np.random.default_rng(seed)
+    slope = math.radians(15.0)
+    scaler = VelocityScaler(RADIUS)
+    on_slope = climb(scaler, slope, steps=60)
+    height = -0.4 + 60 * RADIUS * 0.4 * 0.02 * math.sin(slope)
+    for _ in range(500):                                       # 10 s at rest
+        scaler.update([-0.4, -0.4, -0.4, height], rng.normal(0.0, 1e-3, 4), 0.02)
+    moved_off = climb(scaler, slope, steps=2, start=height + 0.4)
+    assert moved_off[3] == pytest.approx(on_slope[3], rel=1e-3)
 
 
 def test_non_positive_dt_changes_nothing():
