@@ -14,6 +14,16 @@ steering adds:
   adjacent segment is available, so ``R_i = min(s_(i-1), s_i) / (2 tan(|Delta_i| / 2))``
   must be ``>= R_min``. On a densely sampled curve this is ``R_i = s / Delta_i``, the
   local radius.
+- **Corners are rounded when the plan arrives** (:func:`round_corners`). No rover with a
+  turn limit drives a polyline's corner; pursued as a corner, it is cut by about the lookahead
+  times the sine of half the turn, and a short leg after it is not joined before the path
+  ends (a 90 deg corner at the limit: cut by 32 cm, the rover passing the end 8.8 cm beside
+  the goal). Each corner turning more than :data:`CORNER_ANGLE` is replaced by the arc of
+  radius ``min(corner_radius, R_i)`` tangent to both legs, sampled every
+  :data:`ARC_SPACING`; the rover then pursues a path it can drive. The radius of each rounded
+  corner is stated (:attr:`PathFollower.rounded_corners`) and a corner whose arc would be
+  tighter than ``R_min`` is refused as before. Gentler corners, a densely sampled curve's,
+  are left to the lookahead.
 - **Steer settling.** The steer follows its target with the Axel's feedback loop
   ``d(e)/dt = -(2 Kp / d) e`` (``Kp e`` on each wheel, opposite signs: docs/conventions.md),
   a time constant ``tau = d / (2 Kp)``. A curvature asked for now is reached ``~tau`` later,
@@ -36,8 +46,19 @@ steering adds:
   law (0.64 with the offset; docs/results_notes.md). So :meth:`PathFollower.step` takes the
   offset and puts the goal point in the frame of ``alpha``; 0, the default, is the 2D law's
   case.
-- **A goal point behind the rover** (facing away from the path) gets the tightest turn towards
-  its side; pure pursuit's ``2 y_g / |g|^2`` would turn ever more gently the farther it is.
+- **A goal point behind the rover** gets the tightest turn towards its side; pure pursuit's
+  ``2 y_g / |g|^2`` would turn ever more gently the farther it is. A plan whose first goal
+  point lies behind the rover is refused at its first step (``error``): the follower drives
+  forwards only, and turning about at ``R_min`` to reach a path that starts behind took the
+  rover 1.24 m off it. Reversing is not offered: the Axels are steered by their own wheels,
+  and this follower and its tests know forward driving alone.
+- **Odometry that jumps.** ``odom`` is continuous (REP-105); a pose more than
+  ``max_pose_jump`` plus the distance the rover can travel at ``cruise_speed`` away from the
+  previous one is a fault (a glitch in the estimate): the rover stops with ``jumped``, a
+  warning, until a new plan arrives. Progress along the path advances at most by the distance
+  the pose moved plus the lookahead per step, so no single pose can skip legs (one pose 3 m
+  off used to latch the last leg: the rover never reached the first corner, ran 88 cm off the
+  path and reported the goal reached).
 - **The end.** The braking profile brings the rover to ``min_speed`` at the goal, so it stops
   *at* the goal: the status is ``goal_reached`` (command zero) once the rover is within
   ``goal_tolerance`` of the last waypoint and its projection has reached the end of the path
@@ -58,6 +79,11 @@ from typing import NamedTuple
 
 #: Waypoints closer than this are the same point (a repeated waypoint), m.
 REPEAT_TOLERANCE = 1e-3
+#: Corners turning more than this are rounded with an arc when the plan arrives, rad (10 deg):
+#: a polyline's corner, not a step of a densely sampled curve.
+CORNER_ANGLE = math.radians(10.0)
+#: Spacing of the waypoints of a rounding arc, m (and at most 5 deg of turn apart).
+ARC_SPACING = 0.05
 
 
 @dataclass(frozen=True)
@@ -80,6 +106,12 @@ class FollowerConfig:
     wheel_separation: float = 1.0        #: d, m
     kp: float = 1.0                      #: steering feedback gain, (m/s)/rad
     max_steer_angle: float = 0.785       #: rad
+    #: m, the radius polyline corners are rounded at (or the largest arc that fits, if
+    #: smaller, down to the passive limit); large enough that the steer settles on the arc
+    corner_radius: float = 1.0
+    #: m, a pose farther than this (plus cruise_speed times the time since the previous step)
+    #: from the previous one is an odometry fault: the rover stops
+    max_pose_jump: float = 0.25
 
     def __post_init__(self):
         checks = (
@@ -98,6 +130,8 @@ class FollowerConfig:
              'never settles'),
             ('max_steer_angle', 0 < self.max_steer_angle < math.pi / 2, 'must be in (0, pi/2) '
              'rad'),
+            ('corner_radius', self.corner_radius > 0, 'must be > 0 m'),
+            ('max_pose_jump', self.max_pose_jump > 0, 'must be > 0 m'),
         )
         for name, ok, reason in checks:
             value = getattr(self, name)
@@ -124,7 +158,8 @@ class FollowerCommand(NamedTuple):
 
     linear: float               #: V, m/s
     angular: float              #: omega, rad/s
-    status: str                 #: 'idle' | 'following' | 'goal_reached' | 'ended' | 'error'
+    #: 'idle' | 'following' | 'goal_reached' | 'ended' | 'jumped' | 'error'
+    status: str
     message: str                #: what a person reads on /diagnostics
     progress: float             #: distance along the path of the projection / path length
     cross_track_error: float    #: signed distance to the path, m (+ = rover left of it)
@@ -193,6 +228,66 @@ the corner)'
     return tuple(path), None
 
 
+def _turn(a, b, c):
+    """Signed turn at ``b`` of the polyline ``a -> b -> c``, rad (CCW +)."""
+    (ax, ay), (bx, by), (cx, cy) = a, b, c
+    return math.atan2((bx - ax) * (cy - by) - (by - ay) * (cx - bx),
+                      (bx - ax) * (cx - bx) + (by - ay) * (cy - by))
+
+
+def round_corners(path, radius, min_turn_radius):
+    """``path`` with each corner turning more than :data:`CORNER_ANGLE` replaced by an arc.
+
+    At waypoint ``i`` turning by ``Delta_i`` the arc has the radius ``R = min(radius, R_i)``
+    (``R_i`` the largest arc within half of each adjacent leg, :func:`check_path`), is tangent
+    to both legs at ``R tan(|Delta_i| / 2)`` from the waypoint, and is sampled every
+    :data:`ARC_SPACING` (at most 5 deg apart). The path must have passed :func:`check_path`
+    (so ``R >= min_turn_radius``). Returns the new waypoints and ``((i, R), ...)``, the corners
+    rounded with their radii.
+
+    >>> points, rounded = round_corners([(0, 0), (2, 0), (2, 2)], 1.0, 0.6)
+    >>> rounded, points[1], [round(v, 12) for v in points[-2]]
+    (((1, 1.0),), (1.0, 0.0), [2.0, 1.0])
+    """
+    if len(path) < 3:
+        return tuple(path), ()
+    points = [path[0]]
+    rounded = []
+    for i in range(1, len(path) - 1):
+        a, b, c = path[i - 1], path[i], path[i + 1]
+        turn = _turn(a, b, c)
+        if abs(turn) <= CORNER_ANGLE:
+            points.append(b)
+            continue
+        half = abs(turn) / 2
+        available = min(math.dist(a, b), math.dist(b, c)) / 2
+        arc_radius = max(min_turn_radius, min(radius, available / math.tan(half)))
+        tangent = arc_radius * math.tan(half)
+        incoming = ((b[0] - a[0]) / math.dist(a, b), (b[1] - a[1]) / math.dist(a, b))
+        start = (b[0] - tangent * incoming[0], b[1] - tangent * incoming[1])
+        side = math.copysign(1.0, turn)          # the centre is left of the leg for a CCW turn
+        centre = (start[0] - side * arc_radius * incoming[1],
+                  start[1] + side * arc_radius * incoming[0])
+        steps = max(1, math.ceil(max(abs(turn) / math.radians(5.0),
+                                     arc_radius * abs(turn) / ARC_SPACING)))
+        outgoing = ((c[0] - b[0]) / math.dist(b, c), (c[1] - b[1]) / math.dist(b, c))
+        end = (b[0] + tangent * outgoing[0], b[1] + tangent * outgoing[1])
+        heading = math.atan2(incoming[1], incoming[0])
+        arc = [start] + [
+            (centre[0] + side * arc_radius * math.sin(heading + turn * k / steps),
+             centre[1] - side * arc_radius * math.cos(heading + turn * k / steps))
+            for k in range(1, steps)] + [end]
+        for point in arc:
+            if math.dist(point, points[-1]) >= REPEAT_TOLERANCE:
+                points.append(point)
+        rounded.append((i, arc_radius))
+    if math.dist(path[-1], points[-1]) >= REPEAT_TOLERANCE:
+        points.append(path[-1])
+    else:
+        points[-1] = path[-1]
+    return tuple(points), tuple(rounded)
+
+
 class _Projection(NamedTuple):
     segment: int        # index of the segment's first waypoint
     fraction: float     # along that segment, [0, 1] (may exceed 1 on the last one)
@@ -213,8 +308,11 @@ class PathFollower:
     def __init__(self, config=None):
         self._config = FollowerConfig() if config is None else config
         self._path = None
+        self._plan = None
         self._error = None
         self._segment = 0
+        #: ``((waypoint, radius m), ...)``: the corners of the plan rounded when it arrived.
+        self.rounded_corners = ()
 
     @property
     def config(self):
@@ -227,47 +325,61 @@ class PathFollower:
         A loaded path is checked again (the turn limit may have changed) and restarts.
         """
         self._config = config
-        if self._path is not None:
-            return self.set_path(self._path)
+        if self._plan is not None:
+            return self.set_path(self._plan)
         return None
 
     @property
     def path(self):
-        """The accepted waypoints, or None."""
+        """The waypoints followed (the plan with its corners rounded), or None."""
         return self._path
 
     def set_path(self, points, frame_id='odom'):
         """Load a new path (progress restarts); return None, or the reason it was refused.
 
-        A refused path clears the current one: the rover stops rather than follow an old
-        plan the planner has replaced.
+        Its corners are rounded (:func:`round_corners`, :attr:`rounded_corners`). A refused
+        path clears the current one: the rover stops rather than follow an old plan the
+        planner has replaced.
         """
-        path, reason = check_path(points, frame_id,
-                                  min_turn_radius=self._config.min_turn_radius)
-        self._path, self._error, self._segment = path, reason, 0
-        if path is not None:
+        config = self._config
+        plan, reason = check_path(points, frame_id, min_turn_radius=config.min_turn_radius)
+        self._plan, self._error, self._segment = plan, reason, 0
+        self._path, self.rounded_corners = None, ()
+        if plan is not None:
+            path, self.rounded_corners = round_corners(plan, config.corner_radius,
+                                                       config.min_turn_radius)
+            self._path = path
             self._lengths = [math.dist(path[i], path[i + 1]) for i in range(len(path) - 1)]
             self._starts = [0.0]
             for length in self._lengths:
                 self._starts.append(self._starts[-1] + length)
             self._finished = None
+            self._previous = None           # (x, y, along) of the previous step's pose
         return reason
 
     def clear(self):
         """Drop the path (the next step is 'idle')."""
-        self._path, self._error, self._segment = None, None, 0
+        self._path, self._plan, self._error, self._segment = None, None, None, 0
+        self.rounded_corners = ()
 
-    def _project(self, x, y):
-        """Closest point on the path from the current segment on (progress never goes back)."""
+    def _project(self, x, y, reach=math.inf):
+        """Closest point on the path from the current segment on (progress never goes back).
+
+        ``reach``: the largest arc length the projection may take (the distance the rover can
+        have travelled since the previous step, from where it was then).
+        """
         path = self._path
         best = None
         last = len(path) - 2
         for i in range(self._segment, last + 1):
             (ax, ay), (bx, by) = path[i], path[i + 1]
             length = self._lengths[i]
+            if self._starts[i] > reach and best is not None:
+                break
             ux, uy = (bx - ax) / length, (by - ay) / length
             t = ((x - ax) * ux + (y - ay) * uy) / length
             t = max(0.0, t) if i == last else min(1.0, max(0.0, t))
+            t = min(t, max(0.0, (reach - self._starts[i]) / length))
             px, py = ax + t * length * ux, ay + t * length * uy
             distance = math.hypot(x - px, y - py)
             if best is None or distance < best[0] - 1e-12:
@@ -299,7 +411,7 @@ class PathFollower:
         (ax, ay), (bx, by) = path[i], path[i + 1]
         return (ax + t * (bx - ax), ay + t * (by - ay))
 
-    def step(self, pose, odom_age=0.0, heading_offset=0.0):
+    def step(self, pose, odom_age=0.0, heading_offset=0.0, elapsed=None):
         """The command for the rover at ``pose = (x, y, yaw)`` (odom frame, m and rad).
 
         ``odom_age`` is how old that pose is (s); beyond ``odom_timeout`` the rover stops
@@ -307,7 +419,8 @@ class PathFollower:
         (rad, CCW +) from the body yaw to the heading the controller steers, ``alpha - psi``
         (the controller's ``StepResult.heading_offset``: Eq. 9's offset with steer
         compensation, 0 without); the pursuit arc is tangent to ``yaw + heading_offset``
-        (module docstring). A non-finite offset stops the rover with an error.
+        (module docstring). A non-finite offset stops the rover with an error. ``elapsed``:
+        s since the previous step (``None``: not known), for the pose jump test.
         """
         c = self._config
         if self._error is not None:
@@ -326,14 +439,36 @@ class PathFollower:
         if not math.isfinite(heading_offset):
             return stopped('error', f'heading offset is not finite: {heading_offset}: stopped')
 
+        if self._finished == 'jumped':
+            return self._jumped
         path = self._path
         goal = path[-1]
         to_goal = math.hypot(goal[0] - x, goal[1] - y)
         total = self._starts[-1]
+        previous = self._previous
+        reach = math.inf
+        if previous is not None and self._finished is None:
+            moved = math.hypot(x - previous[0], y - previous[1])
+            known = elapsed is not None and math.isfinite(elapsed)
+            travel = c.cruise_speed * max(0.0, elapsed) if known else 0.0
+            allowed = c.max_pose_jump + travel
+            if moved > allowed:
+                self._finished = 'jumped'
+                self._jumped = stopped(
+                    'jumped', f'odometry jumped {moved:.2f} m between two steps (more than '
+                    f'{allowed:.2f} m): stopped, send a new plan', previous[2] / total
+                    if total else 0.0, distance_to_goal=to_goal)
+                return self._jumped
+            # No farther along than the rover can have rolled (at twice the cruise speed,
+            # if the time is known), plus the lookahead (a corner cut moves the projection
+            # ahead of the rover).
+            rolled = min(moved, 2.0 * travel) if known else moved
+            reach = previous[2] + rolled + c.lookahead_distance(c.cruise_speed)
         if len(path) == 1:
             projection = _Projection(0, 1.0, 0.0, 0.0)
         else:
-            projection = self._project(x, y)
+            projection = self._project(x, y, reach)
+        self._previous = (x, y, projection.along)
         progress = 1.0 if total == 0.0 else min(1.0, projection.along / total)
         at_end = len(path) == 1 or projection.along >= total
         if (to_goal <= c.goal_tolerance and at_end) or self._finished == 'goal_reached':
@@ -358,6 +493,13 @@ class PathFollower:
         cos_yaw, sin_yaw = math.cos(heading), math.sin(heading)
         gx, gy = cos_yaw * dx + sin_yaw * dy, -sin_yaw * dx + cos_yaw * dy
         distance2 = gx * gx + gy * gy
+        if previous is None and gx <= 0.0 and distance2 > c.goal_tolerance ** 2:
+            bearing = math.degrees(math.atan2(gy, gx))
+            self._error = (f'the path starts behind the rover (its first goal point is '
+                           f'{math.sqrt(distance2):.2f} m away at {bearing:+.0f} deg from the '
+                           'heading): the follower drives forwards only; plan from the '
+                           "rover's pose and heading")
+            return stopped('error', f'path refused: {self._error}')
         limit = 1 / c.min_turn_radius
         if gx > 0.0:
             curvature = 2 * gy / distance2

@@ -13,8 +13,10 @@ Topics (relative names, so a namespace or remapping moves them):
 
 Bad input (an empty path, NaN poses, a frame other than ``odom_frame_id``, repeated waypoints, a
 corner tighter than the passive limit, stale or missing odometry, a NaN odometry pose) publishes a
-zero twist, sets an ERROR diagnostic with the reason and logs it once. A new valid plan replaces
-the old one and restarts; reaching the goal stops the rover and says so.
+zero twist, sets an ERROR diagnostic with the reason and logs it once, and so does a plan that
+starts behind the rover; an odometry pose that jumps stops the rover with a WARN until a new
+plan. A new valid plan replaces the old one and restarts (its corners rounded, each radius
+logged); reaching the goal stops the rover and says so.
 
 Run: ``ros2 run duaxel_control duaxel_path_follower --ros-args --params-file
 config/duaxel_path_follower.yaml``; ``--help`` prints the parameters.
@@ -43,7 +45,8 @@ from duaxel_control.ros_conversions import quaternion_to_rpy, stamp_to_ns
 NODE_NAME = 'duaxel_path_follower'
 STATUS_NAME = 'duaxel_path_follower: path'
 _OK, _WARN, _ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
-_LEVELS = {'idle': _OK, 'following': _OK, 'goal_reached': _OK, 'ended': _WARN, 'error': _ERROR}
+_LEVELS = {'idle': _OK, 'following': _OK, 'goal_reached': _OK, 'ended': _WARN, 'jumped': _WARN,
+           'error': _ERROR}
 _NUMBER = re.compile(r'[-+]?(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?|nan|inf')
 
 
@@ -205,6 +208,7 @@ class PathFollowerNode(Node):
         self.heading_offsets_received = 0
         self.commands_published = 0
         self.last_command = None
+        self._last_step_ns = None       # node clock at the previous step
         self._logged = None
         self._cmd_pub = self.create_publisher(Twist, 'cmd_vel', 10)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -238,7 +242,9 @@ class PathFollowerNode(Node):
         self._plan_error = None
         if reason is None:
             length = sum(math.dist(a, b) for a, b in zip(points, points[1:]))
-            self.get_logger().info(f'new plan: {len(points)} waypoints, {length:.2f} m')
+            rounded = ''.join(f', corner at waypoint {i} rounded at R = {radius:.2f} m'
+                              for i, radius in self._follower.rounded_corners)
+            self.get_logger().info(f'new plan: {len(points)} waypoints, {length:.2f} m{rounded}')
 
     def _on_odom(self, msg):
         self.odom_received += 1
@@ -301,8 +307,11 @@ class PathFollowerNode(Node):
             age = (None if self._odom_received_ns is None
                    else (now_ns - self._odom_received_ns) / 1e9)
             pose = self._odom_pose if self._odom_pose is not None else (0.0, 0.0, 0.0)
-            command = self._follower.step(pose, age, self.heading_offset)
-        if command.status in ('error', 'ended', 'goal_reached', 'idle'):
+            elapsed = (None if self._last_step_ns is None
+                       else (now_ns - self._last_step_ns) / 1e9)
+            command = self._follower.step(pose, age, self.heading_offset, elapsed)
+        self._last_step_ns = now_ns
+        if command.status in ('error', 'ended', 'jumped', 'goal_reached', 'idle'):
             command = command._replace(linear=0.0, angular=0.0)
         self.last_command = command
         self._log(command)

@@ -18,14 +18,18 @@ CONFIG = FollowerConfig(kp=0.5)           # tau = 1 s: a rover that settles in a
 DT = 0.02
 
 
-def simulate(follower, pose, steps, tau=None, odom_age=0.0):
-    """Run the follower on a lagging unicycle; returns the commands and the poses."""
+def simulate(follower, pose, steps, tau=None, odom_age=0.0, outliers=None):
+    """Run the follower on a lagging unicycle; returns the commands and the poses.
+
+    ``outliers``: ``{step: (x, y)}``, positions the odometry reports instead of the truth.
+    """
     tau = follower.config.steer_time_constant if tau is None else tau
     x, y, yaw = pose
     curvature = 0.0
     commands, poses = [], []
-    for _ in range(steps):
-        command = follower.step((x, y, yaw), odom_age)
+    for k in range(steps):
+        seen = (x, y) if outliers is None or k not in outliers else outliers[k]
+        command = follower.step((*seen, yaw), odom_age, 0.0, DT)
         commands.append(command)
         if command.linear:
             curvature += (command.angular / command.linear - curvature) * DT / tau
@@ -36,6 +40,15 @@ def simulate(follower, pose, steps, tau=None, odom_age=0.0):
         if command.status != 'following':
             break
     return commands, poses
+
+
+def distance_to_polyline(point, path):
+    best = math.inf
+    for (ax, ay), (bx, by) in zip(path, path[1:]):
+        ux, uy = bx - ax, by - ay
+        t = max(0.0, min(1.0, ((point[0] - ax) * ux + (point[1] - ay) * uy) / (ux * ux + uy * uy)))
+        best = min(best, math.hypot(point[0] - ax - t * ux, point[1] - ay - t * uy))
+    return best
 
 
 def circle(radius, spacing=0.05, turns=1.0, centre=(0.0, None)):
@@ -92,7 +105,9 @@ def test_a_circle_is_tracked_with_its_own_curvature_once_settled():
 def test_no_command_is_tighter_than_the_passive_limit():
     follower = PathFollower(CONFIG)
     follower.set_path([(0.0, 0.0), (10.0, 0.0)])
-    # Facing away from the path, the pursuit wants to turn on the spot: it is held at R_min.
+    # Turned to face away from the path while following it (a plan that starts behind the
+    # rover is refused), the pursuit wants to turn on the spot: it is held at R_min.
+    assert follower.step((1.0, 2.0, 0.0)).status == 'following'
     commands, _ = simulate(follower, (1.0, 2.0, math.pi / 2), 600)
     limit = 1 / CONFIG.min_turn_radius
     curvatures = [c.angular / c.linear for c in commands if c.linear]
@@ -158,6 +173,86 @@ def test_a_single_waypoint_is_a_goal_to_drive_to():
     commands, poses = simulate(follower, (0.0, 0.0, 0.0), 2000)
     assert commands[-1].status == 'goal_reached'
     assert math.hypot(poses[-1][0] - 4.0, poses[-1][1]) <= CONFIG.goal_tolerance + 0.01
+
+
+# --- field events ---------------------------------------------------------------------------
+THREE_LEGS = [(0.0, 0.0), (4.0, 0.0), (4.0, 3.0), (0.0, 3.0)]
+
+
+def test_one_odometry_outlier_stops_the_rover_with_a_warning_instead_of_skipping_legs():
+    # One pose 3 m off, beside the last leg, while on the first: the projection used to
+    # latch the last leg, so the rover never reached the first corner, ran across (1.5 m off
+    # the path here) and reported the goal reached.
+    follower = PathFollower(FollowerConfig())
+    assert follower.set_path(THREE_LEGS) is None
+    commands, poses = simulate(follower, (0.0, 0.0, 0.0), 20000, outliers={100: (1.0, 3.0)})
+    last = commands[-1]
+    assert last.status == 'jumped' and (last.linear, last.angular) == (0.0, 0.0)
+    assert last.message.startswith('odometry jumped 3.03 m between two steps')
+    assert 'send a new plan' in last.message
+    assert len(commands) == 101 and poses[-1][0] < 1.0     # stopped where the outlier came
+    # Until a new plan arrives.
+    assert follower.step((poses[-1][0], 0.0, 0.0), 0.0, 0.0, DT).status == 'jumped'
+    assert follower.set_path(THREE_LEGS) is None
+    assert follower.step((poses[-1][0], 0.0, 0.0), 0.0, 0.0, DT).status == 'following'
+
+
+def test_progress_never_runs_ahead_of_what_the_rover_can_have_rolled():
+    # The jump test switched off: the same outlier moves the projection by no more than the
+    # rover can roll in one step plus the lookahead, and the rover drives every leg.
+    follower = PathFollower(FollowerConfig(max_pose_jump=100.0))
+    assert follower.set_path(THREE_LEGS) is None
+    commands, poses = simulate(follower, (0.0, 0.0, 0.0), 20000, outliers={100: (1.0, 3.0)})
+    assert commands[-1].status == 'goal_reached'
+    assert max(distance_to_polyline(p, follower.path) for p in poses) < 0.03
+    assert max(c.progress for c in commands[:150]) < 0.1
+
+
+def test_a_corner_at_the_passive_limit_is_rounded_and_the_goal_reached():
+    # A 90 deg corner whose legs leave exactly the arc of R_min: pursued as a corner, it was cut
+    # by 32 cm and the rover passed the end 9 cm beside the goal ('ended'). Rounded when the
+    # plan arrives, at the radius that fits (stated), it is driven within 5 cm of the arc and
+    # the rover stops at the goal.
+    config = FollowerConfig()
+    limit = config.min_turn_radius
+    follower = PathFollower(config)
+    plan = [(0.0, 0.0), (4.0, 0.0), (4.0, 2 * limit)]
+    assert follower.set_path(plan) is None
+    assert follower.rounded_corners == (pytest.approx((1, limit)),)
+    commands, poses = simulate(follower, (0.0, 0.0, 0.0), 20000)
+    assert commands[-1].status == 'goal_reached'
+    assert math.dist(poses[-1][:2], plan[-1]) <= 0.05
+    assert max(distance_to_polyline(p, follower.path) for p in poses) < 0.05
+    # The arc is no tighter than the limit anywhere (check_path reads a sampled arc's radius
+    # from its chords, R cos(4.7 deg / 2), 0.1 % under the arc's).
+    assert check_path(follower.path, min_turn_radius=limit * 0.998)[1] is None
+
+
+def test_corners_are_rounded_at_the_corner_radius_where_they_leave_room_for_it():
+    follower = PathFollower(FollowerConfig(corner_radius=1.0))
+    assert follower.set_path(THREE_LEGS) is None
+    assert follower.rounded_corners == ((1, 1.0), (2, 1.0))
+    path = follower.path
+    assert path[0] == THREE_LEGS[0] and path[-1] == THREE_LEGS[-1]
+    # The arcs' points lie at R from their centres, (3, 1) and (3, 2).
+    arc = [p for p in path if p[0] > 3.0 and 0.0 < p[1] < 1.0]
+    assert arc and all(math.dist(p, (3.0, 1.0)) == pytest.approx(1.0) for p in arc)
+    # A dense curve's gentle steps are left to the lookahead.
+    assert PathFollower(CONFIG).set_path(circle(3.0)) is None
+
+
+def test_a_plan_that_starts_behind_the_rover_is_refused_with_the_reason():
+    # Before: a U-turn at R_min to reach it, 1.24 m off the path. The follower drives forwards
+    # only; reversing a passively steered rover along a path is not offered.
+    follower = PathFollower(CONFIG)
+    assert follower.set_path([(-1.0, 0.0), (-6.0, 0.0)]) is None
+    command = follower.step((0.0, 0.0, 0.0))
+    assert (command.status, command.linear, command.angular) == ('error', 0.0, 0.0)
+    assert command.message.startswith('path refused: the path starts behind the rover')
+    assert 'drives forwards only' in command.message
+    assert follower.step((0.0, 0.0, 0.0)).status == 'error'          # until a new plan
+    assert follower.set_path([(-1.0, 0.0), (-6.0, 0.0)]) is None
+    assert follower.step((0.0, 0.0, math.pi)).status == 'following'   # facing it: fine
 
 
 # --- bad input ----------------------------------------------------------------------------

@@ -193,11 +193,39 @@ def test_a_path_is_followed_to_its_goal_and_the_rover_stops_there(rig_factory):
 
 def test_the_commanded_turn_is_never_tighter_than_the_passive_limit(rig_factory):
     rig = rig_factory(max_steer_angle=0.5)
-    rig.pose = [1.0, 2.0, math.pi / 2]                       # facing away from the path
+    rig.pose = [1.0, 2.0, 0.0]                 # a plan behind the rover would be refused
     rig.send_plan(plan([(0.0, 0.0), (10.0, 0.0)]))
+    rig.tick()
+    rig.pose = [1.0, 2.0, math.pi / 2]                       # turned to face away from it
     command = rig.tick()
     limit = 2 * math.tan(0.5) / 1.2
     assert abs(command.angular.z / command.linear.x) == pytest.approx(limit)
+
+
+def test_an_odometry_outlier_stops_the_rover_with_a_warning_until_a_new_plan(rig_factory):
+    from rcl_interfaces.msg import Log
+    rig = rig_factory()
+    legs = [(0.0, 0.0), (4.0, 0.0), (4.0, 3.0), (0.0, 3.0)]
+    rig.send_plan(plan(legs))
+    rig.drive(20)
+    assert rig.follower.last_command.status == 'following'
+    outlier = rig.odometry(pose=(1.0, 3.0, rig.pose[2]))       # one pose 3 m off
+    assert is_zero(rig.tick(odom_msg=outlier))
+    assert is_zero(rig.tick())                                 # the next pose is fine again
+    status, values = rig.wire_status()
+    assert status.level == DiagnosticStatus.WARN and values['status'] == 'jumped'
+    assert status.message.startswith('odometry jumped 3.')
+    line, = rig.log_lines('odometry jumped')
+    assert line.level == Log.WARN
+    rig.send_plan(plan(legs))
+    assert rig.tick().linear.x > 0.0
+
+
+def test_a_new_plan_logs_the_radius_of_each_rounded_corner(rig_factory):
+    rig = rig_factory()
+    rig.send_plan(plan([(0.0, 0.0), (4.0, 0.0), (4.0, 3.0)]))
+    assert rig.log_lines('corner at waypoint 1 rounded at R = 1.00 m')
+    assert rig.tick().linear.x > 0.0
 
 
 @pytest.mark.parametrize('points, frame, pose_frame, message', [
