@@ -143,6 +143,9 @@ class TiltEstimator:
         self.max_bias = float(max_bias)
         self._bias_gain = 1.0 / (4.0 * self.time_constant ** 2)
         self.bias = (0.0, 0.0)    #: tracked gyro bias left in (p, q), rad/s (step 4)
+        #: Times the estimate left the plausible range (not finite, ``|roll| > pi`` or
+        #: ``|pitch| > pi/2``) and the filter restarted from the sample at hand.
+        self.restarts = 0
         self.reset()
 
     def reset(self):
@@ -183,8 +186,9 @@ class TiltEstimator:
         if specific_force is not None:
             gravity = (specific_force[0] - acceleration[0], specific_force[1] - acceleration[1],
                        specific_force[2] - acceleration[2])
-            norm = math.sqrt(gravity[0] ** 2 + gravity[1] ** 2 + gravity[2] ** 2)
-            if abs(norm - GRAVITY) > self.accel_gate:
+            norm = math.sqrt(gravity[0] * gravity[0] + gravity[1] * gravity[1]
+                             + gravity[2] * gravity[2])     # inf, not OverflowError, if huge
+            if not abs(norm - GRAVITY) <= self.accel_gate:
                 gravity = None
         if self.roll is None:
             if gravity is None:
@@ -201,6 +205,11 @@ class TiltEstimator:
                                             (gyro[0] - bx, gyro[1] - by, gyro[2]))
         roll = self.roll + roll_rate * dt
         pitch = self.pitch + pitch_rate * dt
+        if not _plausible(roll, pitch):
+            # Rates no body can have (a sensor gone wrong): restart, never keep such a state.
+            self.restarts += 1
+            self.reset()
+            return self.update(dt, orientation_tilt, None, specific_force, acceleration)
         if gravity is None:
             self.roll, self.pitch = roll, pitch
             return TiltEstimate(roll, pitch, 'gyro')
@@ -233,6 +242,11 @@ class TiltEstimator:
         bx, by = self.bias
         self.bias = (max(-limit, min(limit, bx + gain * lead_p)),
                      max(-limit, min(limit, by + gain * lead_q)))
+
+
+def _plausible(roll, pitch):
+    """A tilt the filter may keep: finite, ``|roll| <= pi``, ``|pitch| <= pi/2``, rad."""
+    return abs(roll) <= math.pi and abs(pitch) <= math.pi / 2
 
 
 
