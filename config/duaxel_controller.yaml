@@ -67,8 +67,10 @@ duaxel_controller:
     odom_frame_id: odom         # read-only
     base_frame_id: base_link    # read-only
     enable_odom_tf: false       # /tf needs tf2_msgs (a ROS install; not in the PyPI wheels)
-    pose_covariance_diagonal: [0.001, 0.001, 0.001, 0.001, 0.001, 0.01]
-    twist_covariance_diagonal: [0.001, 0.001, 0.001, 0.001, 0.001, 0.01]
+    # added to the propagated covariances (odom carries the estimate's own; 0 = nothing added)
+    pose_covariance_diagonal: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    twist_covariance_diagonal: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    odom_startup_calibration: true        # hold the wheels until the gyro is calibrated (read-only)
     odom_gyro_bias_tracking_time: 300.0   # s, z gyro bias follows the wheels; 0 = off (read-only)
 
     # --- joint names in joint_states (read-only) ---

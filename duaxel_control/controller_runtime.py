@@ -11,7 +11,9 @@ the order of a control period:
 - one **control step** (:meth:`ControllerRuntime.step`): the supervisor's faults (stop at
   once), the commanded twist through the speed limiters, the 3D odometry
   (:class:`~duaxel_control.odometry.Odometry3D`), the library step
-  (:class:`~duaxel_control.controller.DuAxelController`), the status.
+  (:class:`~duaxel_control.controller.DuAxelController`), the status. Until the odometry's
+  start-up gyro calibration has had a still window (:mod:`~duaxel_control.gyro_bias`), the
+  wheels are held at zero with a WARN saying how long to keep still.
 
 Messages are duck-typed: anything with the attributes of ``sensor_msgs/JointState``,
 ``sensor_msgs/Imu`` (and their ``header.stamp``) will do, so the node passes the messages it
@@ -45,11 +47,14 @@ ZERO_COMMAND = (0.0, 0.0, 0.0, 0.0)
 def odometry_config(values):
     """The :class:`OdometryConfig` of the controller's parameter ``values`` (0 = no tracking).
 
-    >>> odometry_config({'odom_gyro_bias_tracking_time': 0.0}).gyro_bias_tracking_time
-    inf
+    >>> config = odometry_config({'odom_gyro_bias_tracking_time': 0.0,
+    ...                           'odom_startup_calibration': False})
+    >>> config.gyro_bias_tracking_time, config.startup_calibration
+    (inf, False)
     """
     tracking = float(values['odom_gyro_bias_tracking_time'])
-    return OdometryConfig(gyro_bias_tracking_time=tracking if tracking > 0.0 else math.inf)
+    return OdometryConfig(gyro_bias_tracking_time=tracking if tracking > 0.0 else math.inf,
+                          startup_calibration=bool(values['odom_startup_calibration']))
 
 
 class ControlOutput(NamedTuple):
@@ -83,6 +88,8 @@ class ControllerRuntime:
         self._joint_limits = self.layout.limits(values)
         self._velocity_limits = self.layout.velocity_limits(values)
         self._gyro = None                 # body rates of the latest usable imu, rad/s
+        self._specific_force = None       # its accelerometer, m/s^2 (None: not reported)
+        self._skipped_stamps = 0          # imu samples skipped for their stamp, logged so far
         self.tilt_source = None           # what the latest tilt came from (TiltEstimate)
         #: The latest odometry estimate published (None until the first).
         self.odometry_state = None
@@ -142,12 +149,13 @@ class ControllerRuntime:
             stamp_ns = stamp_to_ns(msg.header.stamp)
             sample, error = imu_sample(msg, gyro_range=self._values['gyro_range'],
                                        accelerometer_range=self._values['accelerometer_range'])
-            self._gyro = value = None
+            self._gyro = self._specific_force = value = None
             if sample is not None:
                 self._gyro = sample.angular_velocity
+                self._specific_force = sample.specific_force
                 value = self._body_tilt(stamp_ns or now_ns, sample)
         except Exception as failure:  # noqa: BLE001 - no message may kill the controller
-            self._gyro, self.tilt_source = None, None
+            self._gyro, self._specific_force, self.tilt_source = None, None, None
             self.tilt.reset()
             value, error, stamp_ns = None, _unexpected('imu', failure), None
         return self.supervisor.receive_sensor('imu', now_ns, stamp_ns, value, error)
@@ -164,11 +172,12 @@ class ControllerRuntime:
         if self._values['tilt_source'] != 'fused':
             self.tilt_source = 'imu'
             return orientation
+        bias = None
         if gyro is not None and self.odometry_state is not None:
             bias = self.odometry_state.gyro_bias
             gyro = (gyro[0] - bias[0], gyro[1] - bias[1], gyro[2] - bias[2])
         estimate = self.tilt.update(stamp_ns, (orientation.roll, orientation.pitch), gyro,
-                                    sample.specific_force)
+                                    sample.specific_force, gyro_bias=bias)
         self.tilt_source = estimate.source
         return Tilt(estimate.roll, estimate.pitch, orientation.yaw)
 
@@ -210,6 +219,11 @@ class ControllerRuntime:
         joints = supervisor.joints.value
         state = self._rover_state(joints)
         odometry = self._update_odometry(now_ns, dt, state, joints.velocities, log)
+        self._log_skipped_stamps(log)
+        calibration = self.odometry.calibration
+        if self.odometry_state is not None and not calibration.calibrated:
+            # The gyro bias is not known yet: hold the wheels until a still window has it.
+            return self._stop(f'{calibration.message}: wheels held', log, odometry, level=WARN)
         try:
             result = self.controller.step(linear, angular, state, dt)
         except ValueError as error:
@@ -282,7 +296,8 @@ class ControllerRuntime:
         try:
             odometry = self.odometry.update(
                 dt, self.layout.wheel_speeds(velocities), state.steer_rear, state.steer_front,
-                state.front_roll, state.body_roll, state.body_pitch, self._gyro)
+                state.front_roll, state.body_roll, state.body_pitch, self._gyro,
+                self._specific_force)
         except ValueError as error:   # the estimate skips a step; the rover keeps driving
             log.append((WARN, f'odometry step skipped: {error}'))
             return None
@@ -291,8 +306,16 @@ class ControllerRuntime:
             self.tilt.odometry_step(now_ns, odometry.linear)
         return odometry
 
-    def _stop(self, reason, log, odometry=None):
-        """Zero command, limiters and library history reset, ERROR ``reason``."""
+    def _log_skipped_stamps(self, log):
+        """A WARN for imu samples skipped since the last one (a repeated or older stamp)."""
+        skipped = self.tilt.skipped_stamps
+        if skipped > self._skipped_stamps:
+            log.append((WARN, f'imu stamp not after the previous one: {skipped} samples skipped '
+                              'so far (the tilt filter kept its state)'))
+            self._skipped_stamps = skipped
+
+    def _stop(self, reason, log, odometry=None, level=ERROR):
+        """Zero command, limiters and library history reset, ``reason`` at ``level``."""
         for limiter in self.limiters.values():
             limiter.reset()
         self.controller.reset()
@@ -300,7 +323,7 @@ class ControllerRuntime:
         self.last_result = None
         self.last_twist = (0.0, 0.0)
         self.last_command = ZERO_COMMAND
-        return ControlOutput(ZERO_COMMAND, 0.0, odometry, None, ERROR, reason, tuple(log))
+        return ControlOutput(ZERO_COMMAND, 0.0, odometry, None, level, reason, tuple(log))
 
     def zero(self):
         """Forget the limiters' speeds and command zero (the shutdown path)."""
@@ -331,8 +354,17 @@ class ControllerRuntime:
         if state is None:
             pairs.update({'odom_residual': 'n/a', 'odom_distance': 'n/a'})
         else:
+            bias = self.odometry.gyro_bias
             pairs.update({'odom_residual': state.residual, 'odom_distance': state.distance,
-                          'odom_gyro_bias_z': state.gyro_bias[2]})
+                          'odom_gyro_bias': [round(b, 9) for b in state.gyro_bias],
+                          'odom_gyro_bias_z': state.gyro_bias[2],
+                          'odom_bias_windows_refused': bias.windows_refused,
+                          'odom_bias_windows_accepted': bias.windows_accepted})
+        calibration = self.odometry.calibration
+        pairs.update({'gyro_calibration': calibration.message,
+                      'gyro_calibration_restarts': calibration.restarts,
+                      'imu_stamps_skipped': self.tilt.skipped_stamps,
+                      'tilt_bias': [round(b, 9) for b in self.tilt.estimator.bias]})
         pairs.update(self.supervisor.ages(now_ns))
         return pairs
 

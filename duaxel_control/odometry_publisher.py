@@ -1,14 +1,17 @@
 """The controller node's ``odom`` output: :class:`~duaxel_control.odometry.Odometry3D` on the wire.
 
 As ros2_controllers' diff_drive_controller: a ``nav_msgs/Odometry`` in ``odom_frame_id`` with
-child ``base_frame_id`` (REP-105) every control step, covariance diagonals from the parameters
-``pose_covariance_diagonal`` / ``twist_covariance_diagonal``, and, with ``enable_odom_tf``, the
-same pose on ``/tf``. The estimate itself (3D contact kinematics, heading from the gyro and the
+child ``base_frame_id`` (REP-105) every control step and, with ``enable_odom_tf``, the same pose
+on ``/tf``. The covariances are the estimate's: the pose covariance the odometry propagates and
+the twist covariance of its least squares (grown with the slip residual), each plus the
+diagonal of ``pose_covariance_diagonal`` / ``twist_covariance_diagonal`` (errors it does not
+model; 0 by default). The estimate itself (3D contact kinematics, heading from the gyro and the
 wheels, never from the IMU's yaw) is the ROS-free library, run by the controller's runtime;
 this class only converts.
 """
 
 from nav_msgs.msg import Odometry
+import numpy as np
 
 
 def tf_message_type():
@@ -30,10 +33,11 @@ class OdometryPublisher:
         if values['enable_odom_tf']:
             tf_type = tf_message_type()   # the parameter check refused true without it
             self._tf_pub = node.create_publisher(tf_type, '/tf', 10)
-        # The message is kept: each step writes the stamp, pose and twist; the frame ids and
-        # covariances only when their parameters change (it is serialised on publish).
+        # The message is kept: each step writes the stamp, pose, twist and covariances; the
+        # frame ids only when their parameters change (it is serialised on publish).
         self._msg = Odometry()
         self._fixed = None                # the parameter values _msg carries
+        self._added = None                # the diagonals added to the covariances (6x6 each)
 
     def configure(self, values):
         """New parameter values (frame ids and covariance diagonals apply from the next one)."""
@@ -48,9 +52,11 @@ class OdometryPublisher:
                  tuple(values['twist_covariance_diagonal']))
         if fixed != self._fixed:
             msg.header.frame_id, msg.child_frame_id = fixed[0], fixed[1]
-            msg.pose.covariance = _diagonal(fixed[2])
-            msg.twist.covariance = _diagonal(fixed[3])
+            self._added = (np.diag(np.asarray(fixed[2], dtype=float)),
+                           np.diag(np.asarray(fixed[3], dtype=float)))
             self._fixed = fixed
+        msg.pose.covariance = (state.pose_covariance + self._added[0]).ravel().tolist()
+        msg.twist.covariance = (state.twist_covariance + self._added[1]).ravel().tolist()
         msg.header.stamp = stamp
         pose = msg.pose.pose
         pose.position.x, pose.position.y, pose.position.z = state.x, state.y, state.z
@@ -75,15 +81,3 @@ class OdometryPublisher:
         transform.transform.translation.z = position.z
         transform.transform.rotation = odom.pose.pose.orientation
         self._tf_pub.publish(tf_message_type()(transforms=[transform]))
-
-
-def _diagonal(values):
-    """A row-major 6x6 covariance (36 floats) with ``values`` on its diagonal.
-
-    >>> _diagonal([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])[7], _diagonal([1.0] * 6)[1]
-    (2.0, 0.0)
-    """
-    matrix = [0.0] * 36
-    for k, value in enumerate(values):
-        matrix[7 * k] = float(value)
-    return matrix

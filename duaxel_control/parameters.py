@@ -462,19 +462,28 @@ PARAMETERS = (
     ParameterSpec('enable_odom_tf', False, 'Also publish odom -> base_link on /tf (needs '
                   'tf2_msgs, which the PyPI wheels lack: true is refused there). Fixed '
                   'after start-up.', odom_tf_possible, read_only=True),
-    ParameterSpec('pose_covariance_diagonal', [0.001, 0.001, 0.001, 0.001, 0.001, 0.01],
-                  'Diagonal of the odom pose covariance, [x, y, z, roll, pitch, yaw] (m^2, '
-                  'rad^2), as diff_drive_controller. Too small makes a fusing filter trust '
-                  'the wheels over everything else.', covariance_diagonal),
-    ParameterSpec('twist_covariance_diagonal', [0.001, 0.001, 0.001, 0.001, 0.001, 0.01],
-                  'Diagonal of the odom twist covariance, [v_x, v_y, v_z, omega_x, omega_y, '
-                  'omega_z] ((m/s)^2, (rad/s)^2).', covariance_diagonal),
+    ParameterSpec('pose_covariance_diagonal', [0.0] * 6,
+                  'Added to the diagonal of the pose covariance the odometry propagates, '
+                  '[x, y, z, roll, pitch, yaw] (m^2, rad^2): errors it does not model (a '
+                  "floor for a fusing filter). 0: odom carries the estimate's own.",
+                  covariance_diagonal),
+    ParameterSpec('twist_covariance_diagonal', [0.0] * 6,
+                  'Added to the diagonal of the twist covariance the odometry estimates (which '
+                  'grows with the slip residual), [v_x, v_y, v_z, omega_x, omega_y, omega_z] '
+                  '((m/s)^2, (rad/s)^2).', covariance_diagonal),
+    ParameterSpec('odom_startup_calibration', True, 'Hold the wheels at start-up until the '
+                  'odometry has averaged the gyro bias over a still window (10 s with the '
+                  'wheels, joints, gyro and accelerometer still; a hand on the rover restarts '
+                  'it, and /diagnostics says so). False: drive at once from a zero bias, learnt '
+                  'at later standstills: an uncalibrated MEMS gyro turns its bias into heading '
+                  'error. Fixed after start-up.', read_only=True),
     ParameterSpec('odom_gyro_bias_tracking_time', 300.0, 'Time over which the odometry '
                   "averages the gyro's disagreement with the wheels while driving to follow "
                   'the z gyro bias, s; 0 disables (the bias is then learnt at standstill '
                   "only). About the gyro bias's correlation time (300 s for a VN-100 class "
-                  'unit). Too short lets wheel slip into the heading; 0 lets a wandering '
-                  'bias integrate into it without bound. Fixed after start-up.',
+                  'unit). A disagreement larger than the bias can have drifted is taken for '
+                  'slip and left out. 0 lets a wandering bias integrate into the heading '
+                  'without bound. Fixed after start-up.',
                   range=(0.0, 86400.0), unit='s', read_only=True),
     ParameterSpec('use_stamped_vel', False, 'Subscribe cmd_vel as TwistStamped (a zero stamp '
                   'means now; a stamp older than cmd_vel_timeout is ignored) instead of '

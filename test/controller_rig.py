@@ -69,6 +69,8 @@ class ControllerRig:
             Parameter('start_type_description_service', value=False)])
         overrides = [Parameter('use_sim_time', value=True),
                      Parameter('start_type_description_service', value=False)]
+        # The rig drives from its first step unless a test asks for the start-up hold.
+        params = {'odom_startup_calibration': False, **params}
         overrides += [Parameter(name, value=value) for name, value in params.items()]
         self.controller = DuAxelControllerNode(
             context=context, start_parameter_services=parameter_services,

@@ -572,7 +572,7 @@ def test_diagnostic_texts_fit_ros2_topic_echo(rig_factory):
 
 
 # --- odometry ---------------------------------------------------------------------------------
-def test_odom_follows_the_wheels_in_odom_frame_with_the_covariance_parameters(rig_factory):
+def test_odom_follows_the_wheels_and_carries_the_propagated_covariance(rig_factory):
     from nav_msgs.msg import Odometry
     rig = rig_factory(pose_covariance_diagonal=[0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
     received = []
@@ -588,7 +588,14 @@ def test_odom_follows_the_wheels_in_odom_frame_with_the_covariance_parameters(ri
     assert last.pose.pose.position.x == pytest.approx(49 * 0.02 * 0.5, rel=0.03)
     assert abs(last.pose.pose.position.y) < 1e-6
     assert last.twist.twist.linear.x == pytest.approx(0.5, rel=1e-3)
-    assert list(last.pose.covariance[::7]) == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
+    # The estimate's own covariances, plus the parameters' diagonals (errors it does not see).
+    state = rig.controller.runtime.odometry_state
+    np.testing.assert_allclose(np.reshape(last.pose.covariance, (6, 6)),
+                               state.pose_covariance + np.diag([0.1, 0.2, 0.3, 0.4, 0.5, 0.6]),
+                               rtol=1e-12)
+    np.testing.assert_allclose(np.reshape(last.twist.covariance, (6, 6)),
+                               state.twist_covariance, rtol=1e-12)
+    assert state.pose_covariance[0, 0] > 0.0 and state.pose_covariance[5, 5] > 0.0
     values = {kv.key: kv.value for kv in rig.wire_status().values}
     assert float(values['odom_residual']) < 1e-6      # consistent wheels: no slip
 

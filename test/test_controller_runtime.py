@@ -44,8 +44,10 @@ class Loop:
     """Feeds the runtime one period at a time, as the node's callbacks and timer would."""
 
     def __init__(self, **values):
+        # Driving from the first period: these cases are about inputs, not the start-up
+        # calibration's hold (test_controller_runtime_calibration.py).
         self.runtime = ControllerRuntime({**default_values(), 'control_trigger': 'manual',
-                                          **values})
+                                          'odom_startup_calibration': False, **values})
         self.t = 0
         self.wheels = (0.0,) * 4
         self.speed = 0.0          # m/s the wheels drove in the last period

@@ -557,7 +557,8 @@ def test_case5_unsafe_values_are_refused_through_the_parameter_service(rig_facto
     rig.spin_until(future.done, 'the set_parameters answer')
     results = future.result().results
     assert [r.successful for r in results] == [False] * len(unsafe), results
-    assert rig.controller.values == default_values()
+    # (the rig starts without the start-up calibration's hold)
+    assert rig.controller.values == {**default_values(), 'odom_startup_calibration': False}
 
 
 def test_case6_interleaved_garbage_gives_a_stop_not_stop_and_go(rig_factory):
