@@ -12,7 +12,7 @@ description: >
 ground: {friction: 1.0}
 start: {x: 0.0, y: 0.0, yaw: 0.0}
 path: {type: arc, radius: 5.0}
-drive: {linear: 0.1, angular: 0.02, duration: 90.0}
+drive: {linear: 0.1, angular: 0.02, duration: 100.0}
 controller: {kp: 1.0}
 obstacles:
   - {type: bump, x: 2.637, y: 0.173, length: 0.6, width: 0.5, height: 0.08, yaw: 0.5}

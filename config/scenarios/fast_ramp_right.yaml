@@ -1,8 +1,8 @@
-# The paper's ramp experiment three times faster (0.3 m/s): the velocity scaling and the
-# dynamics of the passive joints matter more.
-# Rover at the origin: front wheels touch the ground at x = +0.6, rear wheels at x = -0.6.
-# The ramp's up-slope starts 1.5 m ahead of the front wheels (x = 2.1) and it ends at x = 4.1;
-# the rear wheels leave it when the body is at x = 4.7. 27 s at 0.3 m/s brings the body to
+# The paper's ramp experiment three times faster (0.3 m/s): the velocity scaling and the dynamics
+# of the passive joints matter more. Rover at the origin: front wheels touch the ground at x =
+# +0.6, rear wheels at x = -0.6. The ramp's up-slope starts 1.5 m ahead of the front wheels (x =
+# 2.1) and it ends at x = 4.1; the rear wheels leave it when the body is at x = 4.7. 27 s at 0.3
+# m/s (after the 10 s the controller holds the wheels for its gyro calibration) brings the body to
 # x = 8.1, so the rear wheels end ~3.4 m past the ramp with all wheels on flat ground.
 name: fast_ramp_right
 description: >
@@ -11,7 +11,7 @@ description: >
 ground: {friction: 1.0, restitution: 0.0}
 start: {x: 0.0, y: 0.0, yaw: 0.0}
 path: {type: straight, heading: 0.0}
-drive: {linear: 0.3, angular: 0.0, duration: 27.0}
+drive: {linear: 0.3, angular: 0.0, duration: 37.0}
 controller: {kp: 0.1}
 obstacles:
   - type: ramp

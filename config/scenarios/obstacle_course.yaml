@@ -7,7 +7,7 @@ description: 180 m straight, 60 obstacles alternating right/left (ramps, bumps, 
 ground: {friction: 1.0, restitution: 0.0}
 start: {x: 0.0, y: 0.0, yaw: 0.0}
 path: {type: straight, heading: 0.0}
-drive: {linear: 0.1, angular: 0.0, duration: 1850.0}
+drive: {linear: 0.1, angular: 0.0, duration: 1860.0}
 controller: {kp: 0.1}
 obstacles:
   - {type: ramp, x: 2.1, side: right, up_length: 0.6, top_length: 0.4, down_length: 0.6, height: 0.12}

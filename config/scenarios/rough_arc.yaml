@@ -10,7 +10,7 @@ description: >
 ground: {friction: 1.0, restitution: 0.0}
 start: {x: 0.0, y: 0.0, yaw: 0.0}
 path: {type: arc, radius: 6.0}
-drive: {linear: 0.2, angular: 0.033333333333, duration: 78.0}
+drive: {linear: 0.2, angular: 0.033333333333, duration: 88.0}
 controller: {kp: 1.0}
 sensors: {profile: mems_vn100}
 obstacles:

@@ -9,7 +9,7 @@ description: >
 ground: {friction: 1.0, restitution: 0.0}
 start: {x: 0.0, y: 0.0, yaw: 0.0}
 path: {type: straight, heading: 0.0}
-drive: {linear: 0.2, angular: 0.0, duration: 105.0}
+drive: {linear: 0.2, angular: 0.0, duration: 115.0}
 controller: {kp: 0.1}
 sensors: {profile: mems_vn100}
 obstacles:
