@@ -25,21 +25,27 @@ does, per sample (``docs/odometry.md``, "Gyro bias"):
    disturbance (or the wheels moving off) drops the samples not yet committed, where its
    onset below the test's threshold lies.
 4. **Yaw tracking while driving (the odometry's step 2b).** The odometry hands in ``e = g_z -
-   omega_kin,z`` each driving step: the bias left in the gyro's z rate plus the wheels' slip.
-   Over windows of :data:`TRACKING_WINDOW` seconds of driving, the mean ``m`` says where the bias
-   would be, ``b_z + m``. A MEMS gyro's bias moves after a zero-velocity update ``b_0`` (at time
-   ``t_0``, with the variance ``s_0^2`` that update left) by a Gauss-Markov process of in-run
-   stability ``sigma_b`` (``gyro_bias_stability``) and correlation time ``tau``
-   (``gyro_bias_tracking_time``), so it lies within::
+   omega_kin,z`` each driving step: the bias left in the gyro's z rate plus the error of the
+   wheels' own yaw rate (slip, and the contact model on uneven ground). Its integral is the
+   divergence of the gyro's heading from the wheels'. A bias error makes it grow steadily, at a
+   rate the gyro's stability bounds; the wheels on rough ground make it wander (some 0.7-1 deg
+   over 140 s of ``rough_course``); a slip that lasts (a skid in a steady turn, a wheel
+   spinning on loose ground) makes it grow at the slip's rate, far faster than any bias. So
+   the disagreement is averaged over windows of :data:`TRACKING_WINDOW` (10 s) of driving, and
+   a window counts only once the mean ``m`` over it and the windows after it, over
+   :data:`TRACKING_HORIZON` (60 s), says a bias could be the cause: ``b_z + m`` within::
 
-       |b - b_0| <= K_b sqrt(s_0^2 + 2 sigma_b^2 (1 - exp(-(t - t_0) / tau)))
+       |b - b_0| <= K_b sqrt(s_0^2 + 2 sigma_b^2 (1 - exp(-(t - t_0) / tau))) + H / T_h
 
-   (``K_b =`` :data:`BIAS_SIGMAS`). A window whose ``b_z + m`` lies outside is slip (a steady
-   skid in a turn, a wheel spinning on loose ground), not bias: it is refused. An accepted
-   window moves ``b_z`` by ``(W / tau) m``, a first-order average over ``tau``, and ``b_z`` is
-   kept within the bound. So a slip larger than the gyro's stability never reaches the bias;
-   one within it can move the bias by at most the bound (``K_b sigma_b sqrt 2`` rad/s of heading
-   rate), the bias's own possible excursion.
+   of the latest zero-velocity estimate ``b_0`` (made at ``t_0``, with the variance ``s_0^2``
+   it left; ``sigma_b`` the in-run stability ``gyro_bias_stability``, ``tau`` the correlation
+   time ``gyro_bias_tracking_time``, ``K_b =`` :data:`BIAS_SIGMAS`), widened by the wheels'
+   heading wander ``H =`` :data:`HEADING_WANDER` over the horizon ``T_h``. A window that
+   passes moves ``b_z`` by ``(W / tau)`` of its own mean, a first-order average over ``tau``;
+   one that does not is refused (slip, not bias), and ``b_z`` is kept within the first term
+   of the bound. So a lasting slip whose yaw-rate error exceeds the bound (some 5e-4 rad/s:
+   0.3 % of a 0.15 rad/s turn) never reaches the bias, not even its first minute; a smaller
+   one can move the bias by at most the bound, the bias's own possible excursion.
 """
 
 from collections import deque
@@ -54,10 +60,16 @@ BIAS_SIGMAS = 3.0
 #: Zero-velocity samples are folded into the bias this late (s), so that a disturbance, or the
 #: wheels moving off, found now drops the samples of its onset.
 COMMIT_DELAY = 0.5
-#: Driving time over which the yaw tracking averages the disagreement before judging it (s):
-#: long enough that the white noise left in the mean (some 2e-5 rad/s) is under the bound,
-#: short enough to cut a slip event out rather than dilute it.
+#: Driving time of one window of the yaw tracking's disagreement (s).
 TRACKING_WINDOW = 10.0
+#: Driving time over which a window is judged (s): the mean of its disagreement and the
+#: next windows'. Long enough that the wheels' wander on rough ground averages down, short
+#: enough that a bias that moved is followed within a minute.
+TRACKING_HORIZON = 60.0
+#: How far the wheels' heading may wander from the gyro's over :data:`TRACKING_HORIZON` on
+#: rough ground without slip that lasts, rad (1.1 deg: the wheels alone lose 0.7-1.1 deg over
+#: rough_course's 140 s).
+HEADING_WANDER = 0.02
 #: The restart message stays this long after a disturbance (s), long enough to reach
 #: ``/diagnostics`` at its rate.
 RESTART_MESSAGE_TIME = 1.0
@@ -207,6 +219,10 @@ class GyroBias:
         self._since_reference = 0.0
         self._track_sum = 0.0
         self._track_time = 0.0
+        self._windows = deque()               # (mean, duration) of windows awaiting judgement
+        #: True while a still window is open (:meth:`update` must see the next sample even
+        #: if the wheels move: that ends the window).
+        self.watching = False
         self.windows_refused = 0              #: driving windows taken for slip (step 4)
         self.windows_accepted = 0
 
@@ -253,6 +269,7 @@ class GyroBias:
         if not window.consistent(gyro, specific_force, self.bias, bound):
             self._end_window(disturbed=True)
             return False
+        self.watching = True
         if self._calibrated:
             window.add(dt, gyro, specific_force, 0)
             self._zero_velocity_update(dt, gyro)
@@ -265,6 +282,7 @@ class GyroBias:
                 self._calibrated = True
                 self._set_reference(self._white ** 2 / window.n)
                 window.clear()
+                self.watching = False
             else:
                 self._end_window(disturbed=True)
                 return False
@@ -279,18 +297,26 @@ class GyroBias:
         self._track_time += dt
         if self._track_time < TRACKING_WINDOW - 1e-9:
             return
-        mean = self._track_sum / self._track_time
-        window = self._track_time
+        windows = self._windows
+        windows.append((self._track_sum / self._track_time, self._track_time))
         self._track_sum = self._track_time = 0.0
+        span = sum(duration for _, duration in windows)
+        if span < TRACKING_HORIZON - 1e-9:
+            return
+        mean = sum(m * duration for m, duration in windows) / span
+        own, duration = windows.popleft()
         bound = self.tracking_bound
         bx, by, bz = self.bias
-        if abs(bz + mean - self._reference) > bound:
+        if abs(bz + mean - self._reference) > bound + HEADING_WANDER / span:
             self.windows_refused += 1
             return
         self.windows_accepted += 1
-        bz += window / self._tracking_time * mean
-        bz = min(self._reference + bound, max(self._reference - bound, bz))
-        self.bias = (bx, by, bz)
+        moved = min(self._reference + bound, max(self._reference - bound,
+                                                  bz + duration / self._tracking_time * own)) - bz
+        self.bias = (bx, by, bz + moved)
+        # The windows still waiting measured their disagreement against the bias before.
+        for k, (m, span) in enumerate(windows):
+            windows[k] = (m - moved, span)
 
     def _zero_velocity_update(self, dt, gyro):
         """Step 3: queue the sample; fold in those older than :data:`COMMIT_DELAY`."""
@@ -316,10 +342,12 @@ class GyroBias:
         self._reference_variance = variance
         self._since_reference = 0.0
         self._track_sum = self._track_time = 0.0
+        self._windows.clear()
 
     def _end_window(self, disturbed):
         """The still window ends: the rover moved off (or was moved, ``disturbed``)."""
         self._window.clear()
+        self.watching = False
         self._pending.clear()
         self._pending_time = 0.0
         if disturbed and not self._calibrated:

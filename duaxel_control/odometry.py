@@ -586,11 +586,13 @@ class Odometry3D(_PoseKeeper):
                            and abs(rr) < limit and abs(fl) < limit and abs(fr) < limit
                            and abs(steer_rear - previous[0]) + abs(steer_front - previous[1])
                            + abs(front_roll - previous[2]) < self._joint_still * dt)
-        standing = self._standing = self._bias.update(dt, kinematic_still, g, force)
+        bias_estimate = self._bias
+        standing = self._standing = (bias_estimate.update(dt, kinematic_still, g, force)
+                                     if kinematic_still or bias_estimate.watching else False)
         if standing:
             g = (0.0, 0.0, 0.0)          # standing wheels on the ground: no rotation
         else:
-            bias = self._bias.bias
+            bias = bias_estimate.bias
             g = (g[0] - bias[0], g[1] - bias[1], g[2] - bias[2])
         trig = _trig(steer_rear, steer_front, front_roll)
         tilt = (math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch))
