@@ -33,7 +33,7 @@ does, per sample (``docs/odometry.md``, "Gyro bias"):
    spinning on loose ground) makes it grow at the slip's rate, far faster than any bias. So
    the disagreement is averaged over windows of :data:`TRACKING_WINDOW` (10 s) of driving, and
    a window counts only once the mean ``m`` over it and the windows after it, over
-   :data:`TRACKING_HORIZON` (60 s), says a bias could be the cause: ``b_z + m`` within::
+   :data:`TRACKING_HORIZON` (30 s), says a bias could be the cause: ``b_z + m`` within::
 
        |b - b_0| <= K_b sqrt(s_0^2 + 2 sigma_b^2 (1 - exp(-(t - t_0) / tau))) + H / T_h
 
@@ -43,9 +43,10 @@ does, per sample (``docs/odometry.md``, "Gyro bias"):
    heading wander ``H =`` :data:`HEADING_WANDER` over the horizon ``T_h``. A window that
    passes moves ``b_z`` by ``(W / tau)`` of its own mean, a first-order average over ``tau``;
    one that does not is refused (slip, not bias), and ``b_z`` is kept within the first term
-   of the bound. So a lasting slip whose yaw-rate error exceeds the bound (some 5e-4 rad/s:
-   0.3 % of a 0.15 rad/s turn) never reaches the bias, not even its first minute; a smaller
-   one can move the bias by at most the bound, the bias's own possible excursion.
+   of the bound. So a lasting slip whose yaw-rate error exceeds the bound (some 8e-4 rad/s:
+   0.5 % of a 0.15 rad/s turn) never reaches the bias, not even its first seconds; a smaller
+   one can move the bias by at most the bound's first term, the bias's own possible
+   excursion.
 """
 
 from collections import deque
@@ -64,8 +65,8 @@ COMMIT_DELAY = 0.5
 TRACKING_WINDOW = 10.0
 #: Driving time over which a window is judged (s): the mean of its disagreement and the
 #: next windows'. Long enough that the wheels' wander on rough ground averages down, short
-#: enough that a bias that moved is followed within a minute.
-TRACKING_HORIZON = 60.0
+#: enough that a bias that moved is followed on a drive of a few minutes.
+TRACKING_HORIZON = 30.0
 #: How far the wheels' heading may wander from the gyro's over :data:`TRACKING_HORIZON` on
 #: rough ground without slip that lasts, rad (1.1 deg: the wheels alone lose 0.7-1.1 deg over
 #: rough_course's 140 s).

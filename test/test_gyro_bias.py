@@ -243,8 +243,8 @@ def test_a_steady_slip_in_a_turn_never_makes_the_tracking_worse_than_none(slip):
     untracked, _ = turn_with_slip(slip, tracking=False)
     for t in (60.0, 300.0, 600.0):
         assert tracked[t] <= untracked[t] + 1e-9, (t, tracked[t], untracked[t])
-    # 60 windows of 10 s: 55 judged (the last 5 still within the 60 s horizon), all refused.
-    assert bias.windows_accepted == 0 and bias.windows_refused == 55
+    # 60 windows of 10 s: 58 judged (the last 2 still within the 30 s horizon), all refused.
+    assert bias.windows_accepted == 0 and bias.windows_refused == 58
 
 
 def test_a_bias_that_wanders_after_the_calibration_is_still_tracked_from_the_wheels():
@@ -257,6 +257,6 @@ def test_a_bias_that_wanders_after_the_calibration_is_still_tracked_from_the_whe
         errors, bias = turn_with_slip(0.0, tracking=True, seed=seed, checks=(600.0,))
         tracked.append(errors[600.0])
         untracked.append(turn_with_slip(0.0, tracking=False, seed=seed, checks=(600.0,))[0][600.0])
-        assert bias.windows_accepted >= 50
+        assert bias.windows_accepted >= 55
         assert tracked[-1] < untracked[-1]
     assert sum(tracked) < 0.6 * sum(untracked)

@@ -370,8 +370,8 @@ def test_the_gyro_bias_is_learnt_while_standing_and_keeps_the_heading_while_driv
 def test_while_driving_the_z_bias_follows_the_wheels_window_by_window():
     # A z bias left after the calibration, within what the gyro's stability allows, on a
     # steady flat turn: the wheels and steer angles give the true yaw rate, so each 10 s
-    # window's mean disagreement is the bias left, and each window, accepted once the 60 s
-    # from its start agree, moves the estimate by W / T of it: b (1 - (1 - W / T)^(n - 5))
+    # window's mean disagreement is the bias left, and each window, accepted once the 30 s
+    # from its start agree, moves the estimate by W / T of it: b (1 - (1 - W / T)^(n - 2))
     # after n windows (gyro_bias).
     steer_rear, steer_front, rates = steady_turn(3.0, 0.1)
     bias, dt, tracking, window = 1e-4, 0.02, 20.0, 10.0
@@ -379,8 +379,8 @@ def test_while_driving_the_z_bias_follows_the_wheels_window_by_window():
     config = OdometryConfig(startup_calibration=False, gyro_bias_tracking_time=tracking)
     odometry = Odometry3D(GEOMETRY, config)
     tracked = drive(odometry, 6001, dt, rates, (steer_rear, steer_front), gyro=gyro)
-    for n in (7, 11):                  # the first step has no joint history
-        expected = bias * (1 - (1 - window / tracking) ** (n - 5))
+    for n in (4, 8):                   # the first step has no joint history
+        expected = bias * (1 - (1 - window / tracking) ** (n - 2))
         assert tracked[round(n * window / dt)].gyro_bias[2] == pytest.approx(expected,
                                                                              rel=1e-3)
     assert tracked[-1].gyro_bias[:2] == (0.0, 0.0)
@@ -393,15 +393,15 @@ def test_while_driving_the_z_bias_follows_the_wheels_window_by_window():
     def yaw_error(state):
         return abs(math.remainder(state.yaw - true_yaw, math.tau))
     # Without tracking nearly all of b t (1.2e-2 rad over 120 s) is heading error; with it,
-    # the part integrated before the average caught up: the first minute's (the horizon),
-    # then b T (1/2 + 1/4 + ...), some 55 % of it.
+    # the part integrated before the average caught up: the first 30 s (the horizon), then
+    # b T (1/2 + 1/4 + ...), some 40 % of it.
     assert yaw_error(untracked[-1]) > 0.9 * bias * 120
-    assert yaw_error(tracked[-1]) < 0.6 * yaw_error(untracked[-1])
+    assert yaw_error(tracked[-1]) < 0.5 * yaw_error(untracked[-1])
 
 
 def test_the_tracked_disagreement_is_the_rate_of_the_wheels_and_joints_alone():
     # With T = W (one window moves the estimate by its whole mean) and a bound wide enough
-    # to accept anything, the first window of identical steps, judged once 60 s of them are
+    # to accept anything, the first window of identical steps, judged once 30 s of them are
     # in, sets b_g,z = g_z - omega_kin,z. The kinematic rate omega_kin is what an odometry
     # that (nearly) ignores its gyro estimates from the same rows.
     rng = np.random.default_rng(3)
@@ -417,7 +417,7 @@ def test_the_tracked_disagreement_is_the_rate_of_the_wheels_and_joints_alone():
                                                           slope_correction=False))
         for odometry in (one_window, wheels_only):
             odometry.update(0.02, tuple(first), *joints, roll, pitch, gyro)
-        for _ in range(3000):
+        for _ in range(1500):
             one_window.update(0.02, tuple(second), *joints, roll, pitch, gyro)
         assert one_window.gyro_bias.windows_accepted == 1
         wheels_only.update(0.02, tuple(second), *joints, roll, pitch, gyro)
