@@ -490,11 +490,16 @@ class Odometry3D(_PoseKeeper):
         self._weighted = np.empty_like(self._system)              # W [A | y]
         self._weighted_first = np.empty_like(self._system_first)
         self._system_t, self._system_first_t = self._system.T, self._system_first.T
-        self._contact_rows = self._system[:10]
-        self._contact_rows_first = self._system_first[:10]
         self._normal = np.empty((10, 10))                         # [A | y]' W [A | y]
         self._normal_matrix, self._normal_rhs = self._normal[:9, :9], self._normal[:9, 9]
-        self._misfit, self._scaled_misfit = np.empty(10), np.empty(10)
+        # A x - y of every row, its squares, and the two sums of step 3: [per-wheel factor
+        # of the contact rows (0 for the others) | every row's weight].
+        self._misfit, self._misfit_first = np.empty(16), np.empty(13)
+        self._squares, self._squares_first = np.empty(16), np.empty(13)
+        self._sums = np.column_stack([np.concatenate([self._scales, np.zeros(6)]),
+                                      self._weights[:, 0]])
+        self._sums_first = np.column_stack([np.concatenate([self._scales, np.zeros(3)]),
+                                            self._weights_first[:, 0]])
         base, half = geometry.wheelbase / 2, geometry.wheel_separation / 2
         self._slope_lengths = (half, h, base, -base)
         self._slopes = VelocityScaler(geometry.wheel_radius,
@@ -608,33 +613,36 @@ class Odometry3D(_PoseKeeper):
             entries += [(steer_rear - previous[0]) / dt, (steer_front - previous[1]) / dt,
                         (front_roll - previous[2]) / dt]
             system, weights, weighted = self._system, self._weights, self._weighted
-            system_t, contact_rows = self._system_t, self._contact_rows
+            system_t, misfit_rows, squares, sums = (self._system_t, self._misfit,
+                                                    self._squares, self._sums)
             self._system_flat[self._index] = entries
             redundancy = 7                      # 16 rows, 9 unknowns
         else:                                   # no joint history yet: no joint-rate rows
             system, weights, weighted = self._system_first, self._weights_first, \
                 self._weighted_first
-            system_t, contact_rows = self._system_first_t, self._contact_rows_first
+            system_t, misfit_rows, squares, sums = (self._system_first_t, self._misfit_first,
+                                                    self._squares_first, self._sums_first)
             self._system_first_flat[self._index_first] = entries
             redundancy = 4
         # system: [A | y], prior rows included; normal = [[A'WA, A'Wy], [y'WA, y'Wy]].
         np.matmul(system_t, np.multiply(system, weights, out=weighted), out=self._normal)
         covariance = np.linalg.inv(self._normal_matrix)            # Sigma_x = (A'WA)^-1
         np.dot(covariance, self._normal_rhs, out=self._solution)    # the solution x
-        misfit = np.matmul(contact_rows, self._augmented, out=self._misfit)  # A x - y
-        residual = math.sqrt(float(np.dot(misfit, np.multiply(
-            misfit, self._scales, out=self._scaled_misfit))) / 12.0)
-        # The weighted misfit of every row, y'Wy - x'A'Wy, against its expectation (the
-        # redundancy): more than that and the rows' noise figures understate this step's
-        # errors (slip), so the twist covariance grows by the ratio.
-        chi_square = float(self._normal[9, 9] - np.dot(self._normal_rhs, self._solution))
-        inflation = max(1.0, chi_square / redundancy)
+        misfit = np.matmul(system, self._augmented, out=misfit_rows)   # A x - y, every row
+        # Its squares summed twice: per wheel over the contact rows (the residual, m/s), and
+        # weighted over every row (chi^2, against its expectation, the redundancy: above it
+        # the rows' noise figures understate this step's errors, slip, and the twist
+        # covariance grows by the ratio).
+        wheel_sum, chi_square = np.dot(np.multiply(misfit, misfit, out=squares),
+                                       sums).tolist()
+        residual = math.sqrt(wheel_sum / 12.0)
+        inflation = chi_square / redundancy
         vx, vy, vz, wx, wy, wz = self._twist.tolist()
-        if joint_rows and not kinematic_still and self._bias.calibrated:
+        if joint_rows and not kinematic_still and bias_estimate.calibrated:
             self._track_yaw_bias(covariance, (wx, wy, wz), g, dt)
         twist_covariance = covariance[:6, :6]
         if inflation > 1.0:
-            twist_covariance = twist_covariance * inflation
+            twist_covariance *= inflation       # in place: covariance is this step's own
         return self._integrate(dt, roll, pitch, tilt, (vx, vy, vz), (wx, wy, wz),
                                twist_covariance, residual)
 
