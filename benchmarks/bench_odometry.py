@@ -51,10 +51,13 @@ class NaiveOdometry:
         sigmas = [config.wheel_speed_noise, config.lateral_noise, config.normal_noise] * 4
         self.sigmas = np.array(sigmas + [config.gyro_noise] * 3 + [config.joint_rate_noise] * 3)
         self.pose = np.zeros(6)
-        self.covariance = np.zeros((6, 6))
+        self.bias = GyroBias(config)
+        # (x, y, z, roll, pitch, yaw, z gyro bias error, wheel scale error)
+        self.covariance = np.diag([0.0] * 6 + [self.bias.z_variance,
+                                                config.wheel_scale_noise ** 2])
+        self.misfit_factor = 1.0
         self.joints = None
         self.first = True
-        self.bias = GyroBias(config)
         self.slopes = VelocityScaler(geometry.wheel_radius, max_slope=config.max_terrain_slope,
                                      min_travel=config.slope_min_travel)
 
@@ -97,11 +100,17 @@ class NaiveOdometry:
             alone = np.linalg.lstsq(weighted[kinematic], (targets * weights)[kinematic],
                                     rcond=None)[0]
             self.bias.track(dt, gyro[2] - alone[5])
-        # The twist covariance, grown by the weighted misfit over the redundancy if above 1.
+        # The twist covariance scaled by the weighted misfit over the redundancy (18 rows less
+        # the duplicated lateral row of each Axel, 9 unknowns), averaged over 1 s, at least
+        # the gyro's white noise over its row's noise figure.
         chi_square = float(np.sum((weighted @ solution - targets * weights) ** 2))
-        # 18 rows less the duplicated lateral row of each Axel, 9 unknowns
-        inflation = max(1.0, chi_square / (len(targets) - 2 - 9 - (3 if first else 0)))
-        twist_covariance = inflation * np.linalg.inv(weighted.T @ weighted)[:6, :6]
+        redundancy = len(targets) - 2 - 9 - (3 if first else 0)
+        self.misfit_factor += min(1.0, dt / 1.0) * (chi_square / redundancy
+                                                    - self.misfit_factor)
+        factor = max(self.misfit_factor, (self.c.gyro_white_noise / self.c.gyro_noise) ** 2)
+        covariance = np.linalg.inv(weighted.T @ weighted)
+        twist_covariance = factor * covariance[:6, :6]
+        shares = covariance[4:6, 5] / self.c.gyro_noise ** 2   # d omega_(y, z) / d g_z
         residual = math.sqrt(np.mean((rows[:12] @ solution - targets[:12]) ** 2))
         v, w = solution[:3], solution[3:6]
         x, y, z, roll0, pitch0, yaw0 = self.pose
@@ -111,24 +120,29 @@ class NaiveOdometry:
         dyaw = float(e @ w) * dt
         mid = rotation_zyx((roll0 + roll) / 2, (pitch0 + pitch) / 2, yaw0 + dyaw / 2)
         step = _chord_factor(dyaw) * dt * (mid @ v)
-        jacobian = np.zeros((6, 14))
+        jacobian = np.zeros((8, 16))
         jacobian[:3, :3] = np.eye(3)
+        jacobian[5, 5] = jacobian[6, 6] = jacobian[7, 7] = 1.0
         jacobian[:2, 5] = [-step[1], step[0]]
-        jacobian[:3, 6:9] = _chord_factor(dyaw) * dt * mid
-        jacobian[:3, 12] = _chord_factor(dyaw) * dt * (mid @ np.cross([1.0, 0, 0], v))
+        jacobian[:3, 7] = step                                  # the wheels' scale
+        jacobian[5, 6] = -dt * float(e[1:] @ shares)            # the z gyro bias
+        jacobian[:3, 8:11] = _chord_factor(dyaw) * dt * mid
+        jacobian[:3, 14] = _chord_factor(dyaw) * dt * (mid @ np.cross([1.0, 0, 0], v))
         h = 1e-7
         plus = rotation_zyx((roll0 + roll) / 2, (pitch0 + pitch) / 2 + h, yaw0 + dyaw / 2)
-        jacobian[:3, 13] = _chord_factor(dyaw) * dt * ((plus - mid) / h @ v)
-        jacobian[3, 12] = jacobian[4, 13] = jacobian[5, 5] = 1.0
-        jacobian[5, 9:12] = dt * e
-        blocks = np.zeros((14, 14))
-        blocks[:6, :6] = self.covariance
-        blocks[6:12, 6:12] = twist_covariance
-        blocks[12, 12] = blocks[13, 13] = self.c.tilt_noise ** 2
+        jacobian[:3, 15] = _chord_factor(dyaw) * dt * ((plus - mid) / h @ v)
+        jacobian[3, 14] = jacobian[4, 15] = 1.0
+        jacobian[5, 11:14] = dt * e
+        blocks = np.zeros((16, 16))
+        blocks[:8, :8] = self.covariance
+        blocks[8:14, 8:14] = twist_covariance
+        blocks[14, 14] = blocks[15, 15] = self.c.tilt_noise ** 2
         self.covariance = jacobian @ blocks @ jacobian.T
+        self.covariance[6, 6] += 2 * self.c.gyro_bias_stability ** 2 / (
+            self.c.gyro_bias_tracking_time) * dt
         self.pose = np.array([x + step[0], y + step[1], z + step[2], roll, pitch,
                               math.remainder(yaw0 + dyaw, 2 * math.pi)])
-        return self.pose, self.covariance, residual
+        return self.pose, self.covariance[:6, :6], residual
 
 
 def median_time(update, samples, repeat):

@@ -247,6 +247,12 @@ class GyroBias:
                                  self._restarts)
 
     @property
+    def z_variance(self):
+        """Variance of the z bias estimate's error now, (rad/s)^2 (the bound's, step 4)."""
+        return self._reference_variance + 2.0 * self._stability ** 2 * (
+            1.0 - math.exp(-self._since_reference / self._tracking_time))
+
+    @property
     def tracking_bound(self):
         """Half-width of the band the z bias is kept in around ``b_0`` (step 4), rad/s."""
         variance = self._reference_variance + 2.0 * self._stability ** 2 * (

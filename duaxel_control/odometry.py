@@ -61,14 +61,18 @@ from duaxel_control.gyro_bias import GyroBias
 from duaxel_control.kinematics import rot_x, rot_z
 from duaxel_control.velocity_scaling import VelocityScaler
 
-# Entries of the 6 x 14 propagation Jacobian written each step (the rest are constant):
-# row x: d/dyaw, d/dv, d/droll, d/dpitch; row y: the same; row z: d/dv, tilt; row yaw: d/domega.
-_JACOBIAN_INDEX = np.array([5, 6, 7, 8, 12, 13,
-                            14 + 5, 14 + 6, 14 + 7, 14 + 8, 14 + 12, 14 + 13,
-                            28 + 6, 28 + 7, 28 + 8, 28 + 12, 28 + 13,
-                            70 + 10, 70 + 11])
+# Entries of the 8 x 16 propagation Jacobian written each step (the rest are constant), flat:
+# rows (x, y, z, roll, pitch, yaw, b_z, scale), columns (the 8 states, v, omega, roll, pitch).
+# Row x: d/dyaw, d/dscale, d/dv, d/droll, d/dpitch; row y: the same; row z: d/dscale, d/dv,
+# tilt; row yaw: d/db_z, d/domega_y, d/domega_z.
+_JACOBIAN_INDEX = np.array([5, 7, 8, 9, 10, 14, 15,
+                            16 + 5, 16 + 7, 16 + 8, 16 + 9, 16 + 10, 16 + 14, 16 + 15,
+                            32 + 7, 32 + 8, 32 + 9, 32 + 10, 32 + 14, 32 + 15,
+                            80 + 6, 80 + 12, 80 + 13])
 #: det(I - w C) below this: the wheels and joints alone do not fix the body rate (step 2b).
 _SINGULAR_KINEMATICS = 1e-12
+#: Time over which the rows' misfit is averaged to scale the twist covariance, s.
+MISFIT_AVERAGING = 1.0
 #: Below this |heading change| per step the arc is integrated as a straight chord, rad.
 _ARC_EPSILON = 1e-6
 
@@ -119,6 +123,9 @@ class OdometryConfig:
     #: bias can have moved (``gyro_bias``; beyond it, it is slip). The controller's parameter
     #: ``odom_gyro_bias_tracking_time`` (0 there = ``inf`` here)
     gyro_bias_tracking_time: float = 300.0
+    #: the wheels' scale error (relative, 1 sigma: the rolling radius as known, the slope
+    #: correction's under-count), a constant error of every distance, for the covariance
+    wheel_scale_noise: float = 5e-4
     #: per-wheel terrain slope from Alg. 2 (``velocity_scaling.VelocityScaler``, with the
     #: controller's ``max_terrain_slope``, ``slope_min_travel`` and ``slope_window``)
     #: corrects each wheel's rolling target to ``r omega cos(slope)``
@@ -147,6 +154,10 @@ class OdometryConfig:
         if not (isinstance(self.gyro_bias_time, (int, float)) and self.gyro_bias_time > 0):
             raise ValueError(f'gyro_bias_time must be > 0 s (inf disables), got '
                              f'{self.gyro_bias_time!r}')
+        if not (isinstance(self.wheel_scale_noise, (int, float))
+                and math.isfinite(self.wheel_scale_noise) and self.wheel_scale_noise >= 0):
+            raise ValueError(f'wheel_scale_noise must be a finite ratio >= 0, got '
+                             f'{self.wheel_scale_noise!r}')
         if not (isinstance(self.gyro_bias_tracking_time, (int, float))
                 and self.gyro_bias_tracking_time > 0):
             raise ValueError(f'gyro_bias_tracking_time must be > 0 s (inf disables), got '
@@ -506,9 +517,17 @@ class Odometry3D(_PoseKeeper):
                                       max_slope=self._config.max_terrain_slope,
                                       min_travel=self._config.slope_min_travel,
                                       window=self._config.slope_window)
-        self._blocks = np.zeros((14, 14))
+        # blockdiag(P (8: the pose, the z gyro bias error, the wheels' scale error), the
+        # twist covariance (6), the tilt noise (2)), step 5.
+        self._blocks = np.zeros((16, 16))
         tilt_variance = self._config.tilt_noise ** 2
-        self._blocks[12, 12] = self._blocks[13, 13] = tilt_variance
+        self._blocks[14, 14] = self._blocks[15, 15] = tilt_variance
+        self._bias_walk = 2.0 * self._config.gyro_bias_stability ** 2 / (
+            self._config.gyro_bias_tracking_time)
+        self._scale_variance = self._config.wheel_scale_noise ** 2
+        self._misfit_factor = 1.0            # chi^2 / redundancy, averaged (step 5)
+        # The least factor: the gyro's white noise for the rate rows' noise figure.
+        self._white_factor = (self._config.gyro_white_noise / self._config.gyro_noise) ** 2
         self._bias = GyroBias(self._config)
         self._gyro_weight = gyro_w
         self._standstill_limit = self._config.standstill_wheel_rate
@@ -518,13 +537,14 @@ class Odometry3D(_PoseKeeper):
         self._joint_still = 9 * self._config.joint_rate_noise
         self._augmented = np.full(10, -1.0)       # [x, -1], so [A | y] @ it = A x - y
         self._solution, self._twist = self._augmented[:9], self._augmented[:6]
-        self._jacobian = np.zeros((6, 14))
-        self._jacobian[3, 12] = self._jacobian[4, 13] = self._jacobian[5, 5] = 1.0
-        self._jacobian[0, 0] = self._jacobian[1, 1] = self._jacobian[2, 2] = 1.0
+        self._jacobian = np.zeros((8, 16))
+        for state in (0, 1, 2, 5, 6, 7):        # x, y, z, yaw, b_z, scale carry over
+            self._jacobian[state, state] = 1.0
+        self._jacobian[3, 14] = self._jacobian[4, 15] = 1.0   # roll, pitch: measured
         self._jacobian_flat = self._jacobian.reshape(-1)
         self._jacobian_t = self._jacobian.T
-        self._jacobian_blocks = np.empty((6, 14))     # J blockdiag(...), step 5's buffer
-        self._pose_block, self._twist_block = self._blocks[:6, :6], self._blocks[6:12, 6:12]
+        self._jacobian_blocks = np.empty((8, 16))     # J blockdiag(...), step 5's buffer
+        self._pose_block, self._twist_block = self._blocks[:8, :8], self._blocks[8:14, 8:14]
         self.reset(pose)
 
     @property
@@ -550,9 +570,13 @@ class Odometry3D(_PoseKeeper):
     def reset(self, pose=None):
         """Restart at ``pose`` (see ``_PoseKeeper.reset``) and forget the joint history.
 
-        The gyro bias estimate is kept: it belongs to the sensor, not to the pose.
+        The gyro bias estimate is kept: it belongs to the sensor, not to the pose; its
+        variance and the wheels' scale variance start the covariance of step 5 afresh.
         """
         super().reset(pose)
+        self._state_covariance = np.zeros((8, 8))
+        self._state_covariance[6, 6] = self._bias.z_variance
+        self._state_covariance[7, 7] = self._scale_variance
         self._joints = None
         self._slopes.reset()
         self._cosines = [1.0] * 4            # cos(slope) per wheel
@@ -630,21 +654,25 @@ class Odometry3D(_PoseKeeper):
         np.dot(covariance, self._normal_rhs, out=self._solution)    # the solution x
         misfit = np.matmul(system, self._augmented, out=misfit_rows)   # A x - y, every row
         # Its squares summed twice: per wheel over the contact rows (the residual, m/s), and
-        # weighted over every row (chi^2, against its expectation, the redundancy: above it
-        # the rows' noise figures understate this step's errors, slip, and the twist
-        # covariance grows by the ratio).
+        # weighted over every row (chi^2). chi^2 over the redundancy, averaged over
+        # MISFIT_AVERAGING, is how far the rows' errors are from their noise figures (step
+        # 5): the twist covariance is scaled by it, never below the gyro's own white noise.
         wheel_sum, chi_square = np.dot(np.multiply(misfit, misfit, out=squares),
                                        sums).tolist()
         residual = math.sqrt(wheel_sum / 12.0)
-        inflation = chi_square / redundancy
+        factor = self._misfit_factor
+        if dt > 0.0:
+            factor = self._misfit_factor = factor + min(1.0, dt / MISFIT_AVERAGING) * (
+                chi_square / redundancy - factor)
         vx, vy, vz, wx, wy, wz = self._twist.tolist()
         if joint_rows and not kinematic_still and bias_estimate.calibrated:
             self._track_yaw_bias(covariance, (wx, wy, wz), g, dt)
+        w = self._gyro_weight               # the fused rates' share of the gyro's z
+        shares = (w * covariance.item(41), w * covariance.item(50))
         twist_covariance = covariance[:6, :6]
-        if inflation > 1.0:
-            twist_covariance *= inflation       # in place: covariance is this step's own
+        twist_covariance *= max(factor, self._white_factor)   # in place: this step's own
         return self._integrate(dt, roll, pitch, tilt, (vx, vy, vz), (wx, wy, wz),
-                               twist_covariance, residual)
+                               twist_covariance, residual, shares)
 
     def _track_yaw_bias(self, covariance, angular, gyro, dt):
         """Step 2b: the gyro's z disagreement with the wheels, to the bias tracking.
@@ -702,8 +730,12 @@ class Odometry3D(_PoseKeeper):
                                    1.0 / scales[3]]
         return cosines
 
-    def _integrate(self, dt, roll, pitch, tilt, linear, angular, twist_covariance, residual):
-        """Steps 4-5: pose and covariance from the fused twist (``tilt``: see :meth:`update`)."""
+    def _integrate(self, dt, roll, pitch, tilt, linear, angular, twist_covariance, residual,
+                   shares):
+        """Steps 4-5: pose and covariance from the fused twist (``tilt``: see :meth:`update`).
+
+        ``shares``: ``d omega_(y, z) / d g_z``, how much of a gyro z error the fused rates carry.
+        """
         x, y, z, roll0, pitch0, yaw0 = self._pose
         if self._last is None:            # the first tilt measured replaces the reset one
             roll0, pitch0 = roll, pitch
@@ -736,20 +768,28 @@ class Odometry3D(_PoseKeeper):
         pose = self._pose = [x + dx, y + dy, z + dz, roll, pitch, wrap_angle(yaw0 + dyaw)]
         self._distance += dt * math.sqrt(vx * vx + vy * vy + vz * vz)
 
-        # J = [F (6x6) | G_v (3) | G_omega (3) | G_tilt (2)], rows (x, y, z, roll, pitch, yaw).
+        # J = [F (8x8) | G_v (3) | G_omega (3) | G_tilt (2)], rows (x, y, z, roll, pitch, yaw,
+        # b_z, scale): a z gyro bias error b_z turns the yaw by -(e_y s_y + e_z s_z) b_z dt, a
+        # scale error of the wheels stretches the step.
         jacobian = self._jacobian
         self._jacobian_flat[_JACOBIAN_INDEX] = [
-            -dy, k * r00, k * r01, k * r02, k * (r02 * vy - r01 * vz), k * c3 * bz,
-            dx, k * r10, k * r11, k * r12, k * (r12 * vy - r11 * vz), k * s3 * bz,
-            k * r20, k * r21, k * r22, k * (r22 * vy - r21 * vz), -k * bx,
-            dt * e_y, dt * e_z]
-        self._pose_block[...] = self._covariance
+            -dy, dx, k * r00, k * r01, k * r02, k * (r02 * vy - r01 * vz), k * c3 * bz,
+            dx, dy, k * r10, k * r11, k * r12, k * (r12 * vy - r11 * vz), k * s3 * bz,
+            dz, k * r20, k * r21, k * r22, k * (r22 * vy - r21 * vz), -k * bx,
+            -dt * (e_y * shares[0] + e_z * shares[1]), dt * e_y, dt * e_z]
+        blocks = self._pose_block
+        blocks[...] = self._state_covariance
+        if self._standing:
+            # A zero-velocity update measured the bias afresh, apart from the pose's errors.
+            blocks[6, :] = blocks[:, 6] = 0.0
+            blocks[6, 6] = self._bias.z_variance
         self._twist_block[...] = twist_covariance
         covariance = np.dot(np.dot(jacobian, self._blocks, out=self._jacobian_blocks),
                             self._jacobian_t)
-        self._covariance = covariance
+        covariance[6, 6] += self._bias_walk * dt     # the bias wanders (Gauss-Markov)
+        self._state_covariance = covariance
         self._last = OdometryState(pose[0], pose[1], pose[2], roll, pitch,
-                                   pose[5], linear, angular, covariance,
+                                   pose[5], linear, angular, covariance[:6, :6],
                                    twist_covariance, residual, self._distance,
                                    self._bias.bias, self._standing)
         return self._last
