@@ -28,8 +28,8 @@ does, per sample (``docs/odometry.md``, "Gyro bias"):
    omega_kin,z`` each driving step: the bias left in the gyro's z rate plus the error of the
    wheels' own yaw rate (slip, and the contact model on uneven ground). Its integral is the
    divergence of the gyro's heading from the wheels'. A bias error makes it grow steadily, at a
-   rate the gyro's stability bounds; the wheels on rough ground make it wander (some 0.7-1 deg
-   over 140 s of ``rough_course``); a slip that lasts (a skid in a steady turn, a wheel
+   rate the gyro's stability bounds; the wheels on rough ground make it wander, back and forth
+   within a degree or so; a slip that lasts (a skid in a steady turn, a wheel
    spinning on loose ground) makes it grow at the slip's rate, far faster than any bias. So
    the disagreement is averaged over windows of :data:`TRACKING_WINDOW` (10 s) of driving, and
    a window counts only once the mean ``m`` over it and the windows after it, over
@@ -54,7 +54,7 @@ import math
 from typing import NamedTuple
 
 #: Still-test threshold, in standard deviations of the sensor's white noise. Six: a false
-#: restart of a Gaussian sensor's 10 s calibration once in some 10^6 (6 axes, 500 samples).
+#: restart of a Gaussian sensor's 10 s calibration once in some 10^5 (6 axes, 500 samples).
 STILL_SIGMAS = 6.0
 #: Bound of the yaw tracking, in standard deviations of the bias's possible excursion.
 BIAS_SIGMAS = 3.0

@@ -23,23 +23,23 @@ from duaxel_control.sim.scenario import load_scenario
 
 pytestmark = pytest.mark.usefixtures('closed_loop_on_shared_context')
 
-#: The worst of seeds 0-4 in follow-on (largest cross-track RMS, max and final position error).
-#: Measured (realistic sensors, roll and pitch from the gyro and accelerometer, the 10 s start-up
-#: gyro calibration, the z gyro bias tracked from the wheels while driving, the follower aiming
-#: along the heading the controller steers, braking to stop at the goal, the follower at its
-#: own 20 Hz), seed: cross-track
-#: RMS / max / final position error [cm]; 3D odometry drift / x-y only / planar baseline [% of
-#: distance]; follow-off's RMS / max / final:
-#:   0: 0.81 / 2.72 / 0.96; 0.07 / 0.04 / 2.21      off: 0.97 / 2.97 / 1.52
-#:   1: 1.90 / 4.79 / 4.97; 0.19 / 0.18 / 2.29      off: 1.87 / 5.18 / 5.18
-#:   2: 1.04 / 3.11 / 1.35; 0.06 / 0.05 / 2.24      off: 1.28 / 3.24 / 1.67
-#:   3: 0.78 / 2.56 / 1.18; 0.07 / 0.05 / 2.21      off: 0.98 / 2.81 / 1.79
-#:   4: 0.72 / 2.52 / 0.75; 0.04 / 0.04 / 2.25      off: 0.86 / 2.73 / 0.87
-#: Means ON 1.05 / 3.14 / 1.84 cm, OFF 1.19 / 3.38 / 2.20 cm (RMS over the drive): ON is
+#: The worst of seeds 0-4 in follow-on (largest cross-track RMS and max; its final position
+#: error is 0.13 cm under seed 1's). Measured (realistic sensors, roll and pitch from the gyro and
+#: accelerometer, the controller holding the wheels for its 10 s start-up gyro calibration, the z
+#: gyro bias tracked from the wheels where their disagreement could be a bias, the follower
+#: aiming along the heading the controller steers, braking to stop at the goal, the follower at
+#: its own 20 Hz), seed: cross-track RMS / max / final position error [cm]; 3D odometry drift /
+#: x-y only / planar baseline [% of distance]; follow-off's RMS / max / final:
+#:   0: 0.96 / 3.15 / 1.19; 0.06 / 0.05 / 2.23      off: 1.17 / 3.22 / 1.60
+#:   1: 1.32 / 3.45 / 3.37; 0.13 / 0.13 / 2.29      off: 1.31 / 3.52 / 3.52
+#:   2: 1.69 / 3.97 / 3.24; 0.12 / 0.12 / 2.28      off: 1.93 / 4.07 / 3.37
+#:   3: 0.93 / 2.97 / 0.77; 0.05 / 0.03 / 2.20      off: 1.19 / 3.02 / 1.59
+#:   4: 0.99 / 2.92 / 1.68; 0.07 / 0.07 / 2.22      off: 1.20 / 2.97 / 1.75
+#: Means ON 1.18 / 3.29 / 2.05 cm, OFF 1.36 / 3.36 / 2.37 cm (RMS over the drive): ON is
 #: better on the max and the final error at every seed and on the RMS at four of five (seed 1,
-#: by 0.03 cm, where both modes' odometry loses 0.34-0.35 deg of heading: the wheels' slip on
-#: rough ground, followed by the z gyro bias tracking; docs/odometry.md).
-WORST_SEED = 1
+#: by 0.01 cm, where both modes' odometry loses 0.28 deg of heading: the wheels' wander on rough
+#: ground, followed by the z gyro bias tracking; docs/odometry.md).
+WORST_SEED = 2
 _RUNS = {}
 
 
@@ -93,8 +93,9 @@ def test_following_with_compensation_on_ends_nearer_the_path_than_with_it_off():
     on, off = figures('follow-on'), figures('follow-off')
     assert run('follow-off')['goal_reached']
     assert off['cross_track_rms_cm'] <= 5.0 and off['cross_track_max_cm'] <= 15.0
-    # At the worst seed ON is ahead on the max and the final error (4.79 / 4.97 cm against
-    # 5.18 / 5.18), not on the RMS (1.90 against 1.87; see WORST_SEED).
+    # At the worst seed ON is ahead on all three (1.69 / 3.97 / 3.24 cm against 1.93 / 4.07 /
+    # 3.37; see WORST_SEED).
+    assert on['cross_track_rms_cm'] < off['cross_track_rms_cm']
     assert on['cross_track_max_cm'] < off['cross_track_max_cm']
     assert on['final_position_error_cm'] < off['final_position_error_cm']
 
@@ -108,16 +109,16 @@ def test_the_top_down_track_starts_standing_and_the_follower_drives_only_after()
 
 
 def test_the_start_up_standstill_is_one_full_gyro_bias_window():
-    # The follow modes stand still for one window of the odometry's bias average, so the
-    # start-up estimate is the plain mean of every standstill sample (a shorter window would
-    # forget the first ones): N / sqrt(2 T) = 1.4e-5 rad/s of a VN-100's white noise at 10 s.
+    # The follow modes stand still for one window of the odometry's start-up calibration (the
+    # controller holds the wheels until it completes): the bias is then the plain mean of the
+    # window's samples, N / sqrt(2 T) = 1.4e-5 rad/s of a VN-100's white noise at 10 s.
     assert FOLLOW_STANDSTILL == OdometryConfig().gyro_bias_time
     rng = np.random.default_rng(7)
-    samples = 4.8e-5 + 3.1e-4 * rng.standard_normal((round(FOLLOW_STANDSTILL * 50), 3))
+    samples = 4.8e-5 + 3.1e-4 * rng.standard_normal((round(FOLLOW_STANDSTILL * 50) + 1, 3))
     odometry = Odometry3D(Geometry(1.2, 1.0, 0.25, 0.15))
     for gyro in samples:
         state = odometry.update(0.02, (0.0,) * 4, 0.0, 0.0, 0.0, 0.0, 0.0, tuple(gyro))
-    assert state.standing
+    assert state.standing and odometry.calibration.calibrated
     # The first sample has no joint history to tell a standstill: the mean of the others.
     assert state.gyro_bias == pytest.approx(tuple(samples[1:].mean(axis=0)), rel=1e-9)
 

@@ -520,9 +520,10 @@ def test_over_ten_minutes_of_obstacles_the_wheels_keep_a_wandering_gyro_bias_out
 
     scenario = load_scenario(scenario_path('obstacle_course'))
     assert scenario.sensors.profile == 'mems_vn100'
+    uncalibrated = OdometryConfig(startup_calibration=False)
     (with_wheels, gyro_only), _, true_yaw = library_loop(scenario, lambda geometry, start: (
-        Odometry3D(geometry), Odometry3D(geometry, OdometryConfig(
-            gyro_bias_tracking_time=math.inf))), seconds=600.0, measured=True)
+        Odometry3D(geometry, uncalibrated), Odometry3D(geometry, dataclasses.replace(
+            uncalibrated, gyro_bias_tracking_time=math.inf))), seconds=600.0, measured=True)
     assert with_wheels.distance > 55.0
     error = abs(math.remainder(with_wheels.yaw - true_yaw, math.tau))
     drift = abs(math.remainder(gyro_only.yaw - true_yaw, math.tau))

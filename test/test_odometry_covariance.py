@@ -1,0 +1,115 @@
+"""The covariances ``odom`` carries: the twist's grows with slip, the pose's is consistent.
+
+Library level: Odometry3D on synthetic motions, and the controller's runtime driving the pybullet
+plant (runtime_loop.py, no ROS) with its realistic sensors, judged against the ground truth.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from duaxel_control.geometry import Geometry
+from duaxel_control.odometry import Odometry3D, OdometryConfig
+
+GEOMETRY = Geometry(1.2, 1.0, 0.25, 0.15)
+DT = 0.02
+
+
+def test_the_twist_covariance_grows_with_the_slip_residual():
+    # Straight at 0.5 m/s, the four wheels agreeing; then the rear right one spinning 20 %
+    # fast (a wheel on loose ground): the rows no longer agree and the twist covariance grows
+    # by their misfit over its expectation, averaged over 1 s.
+    config = OdometryConfig(startup_calibration=False)
+    odometry = Odometry3D(GEOMETRY, config)
+    for _ in range(200):
+        agreeing = odometry.update(DT, (2.0,) * 4, 0.0, 0.0, 0.0, 0.0, 0.0, (0.0,) * 3)
+    for _ in range(100):
+        slipping = odometry.update(DT, (2.0, 2.4, 2.0, 2.0), 0.0, 0.0, 0.0, 0.0, 0.0,
+                                   (0.0,) * 3)
+    assert slipping.residual > 0.01 and agreeing.residual < 1e-9
+    ratio = np.diag(slipping.twist_covariance) / np.diag(agreeing.twist_covariance)
+    assert np.all(ratio > 10.0), ratio
+    # Agreeing rows: no less than the gyro's own white noise on the yaw rate.
+    assert agreeing.twist_covariance[5, 5] >= 0.99 * config.gyro_white_noise ** 2 * (
+        1 - 1e-2)
+
+
+def test_the_yaw_variance_carries_the_gyro_bias_left_by_the_calibration():
+    # After the start-up calibration the z bias is known to N / sqrt(n): its error turns into
+    # heading error growing with time, not with its square root as white noise would.
+    odometry = Odometry3D(GEOMETRY)
+    rng = np.random.default_rng(0)
+    for _ in range(501):
+        odometry.update(DT, (0.0,) * 4, 0.0, 0.0, 0.0, 0.0, 0.0,
+                        tuple(rng.normal(0.0, 3.1e-4, 3)), (0.0, 0.0, 9.80665))
+    assert odometry.calibration.calibrated
+    variances = []
+    for k in range(1, 3001):
+        state = odometry.update(DT, (2.0,) * 4, 0.0, 0.0, 0.0, 0.0, 0.0, (0.0,) * 3)
+        if k in (1000, 3000):
+            variances.append(state.pose_covariance[5, 5])
+    bias_sigma = 3.1e-4 / math.sqrt(500)
+    assert math.sqrt(variances[1]) >= bias_sigma * 60.0       # at least the bias's 60 s
+    assert variances[1] / variances[0] > 6.0                  # ~t^2: 9 for 3x the time
+
+
+def nees_series(seed, scenario='rough_course'):
+    """``(t, error, covariance)`` every 0.5 s of a follow run, after the calibration."""
+    pytest.importorskip('pybullet')
+    from duaxel_control.resources import scenario_path
+    from duaxel_control.sim.scenario import load_scenario
+    from runtime_loop import RuntimeLoop
+
+    spec = load_scenario(scenario_path(scenario))
+    rows = []
+    with RuntimeLoop(spec, seed=seed, follower={}) as loop:
+        z0 = loop.truth()[2]
+        for k in range(round(spec.drive.duration * 50)):
+            loop.period(follow=True)
+            state = loop.runtime.odometry_state
+            if state is not None and k % 25 == 0 and loop.runtime.odometry.calibration.calibrated:
+                x, y, z, yaw = loop.truth()
+                error = np.array([state.x - x, state.y - y, state.z - (z - z0),
+                                  math.remainder(state.yaw - yaw, math.tau)])
+                rows.append((k / 50, error, state.pose_covariance[np.ix_((0, 1, 2, 5),
+                                                                          (0, 1, 2, 5))]))
+            if loop.command is not None and loop.command.status == 'goal_reached':
+                break
+    return rows
+
+
+def chi_square_quantile(dof, z):
+    """Wilson-Hilferty's approximation of a chi-square quantile (``z``: normal quantile)."""
+    return dof * (1 - 2 / (9 * dof) + z * math.sqrt(2 / (9 * dof))) ** 3
+
+
+@pytest.mark.sim
+def test_the_pose_covariance_is_consistent_with_the_ground_truth_error_over_seeds():
+    # rough_course followed on the odometry, VN-100 class sensors, seeds 0-4: at each time the
+    # mean over the seeds of the NEES e' P^-1 e of (x, y, yaw) lies within the two-sided 95 %
+    # bounds of chi^2(5 x 3) / 5 for most of the run. Measured: 81 % of the samples (the
+    # first seconds lie under the lower bound: error and covariance both start at zero),
+    # mean NEES 1.8 against 3 expected; with the yaw alone 95 % (mean 0.3: the tracking keeps
+    # the bias error below the variance the covariance carries for it). Before, odom carried
+    # a constant diagonal (sigma 3.2 cm, yaw 0.1 rad), and the covariance the library
+    # propagated (white twist errors only) gave a mean NEES of 0.5, inside 0 % of the run.
+    seeds = range(5)
+    runs = [nees_series(seed) for seed in seeds]
+    samples = min(len(run) for run in runs)
+    dims = [0, 1, 3]
+    dof = len(runs) * len(dims)
+    low = chi_square_quantile(dof, -1.96) / len(runs)
+    high = chi_square_quantile(dof, 1.96) / len(runs)
+    means = []
+    for i in range(samples):
+        values = []
+        for run in runs:
+            _, error, covariance = run[i]
+            e, p = error[dims], covariance[np.ix_(dims, dims)]
+            values.append(float(e @ np.linalg.solve(p, e)))
+        means.append(np.mean(values))
+    inside = np.mean([low <= m <= high for m in means])
+    assert samples > 200
+    assert inside >= 0.75, (inside, np.mean(means))
+    assert max(means) < 2 * high
