@@ -31,22 +31,25 @@ does, per sample (``docs/odometry.md``, "Gyro bias"):
    rate the gyro's stability bounds; the wheels on rough ground make it wander, back and forth
    within a degree or so; a slip that lasts (a skid in a steady turn, a wheel
    spinning on loose ground) makes it grow at the slip's rate, far faster than any bias. So
-   the disagreement is averaged over windows of :data:`TRACKING_WINDOW` (10 s) of driving, and
-   a window counts only once the mean ``m`` over it and the windows after it, over
-   :data:`TRACKING_HORIZON` (30 s), says a bias could be the cause: ``b_z + m`` within::
+   the disagreement is averaged over windows of :data:`TRACKING_WINDOW` (10 s) of driving. A
+   window whose mean ``m`` puts the bias, ``b_z + m``, within::
 
-       |b - b_0| <= K_b sqrt(s_0^2 + 2 sigma_b^2 (1 - exp(-(t - t_0) / tau))) + H / T_h
+       |b - b_0| <= K_b sqrt(s_0^2 + 2 sigma_b^2 (1 - exp(-(t - t_0) / tau)))
 
    of the latest zero-velocity estimate ``b_0`` (made at ``t_0``, with the variance ``s_0^2``
    it left; ``sigma_b`` the in-run stability ``gyro_bias_stability``, ``tau`` the correlation
-   time ``gyro_bias_tracking_time``, ``K_b =`` :data:`BIAS_SIGMAS`), widened by the wheels'
-   heading wander ``H =`` :data:`HEADING_WANDER` over the horizon ``T_h``. A window that
-   passes moves ``b_z`` by ``(W / tau)`` of its own mean, a first-order average over ``tau``;
-   one that does not is refused (slip, not bias), and ``b_z`` is kept within the first term
-   of the bound. So a lasting slip whose yaw-rate error exceeds the bound (some 8e-4 rad/s:
-   0.5 % of a 0.15 rad/s turn) never reaches the bias, not even its first seconds; a smaller
-   one can move the bias by at most the bound's first term, the bias's own possible
-   excursion.
+   time ``gyro_bias_tracking_time``, ``K_b =`` :data:`BIAS_SIGMAS`) counts at once. Another
+   counts only once the mean over it and the windows after it, over :data:`TRACKING_HORIZON`
+   (30 s), lies within that bound widened by the wheels' heading wander ``H / T_h`` (``H =``
+   :data:`HEADING_WANDER`); otherwise it is refused (slip, not bias). A window that counts is a
+   measurement of the bias left, of the variance its 1 s parts scatter by (at least the gyro's
+   white noise over its samples): the Kalman gain against the estimate's own variance (the
+   calibration's, growing as the bias wanders, ``2 sigma_b^2 / tau`` per second) weighs it,
+   so a clean drive on flat ground corrects the bias within seconds and rough ground's
+   windows move it little. ``b_z`` is kept within the bound. So a lasting slip whose yaw-rate
+   error exceeds the widened bound (some 8e-4 rad/s: 0.5 % of a 0.15 rad/s turn) never reaches
+   the bias, not even its first seconds; a smaller one can move the bias by at most the bound,
+   the bias's own possible excursion.
 """
 
 from collections import deque
@@ -63,6 +66,8 @@ BIAS_SIGMAS = 3.0
 COMMIT_DELAY = 0.5
 #: Driving time of one window of the yaw tracking's disagreement (s).
 TRACKING_WINDOW = 10.0
+#: Driving time of the parts whose scatter gives a window's noise (s).
+TRACKING_PART = 1.0
 #: Driving time over which a window is judged (s): the mean of its disagreement and the
 #: next windows'. Long enough that the wheels' wander on rough ground averages down, short
 #: enough that a bias that moved is followed on a drive of a few minutes.
@@ -220,7 +225,12 @@ class GyroBias:
         self._since_reference = 0.0
         self._track_sum = 0.0
         self._track_time = 0.0
-        self._windows = deque()               # (mean, duration) of windows awaiting judgement
+        self._track_count = 0                 # steps in the current window
+        self._part_sum = self._part_time = 0.0
+        self._parts = []                      # means of the current window's parts, rad/s
+        self._windows = deque()               # [mean, duration, noise, judged] of 30 s
+        self._walk = 2.0 * self._stability ** 2 / self._tracking_time   # (rad/s)^2 per s
+        self._variance = self._reference_variance   # of the z bias estimate's error
         #: True while a still window is open (:meth:`update` must see the next sample even
         #: if the wheels move: that ends the window).
         self.watching = False
@@ -248,9 +258,8 @@ class GyroBias:
 
     @property
     def z_variance(self):
-        """Variance of the z bias estimate's error now, (rad/s)^2 (the bound's, step 4)."""
-        return self._reference_variance + 2.0 * self._stability ** 2 * (
-            1.0 - math.exp(-self._since_reference / self._tracking_time))
+        """Variance of the z bias estimate's error now, (rad/s)^2 (step 4's Kalman variance)."""
+        return self._variance
 
     @property
     def tracking_bound(self):
@@ -300,30 +309,69 @@ class GyroBias:
         if not self._calibrated or not math.isfinite(self._tracking_time):
             return
         self._since_reference += dt
+        self._variance += self._walk * dt            # the bias wanders while nothing says
         self._track_sum += excess_z * dt
         self._track_time += dt
+        self._track_count += 1
+        self._part_sum += excess_z * dt
+        self._part_time += dt
+        if self._part_time >= TRACKING_PART - 1e-9:
+            self._parts.append(self._part_sum / self._part_time)
+            self._part_sum = self._part_time = 0.0
         if self._track_time < TRACKING_WINDOW - 1e-9:
             return
         windows = self._windows
-        windows.append((self._track_sum / self._track_time, self._track_time))
+        window = [self._track_sum / self._track_time, self._track_time, self._window_noise(),
+                  False]                      # mean, duration, noise, judged
+        windows.append(window)
         self._track_sum = self._track_time = 0.0
-        span = sum(duration for _, duration in windows)
-        if span < TRACKING_HORIZON - 1e-9:
-            return
-        mean = sum(m * duration for m, duration in windows) / span
-        own, duration = windows.popleft()
+        self._track_count = 0
+        self._parts.clear()
         bound = self.tracking_bound
-        bx, by, bz = self.bias
-        if abs(bz + mean - self._reference) > bound + HEADING_WANDER / span:
-            self.windows_refused += 1
-            return
+        if abs(self.bias[2] + window[0] - self._reference) <= bound:
+            self._accept(window, bound)       # a bias, on its own: at once
+        span = sum(w[1] for w in windows)
+        while span >= TRACKING_HORIZON - 1e-9:
+            mean = sum(m * duration for m, duration, _, _ in windows) / span
+            head = windows.popleft()
+            span -= head[1]
+            if head[3]:
+                continue
+            if abs(self.bias[2] + mean - self._reference) > bound + HEADING_WANDER / (
+                    span + head[1]):
+                self.windows_refused += 1
+            else:
+                self._accept(head, bound)
+
+    def _accept(self, window, bound):
+        """Fold one window in: a measurement of the bias left, of variance ``window[2]``."""
         self.windows_accepted += 1
+        window[3] = True
+        bx, by, bz = self.bias
+        gain = self._variance / (self._variance + window[2])     # the Kalman gain
         moved = min(self._reference + bound, max(self._reference - bound,
-                                                  bz + duration / self._tracking_time * own)) - bz
+                                                  bz + gain * window[0])) - bz
+        self._variance *= 1.0 - gain
         self.bias = (bx, by, bz + moved)
         # The windows still waiting measured their disagreement against the bias before.
-        for k, (m, span) in enumerate(windows):
-            windows[k] = (m - moved, span)
+        for other in self._windows:
+            other[0] -= moved
+
+    def _window_noise(self):
+        """Variance of a window's mean disagreement (rad/s)^2, from the spread of its parts.
+
+        The means of its :data:`TRACKING_PART` parts scatter by what the wheels' yaw rate and
+        the gyro's noise do within the window; their variance over their count is the mean's,
+        at least the gyro's white noise over the window's samples.
+        """
+        parts = self._parts
+        count = len(parts)
+        floor = self._white ** 2 / max(1, self._track_count)
+        if count < 2:
+            return floor
+        average = sum(parts) / count
+        spread = sum((p - average) ** 2 for p in parts) / (count - 1)
+        return max(floor, spread / count)
 
     def _zero_velocity_update(self, dt, gyro):
         """Step 3: queue the sample; fold in those older than :data:`COMMIT_DELAY`."""
@@ -346,9 +394,12 @@ class GyroBias:
 
     def _set_reference(self, variance):
         self._reference = self.bias[2]
-        self._reference_variance = variance
+        self._reference_variance = self._variance = variance
         self._since_reference = 0.0
         self._track_sum = self._track_time = 0.0
+        self._track_count = 0
+        self._part_sum = self._part_time = 0.0
+        self._parts.clear()
         self._windows.clear()
 
     def _end_window(self, disturbed):

@@ -249,14 +249,14 @@ def test_a_steady_slip_in_a_turn_never_makes_the_tracking_worse_than_none(slip):
 
 def test_a_bias_that_wanders_after_the_calibration_is_still_tracked_from_the_wheels():
     # No slip, the gyro's own Gauss-Markov bias (4.8e-5 rad/s over 300 s) wandering for 10
-    # minutes after the calibration: the wheels see it, and the tracking keeps part of it out
-    # of the heading at every seed (tracked / untracked, rad: 0.0005 / 0.0016, 0.0097 /
-    # 0.0208, 0.0152 / 0.0346, 0.0002 / 0.0013).
+    # minutes after the calibration: the wheels see it, and the tracking keeps most of it out
+    # of the heading (where the bias stayed put, tracking can only add its windows' noise:
+    # a few hundredths of a degree).
     tracked, untracked = [], []
     for seed in range(4):
         errors, bias = turn_with_slip(0.0, tracking=True, seed=seed, checks=(600.0,))
         tracked.append(errors[600.0])
         untracked.append(turn_with_slip(0.0, tracking=False, seed=seed, checks=(600.0,))[0][600.0])
         assert bias.windows_accepted >= 55
-        assert tracked[-1] < untracked[-1]
-    assert sum(tracked) < 0.6 * sum(untracked)
+        assert tracked[-1] < untracked[-1] + math.radians(0.05)
+    assert sum(tracked) < 0.5 * sum(untracked)

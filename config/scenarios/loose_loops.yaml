@@ -1,13 +1,14 @@
-# Sustained turns on loose ground: a figure-eight of two loops of R = 2.5 m (one to the left,
-# one to the right), 38.4 m in all, at 0.2 m/s on ground of friction 0.45 (loose soil, dry
-# sand) with gentle roughness under the loops. The wheels skid and slip all the way round, the
-# case the z gyro bias tracking must not follow. Waypoints every 0.25 m on the loops (5.7 deg
-# each: a curve, not corners to round). The controller holds the wheels for its 10 s gyro
-# calibration first; the follower then drives for about 185 s.
+# Sustained turns on loose ground: two laps of a loop of R = 2.5 m, turning left all the way,
+# 38.4 m in all, at 0.2 m/s on ground of friction 0.45 (loose soil, dry sand) with gentle
+# roughness under the loop. The wheels skid in one turning direction for three minutes, the case
+# the z gyro bias tracking must not follow, and the laps overlap, so the follower's progress
+# must not jump to the second lap. Waypoints every 0.25 m on the loop (5.7 deg each: a curve, not
+# corners to round). The controller holds the wheels for its 10 s gyro calibration first; the
+# follower then drives for about 195 s.
 name: loose_loops
 description: >
-  Figure-eight of two R = 2.5 m loops (38.4 m) at 0.2 m/s on loose ground (friction 0.45)
-  with gentle roughness (RMS 1.5 cm, correlation 1 m) under the loops.
+  Two laps of an R = 2.5 m loop turning left (38.4 m) at 0.2 m/s on loose ground
+  (friction 0.45) with gentle roughness (RMS 1.5 cm, correlation 1 m) under the loop.
 ground: {friction: 0.45, restitution: 0.0}
 start: {x: 0.0, y: 0.0, yaw: 0.0}
 path:
@@ -25,22 +26,22 @@ path:
            [0.538, 2.066], [0.593, 1.823], [0.673, 1.587], [0.775, 1.359], [0.900, 1.144],
            [1.045, 0.941], [1.210, 0.754], [1.393, 0.585], [1.592, 0.434], [1.804, 0.304],
            [2.029, 0.196], [2.263, 0.111], [2.505, 0.050], [2.751, 0.012], [3.000, 0.000],
-           [3.249, -0.012], [3.495, -0.050], [3.737, -0.111], [3.971, -0.196], [4.196, -0.304],
-           [4.408, -0.434], [4.607, -0.585], [4.790, -0.754], [4.955, -0.941], [5.100, -1.144],
-           [5.225, -1.359], [5.327, -1.587], [5.407, -1.823], [5.462, -2.066], [5.493, -2.313],
-           [5.499, -2.562], [5.481, -2.811], [5.437, -3.056], [5.370, -3.296], [5.279, -3.528],
-           [5.165, -3.750], [5.030, -3.959], [4.874, -4.154], [4.700, -4.333], [4.510, -4.493],
-           [4.304, -4.633], [4.085, -4.752], [3.855, -4.849], [3.617, -4.923], [3.373, -4.972],
-           [3.125, -4.997], [2.875, -4.997], [2.627, -4.972], [2.383, -4.923], [2.145, -4.849],
-           [1.915, -4.752], [1.696, -4.633], [1.490, -4.493], [1.300, -4.333], [1.126, -4.154],
-           [0.970, -3.959], [0.835, -3.750], [0.721, -3.528], [0.630, -3.296], [0.563, -3.056],
-           [0.519, -2.811], [0.501, -2.562], [0.507, -2.313], [0.538, -2.066], [0.593, -1.823],
-           [0.673, -1.587], [0.775, -1.359], [0.900, -1.144], [1.045, -0.941], [1.210, -0.754],
-           [1.393, -0.585], [1.592, -0.434], [1.804, -0.304], [2.029, -0.196], [2.263, -0.111],
-           [2.505, -0.050], [2.751, -0.012], [3.000, 0.000], [7.000, 0.000]]
+           [3.249, 0.012], [3.495, 0.050], [3.737, 0.111], [3.971, 0.196], [4.196, 0.304],
+           [4.408, 0.434], [4.607, 0.585], [4.790, 0.754], [4.955, 0.941], [5.100, 1.144],
+           [5.225, 1.359], [5.327, 1.587], [5.407, 1.823], [5.462, 2.066], [5.493, 2.313],
+           [5.499, 2.562], [5.481, 2.811], [5.437, 3.056], [5.370, 3.296], [5.279, 3.528],
+           [5.165, 3.750], [5.030, 3.959], [4.874, 4.154], [4.700, 4.333], [4.510, 4.493],
+           [4.304, 4.633], [4.085, 4.752], [3.855, 4.849], [3.617, 4.923], [3.373, 4.972],
+           [3.125, 4.997], [2.875, 4.997], [2.627, 4.972], [2.383, 4.923], [2.145, 4.849],
+           [1.915, 4.752], [1.696, 4.633], [1.490, 4.493], [1.300, 4.333], [1.126, 4.154],
+           [0.970, 3.959], [0.835, 3.750], [0.721, 3.528], [0.630, 3.296], [0.563, 3.056],
+           [0.519, 2.811], [0.501, 2.562], [0.507, 2.313], [0.538, 2.066], [0.593, 1.823],
+           [0.673, 1.587], [0.775, 1.359], [0.900, 1.144], [1.045, 0.941], [1.210, 0.754],
+           [1.393, 0.585], [1.592, 0.434], [1.804, 0.304], [2.029, 0.196], [2.263, 0.111],
+           [2.505, 0.050], [2.751, 0.012], [3.000, 0.000], [7.000, 0.000]]
 drive: {linear: 0.2, angular: 0.0, duration: 260.0}
 controller: {kp: 1.0}
 sensors: {profile: mems_vn100}
 obstacles:
   - {type: heightfield, seed: 3, rms_height: 0.015, correlation_length: 1.0,
-     extent: [1.0, 6.0, -5.5, 5.5], cell: 0.1}
+     extent: [1.0, 6.0, -0.5, 5.5], cell: 0.1}
