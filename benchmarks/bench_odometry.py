@@ -99,7 +99,9 @@ class NaiveOdometry:
             kinematic = np.delete(np.arange(len(targets)), [12, 13, 14])
             alone = np.linalg.lstsq(weighted[kinematic], (targets * weights)[kinematic],
                                     rcond=None)[0]
-            self.bias.track(dt, gyro[2] - alone[5])
+            self.bias.track(dt, gyro[2] - alone[5],
+                            math.sqrt(np.mean((rows[:12] @ solution - targets[:12]) ** 2)),
+                            solution[5])
         # The twist covariance scaled by the weighted misfit over the redundancy (18 rows less
         # the duplicated lateral row of each Axel, 9 unknowns), averaged over 1 s, at least
         # the gyro's white noise over its row's noise figure.
@@ -140,8 +142,9 @@ class NaiveOdometry:
         self.covariance = jacobian @ blocks @ jacobian.T
         self.covariance[6, 6] += 2 * self.c.gyro_bias_stability ** 2 / (
             self.c.gyro_bias_tracking_time) * dt
+        correction, self.bias.heading_correction = self.bias.heading_correction, 0.0
         self.pose = np.array([x + step[0], y + step[1], z + step[2], roll, pitch,
-                              math.remainder(yaw0 + dyaw, 2 * math.pi)])
+                              math.remainder(yaw0 + dyaw + correction, 2 * math.pi)])
         return self.pose, self.covariance[:6, :6], residual
 
 

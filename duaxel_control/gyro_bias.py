@@ -66,6 +66,10 @@ BIAS_SIGMAS = 3.0
 COMMIT_DELAY = 0.5
 #: Driving time of one window of the yaw tracking's disagreement (s).
 TRACKING_WINDOW = 10.0
+#: A window whose wheels agree to within this RMS slip residual (m/s, the odometry's step 3:
+#: some five times the encoders' own on level ground) is clean: its wheels measure the yaw
+#: rate to their noise, and it counts at once if it could be a bias.
+CLEAN_RESIDUAL = 1e-3
 #: Driving time of the parts whose scatter gives a window's noise (s).
 TRACKING_PART = 1.0
 #: Driving time over which a window is judged (s): the mean of its disagreement and the
@@ -226,11 +230,17 @@ class GyroBias:
         self._track_sum = 0.0
         self._track_time = 0.0
         self._track_count = 0                 # steps in the current window
+        self._track_misfit = 0.0              # its integral of residual^2, (m/s)^2 s
+        self._track_turn = 0.0                # its integral of |yaw rate|, rad
+        self._scale_noise = float(config.wheel_scale_noise)
         self._part_sum = self._part_time = 0.0
         self._parts = []                      # means of the current window's parts, rad/s
         self._windows = deque()               # [mean, duration, noise, judged] of 30 s
         self._walk = 2.0 * self._stability ** 2 / self._tracking_time   # (rad/s)^2 per s
         self._variance = self._reference_variance   # of the z bias estimate's error
+        #: rad the odometry should take off its heading: what a bias error found from a clean
+        #: window turned it by over that window (it zeroes this as it applies it).
+        self.heading_correction = 0.0
         #: True while a still window is open (:meth:`update` must see the next sample even
         #: if the wheels move: that ends the window).
         self.watching = False
@@ -304,8 +314,12 @@ class GyroBias:
                 return False
         return True
 
-    def track(self, dt, excess_z):
-        """Step 4: one driving step's ``g_z - omega_kin,z`` (rad/s), over ``dt`` s."""
+    def track(self, dt, excess_z, residual=0.0, yaw_rate=0.0):
+        """Step 4: one driving step's ``g_z - omega_kin,z`` (rad/s), over ``dt`` s.
+
+        ``residual``: the odometry's slip indicator that step (m/s); ``yaw_rate``: the body's
+        yaw rate (rad/s): they say how far the wheels' own yaw rate can be trusted.
+        """
         if not self._calibrated or not math.isfinite(self._tracking_time):
             return
         self._since_reference += dt
@@ -313,6 +327,8 @@ class GyroBias:
         self._track_sum += excess_z * dt
         self._track_time += dt
         self._track_count += 1
+        self._track_misfit += residual * residual * dt
+        self._track_turn += abs(yaw_rate) * dt
         self._part_sum += excess_z * dt
         self._part_time += dt
         if self._part_time >= TRACKING_PART - 1e-9:
@@ -321,18 +337,25 @@ class GyroBias:
         if self._track_time < TRACKING_WINDOW - 1e-9:
             return
         windows = self._windows
-        window = [self._track_sum / self._track_time, self._track_time, self._window_noise(),
-                  False]                      # mean, duration, noise, judged
+        duration = self._track_time
+        clean = self._track_misfit / duration <= CLEAN_RESIDUAL ** 2
+        # mean, duration, noise (a clean window's; None: the wheels wander), judged
+        noise = (self._window_noise(self._track_turn / duration) if clean else None)
+        window = [self._track_sum / duration, duration, noise, False]
         windows.append(window)
-        self._track_sum = self._track_time = 0.0
+        self._track_sum = self._track_time = self._track_misfit = self._track_turn = 0.0
         self._track_count = 0
         self._parts.clear()
         bound = self.tracking_bound
-        if abs(self.bias[2] + window[0] - self._reference) <= bound:
-            self._accept(window, bound)       # a bias, on its own: at once
+        if clean and abs(self.bias[2] + window[0] - self._reference) <= bound:
+            # Clean, and a bias on its own: at once; the heading the bias error turned over
+            # the window is taken back too (the wheels measured it).
+            before = self.bias[2]
+            self._accept(window, bound)
+            self.heading_correction -= (self.bias[2] - before) * duration
         span = sum(w[1] for w in windows)
         while span >= TRACKING_HORIZON - 1e-9:
-            mean = sum(m * duration for m, duration, _, _ in windows) / span
+            mean = sum(w[0] * w[1] for w in windows) / span
             head = windows.popleft()
             span -= head[1]
             if head[3]:
@@ -344,11 +367,18 @@ class GyroBias:
                 self._accept(head, bound)
 
     def _accept(self, window, bound):
-        """Fold one window in: a measurement of the bias left, of variance ``window[2]``."""
+        """Fold one window in: a measurement of the bias left, of variance ``window[2]``.
+
+        A window whose wheels wander (``None``) moves the bias by ``W / tau`` of its mean, a
+        first-order average over ``tau``; a clean one by the Kalman gain against the bias
+        estimate's own variance, if that is more.
+        """
         self.windows_accepted += 1
         window[3] = True
         bx, by, bz = self.bias
-        gain = self._variance / (self._variance + window[2])     # the Kalman gain
+        gain = window[1] / self._tracking_time
+        if window[2] is not None:
+            gain = max(gain, self._variance / (self._variance + window[2]))
         moved = min(self._reference + bound, max(self._reference - bound,
                                                   bz + gain * window[0])) - bz
         self._variance *= 1.0 - gain
@@ -357,21 +387,21 @@ class GyroBias:
         for other in self._windows:
             other[0] -= moved
 
-    def _window_noise(self):
-        """Variance of a window's mean disagreement (rad/s)^2, from the spread of its parts.
+    def _window_noise(self, turn_rate):
+        """Variance of a clean window's mean disagreement, (rad/s)^2.
 
         The means of its :data:`TRACKING_PART` parts scatter by what the wheels' yaw rate and
-        the gyro's noise do within the window; their variance over their count is the mean's,
-        at least the gyro's white noise over the window's samples.
+        the gyro's noise do within the window: their variance over their count is the mean's,
+        at least the gyro's white noise over the window's samples; and the wheels' scale,
+        known to ``wheel_scale_noise``, errs by that much of the mean turn rate.
         """
         parts = self._parts
         count = len(parts)
-        floor = self._white ** 2 / max(1, self._track_count)
-        if count < 2:
-            return floor
-        average = sum(parts) / count
-        spread = sum((p - average) ** 2 for p in parts) / (count - 1)
-        return max(floor, spread / count)
+        noise = self._white ** 2 / max(1, self._track_count)
+        if count >= 2:
+            average = sum(parts) / count
+            noise = max(noise, sum((p - average) ** 2 for p in parts) / (count - 1) / count)
+        return noise + (self._scale_noise * turn_rate) ** 2
 
     def _zero_velocity_update(self, dt, gyro):
         """Step 3: queue the sample; fold in those older than :data:`COMMIT_DELAY`."""
@@ -396,7 +426,7 @@ class GyroBias:
         self._reference = self.bias[2]
         self._reference_variance = self._variance = variance
         self._since_reference = 0.0
-        self._track_sum = self._track_time = 0.0
+        self._track_sum = self._track_time = self._track_misfit = self._track_turn = 0.0
         self._track_count = 0
         self._part_sum = self._part_time = 0.0
         self._parts.clear()

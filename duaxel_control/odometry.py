@@ -666,7 +666,7 @@ class Odometry3D(_PoseKeeper):
                 chi_square / redundancy - factor)
         vx, vy, vz, wx, wy, wz = self._twist.tolist()
         if joint_rows and not kinematic_still and bias_estimate.calibrated:
-            self._track_yaw_bias(covariance, (wx, wy, wz), g, dt)
+            self._track_yaw_bias(covariance, (wx, wy, wz), g, dt, residual)
         w = self._gyro_weight               # the fused rates' share of the gyro's z
         shares = (w * covariance.item(41), w * covariance.item(50))
         twist_covariance = covariance[:6, :6]
@@ -674,7 +674,7 @@ class Odometry3D(_PoseKeeper):
         return self._integrate(dt, roll, pitch, tilt, (vx, vy, vz), (wx, wy, wz),
                                twist_covariance, residual, shares)
 
-    def _track_yaw_bias(self, covariance, angular, gyro, dt):
+    def _track_yaw_bias(self, covariance, angular, gyro, dt, residual):
         """Step 2b: the gyro's z disagreement with the wheels, to the bias tracking.
 
         The gyro rows (weight ``w``, targets ``g``, the bias-corrected rates) taken out of the
@@ -699,7 +699,7 @@ class Odometry3D(_PoseKeeper):
         # (omega_kin - g)_z = det([M_0 | M_1 | r]) / det(M), Cramer's rule on the z row
         excess_z = (m00 * (m11 * r2 + p12 * r1) + p01 * (p02 * r1 - p01 * r2)
                     + r0 * shared) / det
-        self._bias.track(dt, -excess_z)
+        self._bias.track(dt, -excess_z, residual, angular[2])
 
     def _slope_cosines(self, trig, tilt, rates, dt):
         """``cos(slope)`` per wheel from Alg. 2 (``velocity_scaling.VelocityScaler``).
@@ -765,7 +765,11 @@ class Odometry3D(_PoseKeeper):
         # d(dp)/d(roll) = R (e_x x v) k, e_x x v = (0, -vz, vy);
         # d(dp)/d(pitch) = Rz (dRy/dtheta) Rx v k = Rz (bz, 0, -bx) k (half of each tilt is
         # the previous sample's; both errors are counted as one white error on the mid value).
-        pose = self._pose = [x + dx, y + dy, z + dz, roll, pitch, wrap_angle(yaw0 + dyaw)]
+        correction = self._bias.heading_correction
+        if correction:
+            self._bias.heading_correction = 0.0
+        pose = self._pose = [x + dx, y + dy, z + dz, roll, pitch,
+                             wrap_angle(yaw0 + dyaw + correction)]
         self._distance += dt * math.sqrt(vx * vx + vy * vy + vz * vz)
 
         # J = [F (8x8) | G_v (3) | G_omega (3) | G_tilt (2)], rows (x, y, z, roll, pitch, yaw,

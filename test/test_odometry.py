@@ -370,9 +370,10 @@ def test_the_gyro_bias_is_learnt_while_standing_and_keeps_the_heading_while_driv
 def test_while_driving_the_z_bias_follows_the_wheels_window_by_window():
     # A z bias left after the calibration, within what the gyro's stability allows, on a
     # steady flat turn: the wheels and steer angles give the true yaw rate, so each 10 s
-    # window's mean disagreement is the bias left, within what the bias can be: it counts at
-    # once, a measurement of the bias with the variance its parts scatter by (here only the
-    # gyro's white noise floor), and the Kalman gain takes most of it.
+    # window's mean disagreement is the bias left. The wheels agree (no slip residual) and the
+    # bias could be that: each window counts at once, a measurement of the bias with the
+    # variance of the gyro's white noise over it and of the wheels' scale (0.05 %) over the
+    # turn; the Kalman gain takes half of it at first, more as the windows add up.
     steer_rear, steer_front, rates = steady_turn(3.0, 0.1)
     bias, dt = 1e-4, 0.02
     gyro = (0.0, 0.0, 0.1 + bias)
@@ -380,8 +381,8 @@ def test_while_driving_the_z_bias_follows_the_wheels_window_by_window():
     odometry = Odometry3D(GEOMETRY, config)
     tracked = drive(odometry, 6001, dt, rates, (steer_rear, steer_front), gyro=gyro)
     assert tracked[round(9.9 / dt)].gyro_bias[2] == 0.0        # the first window: 10 s
-    assert tracked[round(10.1 / dt)].gyro_bias[2] == pytest.approx(bias, rel=0.1)
-    assert tracked[-1].gyro_bias[2] == pytest.approx(bias, rel=0.01)
+    assert 0.3 * bias < tracked[round(10.1 / dt)].gyro_bias[2] < 0.7 * bias
+    assert tracked[-1].gyro_bias[2] == pytest.approx(bias, rel=0.1)
     assert tracked[-1].gyro_bias[:2] == (0.0, 0.0)
     assert odometry.gyro_bias.windows_refused == 0
     untracked = drive(Odometry3D(GEOMETRY, dataclasses.replace(
@@ -392,30 +393,31 @@ def test_while_driving_the_z_bias_follows_the_wheels_window_by_window():
     def yaw_error(state):
         return abs(math.remainder(state.yaw - true_yaw, math.tau))
     # Without tracking nearly all of b t (1.2e-2 rad over 120 s) is heading error; with it,
-    # the part integrated before the first window counted: its 10 s.
+    # the part integrated before the windows had it, a fifth.
     assert yaw_error(untracked[-1]) > 0.9 * bias * 120
-    assert yaw_error(tracked[-1]) < 0.12 * yaw_error(untracked[-1])
+    assert yaw_error(tracked[-1]) < 0.3 * yaw_error(untracked[-1])
 
 
 def test_the_tracked_disagreement_is_the_rate_of_the_wheels_and_joints_alone():
-    # With a bound wide enough to accept anything, the first window of identical steps sets
-    # b_g,z = g_z - omega_kin,z (its Kalman gain is 1: the bias is as good as unknown). The
-    # kinematic rate omega_kin is what an odometry that (nearly) ignores its gyro estimates
-    # from the same rows.
+    # With T = W (a window moves the estimate by its whole mean) and a bound wide enough to
+    # accept anything, the first window of identical steps (these wheels disagree: judged
+    # once the 30 s from its start are in) sets b_g,z = g_z - omega_kin,z. The kinematic rate
+    # omega_kin is what an odometry that (nearly) ignores its gyro estimates from the same
+    # rows.
     rng = np.random.default_rng(3)
     for _ in range(5):
         first, second = rng.uniform(0.3, 1.0, 4), rng.uniform(0.3, 1.0, 4)
         joints = rng.normal(0.0, 0.2, 3)
         roll, pitch = rng.normal(0.0, 0.1, 2)
         gyro = tuple(rng.normal(0.0, 0.05, 3))
-        config = OdometryConfig(startup_calibration=False, gyro_bias_stability=10.0,
-                                slope_correction=False)
+        config = OdometryConfig(startup_calibration=False, gyro_bias_tracking_time=10.0,
+                                gyro_bias_stability=10.0, slope_correction=False)
         one_window = Odometry3D(GEOMETRY, config)
         wheels_only = Odometry3D(GEOMETRY, OdometryConfig(gyro_noise=1e5,
                                                           slope_correction=False))
         for odometry in (one_window, wheels_only):
             odometry.update(0.02, tuple(first), *joints, roll, pitch, gyro)
-        for _ in range(500):
+        for _ in range(1500):
             one_window.update(0.02, tuple(second), *joints, roll, pitch, gyro)
         assert one_window.gyro_bias.windows_accepted == 1
         wheels_only.update(0.02, tuple(second), *joints, roll, pitch, gyro)
