@@ -24,16 +24,16 @@ Kelly's wmrde, on DuAxel's two chains). The derivation and the symbol table are 
    the unknowns ``x = [v (3), omega (3), qdot = (dPsi_r, dPsi_f, dPhi_f)]`` (body frame), with
    ``R_a = Rz(Psi_r)`` (rear) and ``Rx(Phi_f) Rz(Psi_f)`` (front), ``p_j = [-+L/2, 0, 0]``.
 2. **Fusion.** The gyro ``omega = g`` and the joint rates measured by differencing the joint
-   angles are rows too (the gyro less its bias; while the rover stands still, wheels and
-   joints still, the gyro row says zero rotation and its reading updates the bias average),
-   each weighted by its inverse variance: ``x = (A^T W A)^-1 A^T W y``, and
-   ``Sigma_x = (A^T W A)^-1`` is the twist covariance. The heading rate is the fused one; the
-   IMU orientation's yaw is never used.
-   **2b.** While driving, the z bias follows ``g_z - omega_kin,z``, the gyro's disagreement
-   with the rate the contact and joint-rate rows alone give (``omega_kin - g = (I - w C)^-1
-   (omega - g)``, ``C`` the omega block of ``Sigma_x``), averaged over
-   ``gyro_bias_tracking_time`` (300 s): a bias that wanders after the start-up calibration
-   does not integrate into the heading without bound.
+   angles are rows too (the gyro less its bias estimate, :mod:`~duaxel_control.gyro_bias`;
+   while the rover stands still, the wheels, joints, gyro and accelerometer still, the gyro row
+   says zero rotation and its reading updates the bias), each weighted by its inverse variance:
+   ``x = (A^T W A)^-1 A^T W y``, ``Sigma_x = (A^T W A)^-1``. The heading rate is the fused
+   one; the IMU orientation's yaw is never used.
+   **2b.** While driving, the gyro's z disagreement with the rate the contact and joint-rate
+   rows alone give (``omega_kin - g = (I - w C)^-1 (omega - g)``, ``C`` the omega block of
+   ``Sigma_x``) goes to the bias estimate, which follows it where a bias could be the cause
+   and refuses it where it is slip (:meth:`GyroBias.track
+   <duaxel_control.gyro_bias.GyroBias.track>`).
 3. **Slip indicator.** ``residual``: RMS over the 12 per-wheel constraint rows (m/s) of
    ``A x - y``. A slipping wheel, a skidding Axel or a contact far from the modelled one
    (an obstacle's edge) makes the wheels disagree with each other and with the gyro.
@@ -41,10 +41,13 @@ Kelly's wmrde, on DuAxel's two chains). The derivation and the symbol table are 
    ``dpsi/dt = (omega_y sin(phi) + omega_z cos(phi)) / cos(theta)`` (ZYX Euler rates).
    Position: ``p += sinc(dpsi/2) R(phi_m, theta_m, psi_m) v dt`` at the step's mid angles (exact
    arc integration of ros2_controllers' odometry on flat ground, second order in 3D).
-5. **Covariance.** ``P = J blockdiag(P, Sigma_(v,omega), sigma_tilt^2 I2) J^T`` with ``J`` the
-   Jacobian of step 4 in the previous pose, the twist and the IMU tilt (process model: white
-   twist errors from step 2, white tilt errors of ``tilt_noise``); the roll/pitch block is the
-   IMU's ``tilt_noise^2``.
+5. **Covariance.** The twist covariance is ``Sigma_x`` scaled by the rows' misfit over its
+   expectation (``chi^2 / redundancy``, averaged over :data:`MISFIT_AVERAGING`, at least the
+   gyro's white noise over its row's figure): it grows with slip. The covariance of ``(pose,
+   b_z, s)``, the pose with the z gyro bias error and the wheels' scale error, propagates as
+   ``P = J blockdiag(P, Sigma_(v,omega), sigma_tilt^2 I2) J^T`` (+ the bias's wander) with
+   ``J`` the Jacobian of step 4 in the previous state, the twist and the IMU tilt; the
+   roll/pitch block is the IMU's ``tilt_noise^2``.
 
 :class:`PlanarOdometry` is the baseline: ros2_controllers' diff_drive formulas on the averages of
 both Axels, flat-ground exact arc integration, the same ``update`` signature.
