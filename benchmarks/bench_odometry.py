@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from duaxel_control.geometry import Geometry
+from duaxel_control.gyro_bias import GyroBias
 from duaxel_control.kinematics import contact_heights, contact_points, rot_x, rot_z, rotation_zyx
 from duaxel_control.odometry import _chord_factor, Odometry3D, OdometryConfig
 from duaxel_control.velocity_scaling import VelocityScaler
@@ -50,10 +51,13 @@ class NaiveOdometry:
         sigmas = [config.wheel_speed_noise, config.lateral_noise, config.normal_noise] * 4
         self.sigmas = np.array(sigmas + [config.gyro_noise] * 3 + [config.joint_rate_noise] * 3)
         self.pose = np.zeros(6)
-        self.covariance = np.zeros((6, 6))
+        self.bias = GyroBias(config)
+        # (x, y, z, roll, pitch, yaw, z gyro bias error, wheel scale error)
+        self.covariance = np.diag([0.0] * 6 + [self.bias.z_variance,
+                                                config.wheel_scale_noise ** 2])
+        self.misfit_factor = 1.0
         self.joints = None
         self.first = True
-        self.bias_z = 0.0
         self.slopes = VelocityScaler(geometry.wheel_radius, max_slope=config.max_terrain_slope,
                                      min_travel=config.slope_min_travel)
 
@@ -81,7 +85,7 @@ class NaiveOdometry:
                 targets.append(g.wheel_radius * wheel_rates[k] if i == 0 else 0.0)
         rows = np.vstack([np.array(rows), np.eye(9)[3:]])
         rates = np.zeros(3) if self.joints is None else (joints - self.joints) / dt
-        gyro = np.asarray(gyro) - [0.0, 0.0, self.bias_z]
+        gyro = np.asarray(gyro) - self.bias.bias
         targets = np.concatenate([targets, gyro, rates])
         weights = 1.0 / self.sigmas
         first = self.joints is None
@@ -95,8 +99,20 @@ class NaiveOdometry:
             kinematic = np.delete(np.arange(len(targets)), [12, 13, 14])
             alone = np.linalg.lstsq(weighted[kinematic], (targets * weights)[kinematic],
                                     rcond=None)[0]
-            self.bias_z += min(1.0, dt / self.c.gyro_bias_tracking_time) * (gyro[2] - alone[5])
-        twist_covariance = np.linalg.inv(weighted.T @ weighted)[:6, :6]
+            self.bias.track(dt, gyro[2] - alone[5],
+                            math.sqrt(np.mean((rows[:12] @ solution - targets[:12]) ** 2)),
+                            solution[5])
+        # The twist covariance scaled by the weighted misfit over the redundancy (18 rows less
+        # the duplicated lateral row of each Axel, 9 unknowns), averaged over 1 s, at least
+        # the gyro's white noise over its row's noise figure.
+        chi_square = float(np.sum((weighted @ solution - targets * weights) ** 2))
+        redundancy = len(targets) - 2 - 9 - (3 if first else 0)
+        self.misfit_factor += min(1.0, dt / 1.0) * (chi_square / redundancy
+                                                    - self.misfit_factor)
+        factor = max(self.misfit_factor, (self.c.gyro_white_noise / self.c.gyro_noise) ** 2)
+        covariance = np.linalg.inv(weighted.T @ weighted)
+        twist_covariance = factor * covariance[:6, :6]
+        shares = covariance[4:6, 5] / self.c.gyro_noise ** 2   # d omega_(y, z) / d g_z
         residual = math.sqrt(np.mean((rows[:12] @ solution - targets[:12]) ** 2))
         v, w = solution[:3], solution[3:6]
         x, y, z, roll0, pitch0, yaw0 = self.pose
@@ -106,24 +122,30 @@ class NaiveOdometry:
         dyaw = float(e @ w) * dt
         mid = rotation_zyx((roll0 + roll) / 2, (pitch0 + pitch) / 2, yaw0 + dyaw / 2)
         step = _chord_factor(dyaw) * dt * (mid @ v)
-        jacobian = np.zeros((6, 14))
+        jacobian = np.zeros((8, 16))
         jacobian[:3, :3] = np.eye(3)
+        jacobian[5, 5] = jacobian[6, 6] = jacobian[7, 7] = 1.0
         jacobian[:2, 5] = [-step[1], step[0]]
-        jacobian[:3, 6:9] = _chord_factor(dyaw) * dt * mid
-        jacobian[:3, 12] = _chord_factor(dyaw) * dt * (mid @ np.cross([1.0, 0, 0], v))
+        jacobian[:3, 7] = step                                  # the wheels' scale
+        jacobian[5, 6] = -dt * float(e[1:] @ shares)            # the z gyro bias
+        jacobian[:3, 8:11] = _chord_factor(dyaw) * dt * mid
+        jacobian[:3, 14] = _chord_factor(dyaw) * dt * (mid @ np.cross([1.0, 0, 0], v))
         h = 1e-7
         plus = rotation_zyx((roll0 + roll) / 2, (pitch0 + pitch) / 2 + h, yaw0 + dyaw / 2)
-        jacobian[:3, 13] = _chord_factor(dyaw) * dt * ((plus - mid) / h @ v)
-        jacobian[3, 12] = jacobian[4, 13] = jacobian[5, 5] = 1.0
-        jacobian[5, 9:12] = dt * e
-        blocks = np.zeros((14, 14))
-        blocks[:6, :6] = self.covariance
-        blocks[6:12, 6:12] = twist_covariance
-        blocks[12, 12] = blocks[13, 13] = self.c.tilt_noise ** 2
+        jacobian[:3, 15] = _chord_factor(dyaw) * dt * ((plus - mid) / h @ v)
+        jacobian[3, 14] = jacobian[4, 15] = 1.0
+        jacobian[5, 11:14] = dt * e
+        blocks = np.zeros((16, 16))
+        blocks[:8, :8] = self.covariance
+        blocks[8:14, 8:14] = twist_covariance
+        blocks[14, 14] = blocks[15, 15] = self.c.tilt_noise ** 2
         self.covariance = jacobian @ blocks @ jacobian.T
+        self.covariance[6, 6] += 2 * self.c.gyro_bias_stability ** 2 / (
+            self.c.gyro_bias_tracking_time) * dt
+        correction, self.bias.heading_correction = self.bias.heading_correction, 0.0
         self.pose = np.array([x + step[0], y + step[1], z + step[2], roll, pitch,
-                              math.remainder(yaw0 + dyaw, 2 * math.pi)])
-        return self.pose, self.covariance, residual
+                              math.remainder(yaw0 + dyaw + correction, 2 * math.pi)])
+        return self.pose, self.covariance[:6, :6], residual
 
 
 def median_time(update, samples, repeat):
@@ -157,7 +179,8 @@ def main():
     parser.add_argument('--repeat', type=int, default=5, help='passes per implementation')
     args = parser.parse_args()
     samples = inputs(args.steps)
-    config = OdometryConfig()
+    # Calibrated from the start (the drive has no standstill), so step 2b runs every step.
+    config = OdometryConfig(startup_calibration=False)
 
     pose_error, covariance_error, residual_error = agreement(
         Odometry3D(GEOMETRY, config), NaiveOdometry(GEOMETRY, config), samples)
@@ -166,8 +189,8 @@ def main():
 
     fast_time = median_time(Odometry3D(GEOMETRY, config).update, samples, args.repeat)
     naive_time = median_time(NaiveOdometry(GEOMETRY, config).update, samples, args.repeat)
-    plain_time = median_time(Odometry3D(GEOMETRY, OdometryConfig(slope_correction=False)).update,
-                             samples, args.repeat)
+    plain_time = median_time(Odometry3D(GEOMETRY, OdometryConfig(
+        startup_calibration=False, slope_correction=False)).update, samples, args.repeat)
     print(f'Odometry3D.update        median {fast_time * 1e6:8.2f} us')
     print(f'  without slope_correction      {plain_time * 1e6:8.2f} us')
     print(f'naive numpy lstsq update median {naive_time * 1e6:8.2f} us')

@@ -17,6 +17,8 @@
     max_lateral_acceleration: 0.1   # m/s^2, slows the rover in turns (V^2 |kappa|)
     approach_deceleration: 0.2      # m/s^2, braking profile into the goal
     odom_timeout: 0.5               # s, older odometry stops the rover (ERROR)
+    corner_radius: 1.0              # m, polyline corners rounded at this radius (or less)
+    max_pose_jump: 0.25             # m beyond what cruise_speed covers: an odom jump, stop
 
     # --- the rover (as config/duaxel_controller.yaml) ---
     wheelbase: 1.2                  # L, m

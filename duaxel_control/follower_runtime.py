@@ -14,7 +14,7 @@ from duaxel_control.path_follower import PathFollower, stopped
 from duaxel_control.ros_conversions import quaternion_to_rpy, stamp_to_ns
 
 #: Statuses under which the command is zero (the follower is not driving the rover).
-HOLDING = ('error', 'ended', 'goal_reached', 'idle')
+HOLDING = ('error', 'ended', 'jumped', 'goal_reached', 'idle')
 
 
 class FollowerRuntime:
@@ -33,6 +33,7 @@ class FollowerRuntime:
         #: controller that publishes none: then this is plain pure pursuit on the body yaw).
         self.heading_offset = 0.0
         self.last_command = None
+        self._last_step_ns = None       # node clock at the previous step
 
     def configure(self, settings):
         """Take new (validated) settings; the plan and progress are kept."""
@@ -63,7 +64,9 @@ class FollowerRuntime:
         if reason is not None:
             return None
         length = sum(math.dist(a, b) for a, b in zip(points, points[1:]))
-        return f'new plan: {len(points)} waypoints, {length:.2f} m'
+        rounded = ''.join(f', corner at waypoint {i} rounded at R = {radius:.2f} m'
+                          for i, radius in self.follower.rounded_corners)
+        return f'new plan: {len(points)} waypoints, {length:.2f} m{rounded}'
 
     def receive_odom(self, now_ns, msg):
         """A ``nav_msgs/Odometry`` (the rover's own estimate) arrived at ``now_ns``."""
@@ -99,7 +102,11 @@ class FollowerRuntime:
             command = stopped('error', f'{self._odom_error}: stopped')
         else:
             pose = self._odom_pose if self._odom_pose is not None else (0.0, 0.0, 0.0)
-            command = self.follower.step(pose, self.odom_age(now_ns), self.heading_offset)
+            elapsed = (None if self._last_step_ns is None
+                       else (now_ns - self._last_step_ns) / 1e9)
+            command = self.follower.step(pose, self.odom_age(now_ns), self.heading_offset,
+                                         elapsed)
+        self._last_step_ns = now_ns
         if command.status in HOLDING:
             command = command._replace(linear=0.0, angular=0.0)
         if not (math.isfinite(command.linear) and math.isfinite(command.angular)):

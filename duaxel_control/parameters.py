@@ -80,17 +80,24 @@ _FIXED = ' Fixed after start-up.'
 
 @dataclass(frozen=True)
 class OdometrySettings:
-    """The odometry's parameter; the rest of :class:`OdometryConfig` is its noise model."""
+    """The odometry's parameters; the rest of :class:`OdometryConfig` is its noise model."""
 
+    odom_startup_calibration: bool = setting(
+        True, 'Hold the wheels at start-up until the odometry has averaged the gyro bias over '
+        'a still window (10 s with the wheels, joints, gyro and accelerometer still; a hand on '
+        'the rover restarts it, and /diagnostics says so). False: drive at once from a zero '
+        'bias, learnt at later standstills: an uncalibrated MEMS gyro turns its bias into '
+        'heading error.' + _FIXED, read_only=True)
     odom_gyro_bias_tracking_time: float = setting(
         300.0, "Time over which the odometry averages the gyro's disagreement with the wheels "
         'while driving to follow the z gyro bias, s; 0 disables (the bias is then learnt at '
         "standstill only). About the gyro bias's correlation time (300 s for a VN-100 class "
-        'unit). Too short lets wheel slip into the heading; 0 lets a wandering bias integrate '
-        'into it without bound.' + _FIXED, unit='s', low=0.0, high=86400.0, read_only=True)
+        'unit). A disagreement larger than the bias can have drifted is taken for slip and '
+        'left out. 0 lets a wandering bias integrate into the heading without bound.'
+        + _FIXED, unit='s', low=0.0, high=86400.0, read_only=True)
 
     def config(self, control):
-        """The :class:`OdometryConfig` with this tracking time (0 = off).
+        """The :class:`OdometryConfig` with this calibration and tracking time (0 = off).
 
         Alg. 2's settings are those of ``control`` (the controller's
         :class:`ControllerConfig`), so the odometry's slope fit is the controller's.
@@ -98,6 +105,7 @@ class OdometrySettings:
         tracking = self.odom_gyro_bias_tracking_time
         return OdometryConfig(
             gyro_bias_tracking_time=tracking if tracking > 0.0 else math.inf,
+            startup_calibration=self.odom_startup_calibration,
             max_terrain_slope=control.max_terrain_slope,
             slope_min_travel=control.slope_min_travel, slope_window=control.slope_window)
 
@@ -143,13 +151,13 @@ class ControllerNodeConfig:
         False, 'Also publish odom -> base_link on /tf (needs tf2_msgs, which the PyPI wheels '
         'lack: true is refused there).' + _FIXED, check=odom_tf_possible, read_only=True)
     pose_covariance_diagonal: list = setting(
-        [0.001, 0.001, 0.001, 0.001, 0.001, 0.01], 'Diagonal of the odom pose covariance, '
-        '[x, y, z, roll, pitch, yaw] (m^2, rad^2), as diff_drive_controller. Too small makes '
-        'a fusing filter trust the wheels over everything else.', check=covariance_diagonal)
+        [0.0] * 6, 'Added to the diagonal of the pose covariance the odometry propagates, '
+        '[x, y, z, roll, pitch, yaw] (m^2, rad^2): errors it does not model (a floor for a '
+        "fusing filter). 0: odom carries the estimate's own.", check=covariance_diagonal)
     twist_covariance_diagonal: list = setting(
-        [0.001, 0.001, 0.001, 0.001, 0.001, 0.01], 'Diagonal of the odom twist covariance, '
-        '[v_x, v_y, v_z, omega_x, omega_y, omega_z] ((m/s)^2, (rad/s)^2).',
-        check=covariance_diagonal)
+        [0.0] * 6, 'Added to the diagonal of the twist covariance the odometry estimates '
+        '(which grows with the slip residual), [v_x, v_y, v_z, omega_x, omega_y, omega_z] '
+        '((m/s)^2, (rad/s)^2).', check=covariance_diagonal)
 
     def __post_init__(self):
         check_fields(self)

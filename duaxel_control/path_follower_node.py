@@ -13,8 +13,10 @@ Topics (relative names, so a namespace or remapping moves them):
 
 Bad input (an empty path, NaN poses, a frame other than ``odom_frame_id``, repeated waypoints, a
 corner tighter than the passive limit, stale or missing odometry, a NaN odometry pose) publishes a
-zero twist, sets an ERROR diagnostic with the reason and logs it once. A new valid plan replaces
-the old one and restarts; reaching the goal stops the rover and says so.
+zero twist, sets an ERROR diagnostic with the reason and logs it once, and so does a plan that
+starts behind the rover; an odometry pose that jumps stops the rover with a WARN until a new
+plan. A new valid plan replaces the old one and restarts (its corners rounded, each radius
+logged); reaching the goal stops the rover and says so.
 
 Run: ``ros2 run duaxel_control duaxel_path_follower --ros-args --params-file
 config/duaxel_path_follower.yaml``; ``--help`` prints the parameters.
@@ -42,7 +44,8 @@ from duaxel_control.ros_parameters import declare_and_watch, node_arguments
 NODE_NAME = 'duaxel_path_follower'
 STATUS_NAME = 'duaxel_path_follower: path'
 _OK, _WARN, _ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
-_LEVELS = {'idle': _OK, 'following': _OK, 'goal_reached': _OK, 'ended': _WARN, 'error': _ERROR}
+_LEVELS = {'idle': _OK, 'following': _OK, 'goal_reached': _OK, 'ended': _WARN, 'jumped': _WARN,
+           'error': _ERROR}
 _NUMBER = re.compile(r'[-+]?(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?|nan|inf')
 
 

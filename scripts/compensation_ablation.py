@@ -84,8 +84,11 @@ def _scenario_file(name, output, sensors, flat=False):
 def _run(job):
     """One run in this (worker) process: the variant's switches, the closed loop, its figures."""
     from duaxel_control import controller, controller_runtime
-    from duaxel_control.sim import experiment
+    from duaxel_control.sim.closed_loop import COLUMNS
+    from duaxel_control.sim.library_loop import LibraryLoop
     from duaxel_control.sim.metrics import summarise
+    from duaxel_control.sim.record import write_csv
+    from duaxel_control.sim.run import run_scenario
 
     mode, overrides, keywords, _ = VARIANTS[job['variant']]
     # The runtime builds its library controller through this name: the variant's keywords
@@ -98,12 +101,14 @@ def _run(job):
         from duaxel_control.sim.scenario import load_scenario
 
         values = dict(controller_values(load_scenario(job['scenario'])), **overrides)
-    record = experiment.run_scenario(job['scenario'], mode, seed=job['seed'],
-                                     duration=job['duration'], controller=values)
+    # The library loop: the nodes' runtimes on the plant without ROS (bit-identical to the
+    # ROS loop, test/test_library_loop.py), several times faster.
+    record = run_scenario(job['scenario'], mode, seed=job['seed'], duration=job['duration'],
+                          controller=values, loop=LibraryLoop)
     name = f"{job['case_stem']}_{job['variant']}_seed{job['seed']}.csv"
     csv = Path(job['output']) / 'runs' / name
     csv.parent.mkdir(parents=True, exist_ok=True)
-    experiment.write_csv(record, csv)
+    write_csv(record, csv, COLUMNS)
     summary = summarise(record)
     return {key: summary[key] for key in ('final_heading_error_deg', 'final_lateral_offset_cm',
                                           'max_lateral_offset_cm', 'settled_on_flat_ground')}
@@ -169,7 +174,7 @@ def main(argv=None):
                 jobs.append(dict(case=case, case_stem=case.replace('@', '_').replace('+', '_'),
                                  variant=variant, seed=seed, scenario=str(path),
                                  duration=seconds, output=str(output)))
-    from duaxel_control.sim.experiment import worker_domains
+    from duaxel_control.sim.jobs import worker_domains
 
     context = multiprocessing.get_context('spawn')
     queue = context.Queue()

@@ -238,8 +238,10 @@ def test_a_normal_start_of_sim_and_controller_logs_no_error(installed_env, tmp_p
             [str(controller_path), '--ros-args', '-p', 'use_sim_time:=true', '--params-file',
              str(share / 'config' / 'duaxel_controller.yaml')],
             env=installed_env, stdout=logs['controller'], stderr=subprocess.STDOUT)
-        # Running on the sim's data: OK, standing still (no cmd_vel), for a second of steps.
-        spin(executor, lambda: sum('standing still' in s.message for s in statuses) >= 3,
+        # Running on the sim's data: its start-up gyro calibration (a WARN countdown, the
+        # wheels held) or standing still (no cmd_vel), for a second of steps.
+        spin(executor, lambda: sum(('standing still' in s.message or 'calibrat' in s.message)
+                                   for s in statuses) >= 3,
              processes, 'the controller to run on the sim')
     finally:
         for process in processes.values():

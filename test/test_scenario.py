@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from duaxel_control.odometry import OdometryConfig
 from duaxel_control.path_follower import check_path
 from duaxel_control.resources import SOURCE_ROOT, scenario_path
 from duaxel_control.sim.scenario import (SENSOR_KEYS, SENSOR_PROFILES, Box, Bump, Heightfield,
@@ -24,7 +25,8 @@ def test_shipped_scenario_loads(name):
     scenario = load_scenario(scenario_path(name))
     assert scenario.name == name
     assert scenario.drive.duration > 0
-    assert scenario.ground.friction >= 0.8  # wheels must not slip on the ramps
+    # Wheels must not slip on the ramps; loose_loops is loose ground on purpose (slip).
+    assert scenario.ground.friction >= (0.4 if name == 'loose_loops' else 0.8)
 
 
 def test_default_scenario_is_the_papers_ramp_test():
@@ -39,8 +41,9 @@ def test_default_scenario_is_the_papers_ramp_test():
     assert ramp.height == pytest.approx(0.12, abs=0.03)
     front_wheels_x = 0.6  # L/2 ahead of the start pose
     assert ramp.x - front_wheels_x == pytest.approx(1.5, abs=0.3)
-    # end of the drive: rear wheels (L/2 behind the body) ~3 m past the ramp's end
-    end_x = s.start.x + s.drive.linear * s.drive.duration
+    # end of the drive: rear wheels (L/2 behind the body) ~3 m past the ramp's end; the
+    # controller holds the wheels for its start-up gyro calibration first
+    end_x = s.start.x + s.drive.linear * (s.drive.duration - OdometryConfig().gyro_bias_time)
     assert end_x - 0.6 - (ramp.x + ramp.length) == pytest.approx(3.0, abs=0.5)
 
 
