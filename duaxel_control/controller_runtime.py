@@ -153,6 +153,9 @@ class ControllerRuntime:
             if sample is not None:
                 self._gyro = sample.angular_velocity
                 self._specific_force = sample.specific_force
+                self.odometry.gyro_bias.sensor_noise(
+                    _largest_variance(msg.angular_velocity_covariance),
+                    _largest_variance(msg.linear_acceleration_covariance))
                 value = self._body_tilt(stamp_ns or now_ns, sample)
         except Exception as failure:  # noqa: BLE001 - no message may kill the controller
             self._gyro, self._specific_force, self.tilt_source = None, None, None
@@ -395,6 +398,13 @@ def terrain_model(config):
 def _terrain_settings(config):
     return (config.geometry, config.max_terrain_slope, config.slope_min_travel,
             config.slope_window)
+
+
+def _largest_variance(covariance):
+    """The largest diagonal entry of a row-major 3x3 covariance (0 if it has none)."""
+    if len(covariance) != 9:
+        return 0.0
+    return max(float(covariance[0]), float(covariance[4]), float(covariance[8]))
 
 
 def _pose(state):

@@ -103,10 +103,14 @@ class _StillWindow:
     """Running means of the gyro and the accelerometer over one still window (step 1)."""
 
     def __init__(self, gyro_sigma, accel_sigma):
+        self.set_sigmas(gyro_sigma, accel_sigma)
+        self.clear()
+
+    def set_sigmas(self, gyro_sigma, accel_sigma):
+        """The white noise per sample the tests judge by, rad/s and m/s^2."""
         self._gyro_sigma = gyro_sigma
         self._accel_sigma = accel_sigma
         self._gyro_limit = STILL_SIGMAS * gyro_sigma
-        self.clear()
 
     def clear(self):
         self.n = 0
@@ -213,6 +217,8 @@ class GyroBias:
         self._stability = float(config.gyro_bias_stability)
         self._turn_on_bias = float(config.gyro_turn_on_bias)
         self._window = _StillWindow(config.gyro_white_noise, config.accelerometer_white_noise)
+        self._model_sigmas = (self._white, float(config.accelerometer_white_noise))
+        self._sigmas = self._model_sigmas     # the still test's, raised by the IMU's own figures
         self.bias = (0.0, 0.0, 0.0)
         # No standstill learning at all with an infinite window: then nothing to calibrate.
         self._calibrated = not (config.startup_calibration and math.isfinite(self._window_time))
@@ -246,6 +252,22 @@ class GyroBias:
         self.watching = False
         self.windows_refused = 0              #: driving windows taken for slip (step 4)
         self.windows_accepted = 0
+
+    def sensor_noise(self, gyro_variance, accel_variance):
+        """The IMU's own noise figures: its message's covariance diagonals, (rad/s)^2, (m/s^2)^2.
+
+        The still test (step 1) judges by the larger of each and the model's white noise, so
+        an IMU noisier than the model (a cheaper unit, a vibrating mount) still calibrates;
+        a driver's covariance also carries its bias, which only widens the test a little. 0,
+        negative (unknown, ROS's -1) or non-finite figures leave the model's.
+        """
+        model_gyro, model_accel = self._model_sigmas
+        gyro = math.sqrt(gyro_variance) if 0.0 < gyro_variance < math.inf else 0.0
+        accel = math.sqrt(accel_variance) if 0.0 < accel_variance < math.inf else 0.0
+        sigmas = (max(model_gyro, gyro), max(model_accel, accel))
+        if sigmas != self._sigmas:
+            self._sigmas = sigmas
+            self._window.set_sigmas(*sigmas)
 
     @property
     def calibrated(self):

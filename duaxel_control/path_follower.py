@@ -43,7 +43,7 @@ steering adds:
   keeps the Axels on the contact lines' heading. Pursuing with ``psi``, the follower takes
   that swing of the body for a heading error and steers against it. On rough_course (3 cm RMS
   rough ground, ideal sensors) that made its own tracking 0.80 cm RMS against 0.59 for the 2D
-  law (0.64 with the offset; docs/results_notes.md). So :meth:`PathFollower.step` takes the
+  law (0.64 with the offset; docs/decisions.md). So :meth:`PathFollower.step` takes the
   offset and puts the goal point in the frame of ``alpha``; 0, the default, is the 2D law's
   case.
 - **A goal point behind the rover** gets the tightest turn towards its side; pure pursuit's

@@ -1,4 +1,4 @@
-r"""Which compensation term wins or loses where: the ablation table of docs/results_notes.md.
+r"""Which compensation term wins or loses where: the ablation table of docs/results.md.
 
 Each case (a scenario, optionally shortened) is driven closed loop through the nodes, as
 ``duaxel_experiment`` drives it, in these variants:

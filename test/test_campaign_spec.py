@@ -13,7 +13,7 @@ import yaml
 from duaxel_control.campaign.cli import main
 from duaxel_control.campaign.course import nominal_course
 from duaxel_control.campaign.plan import (END_CLEARANCE, plan_runs, START_CLEARANCE,
-                                          write_scenarios)
+                                          startup_hold, write_scenarios)
 from duaxel_control.campaign.spec import load_spec, parse_spec, SpecError
 from duaxel_control.sim.scenario import load_scenario, parse_scenario, ScenarioError
 
@@ -212,8 +212,7 @@ def test_obstacles_lie_on_the_path_between_the_clearances():
     for run in (r for r in runs if r.label == 'rocks' and r.mode == 'on' and r.seed == 0):
         scenario = parse_scenario(run.scenario)
         course = nominal_course(run.scenario['path'], run.scenario['start'],
-                                run.scenario['drive']['linear']
-                                * run.scenario['drive']['duration'])
+                                run.scenario['drive']['linear'] * driving_time(run))
         for k, obstacle in enumerate(scenario.obstacles):
             along = run.params[f'obstacles[{k}].x']
             assert START_CLEARANCE <= along <= course.length - END_CLEARANCE
@@ -226,7 +225,7 @@ def test_a_rough_patch_covers_the_path_and_leaves_both_ends_on_flat_ground():
     runs = plan_runs(parse_spec(spec_with()))
     for run in (r for r in runs if r.family == 'heightfield'):
         field = parse_scenario(run.scenario).heightfield
-        distance = run.scenario['drive']['linear'] * run.scenario['drive']['duration']
+        distance = run.scenario['drive']['linear'] * driving_time(run)
         x_min, x_max, y_min, y_max = field.extent
         assert x_min == pytest.approx(START_CLEARANCE)
         assert x_max == pytest.approx(distance - END_CLEARANCE)
@@ -316,7 +315,19 @@ def test_the_shipped_specs_are_valid_and_the_reference_has_at_least_300_runs():
     assert train and held and not train & held
 
 
+def driving_time(run):
+    """Seconds a run drives: its drive's duration less the start-up calibration's hold."""
+    return run.scenario['drive']['duration'] - startup_hold(run.scenario.get('controller') or {})
+
+
+def test_a_case_duration_is_driving_time_after_the_start_up_calibration():
+    runs = plan_runs(parse_spec(spec_with()))
+    for run in runs:
+        if 'duration' in run.params:
+            assert run.scenario['drive']['duration'] == run.params['duration'] + 10.0
+
+
 def test_durations_are_short_in_the_reference_campaign():
-    durations = [r.scenario['drive']['duration'] for r in plan_runs(load_spec('rough_terrain'))]
+    durations = [driving_time(r) for r in plan_runs(load_spec('rough_terrain'))]
     assert 20 <= min(durations) and max(durations) <= 40
     assert np.mean(durations) <= 35

@@ -79,7 +79,9 @@ def test_defaults_can_replace_the_file_and_unknown_modes_are_refused():
 
 @contextlib.contextmanager
 def loop(rate=50.0, **kwargs):
-    values = dict(controller_values(load_scenario(FLAT), 'on'), control_rate=rate)
+    # Driving from the first period: the loop's mechanics, not the start-up calibration's hold.
+    values = dict(controller_values(load_scenario(FLAT), 'on'), control_rate=rate,
+                  odom_startup_calibration=False)
     with ClosedLoop(FLAT, values, **kwargs) as closed_loop:
         try:
             yield closed_loop

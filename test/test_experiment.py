@@ -86,7 +86,8 @@ def test_paper_ramp_really_rolls_the_front_axel_both_ways():
     # Axel rolls the other way relative to the body: about asin(0.12 / 1.0) = 0.12 rad each.
     assert front_roll.min() < -0.1 and front_roll.max() > 0.1
     assert np.argmin(front_roll) < np.argmax(front_roll)
-    assert max(record['s_comp_front_right']) > 1.01
+    # (NaN while the controller holds the wheels for its start-up gyro calibration)
+    assert np.nanmax(record['s_comp_front_right']) > 1.01
 
 
 @sim
@@ -94,7 +95,9 @@ def test_flat_ground_compensation_is_inert():
     on, off = run('flat', True, duration=20.0), run('flat', False, duration=20.0)
     for key in ('x', 'y', 'yaw', 'steer_rear', 'steer_front'):
         np.testing.assert_allclose(on[key], off[key], atol=1e-6, err_msg=key)
-    np.testing.assert_allclose(on['s_comp_front_right'], 1.0, atol=1e-9)
+    scales = np.array(on['s_comp_front_right'])
+    assert np.isfinite(scales).sum() > len(scales) / 2   # NaN only during the start-up hold
+    np.testing.assert_allclose(scales[np.isfinite(scales)], 1.0, atol=1e-9)
     assert on['x'][-1] > 1.9  # it did drive: 20 s at 0.1 m/s after the speed ramp
 
 
@@ -155,7 +158,7 @@ def test_diagnostics_report_the_library_values_for_the_recorded_states():
     for message in record['diagnostics']:
         status = {kv.key: kv.value for kv in message.status[0].values}
         stamp = int(status['step_time_ns']) if 'step_time_ns' in status else None
-        if stamp not in expected_scales or status['steer_target_front'] == 'n/a':
+        if stamp not in expected_scales or status.get('steer_target_front', 'n/a') == 'n/a':
             continue
         scales, roll, pitch, positions = expected_scales[stamp]
         for i, wheel in enumerate(('rear_left', 'rear_right', 'front_left', 'front_right')):

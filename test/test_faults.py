@@ -189,6 +189,8 @@ def test_a_sensor_dropout_stops_the_wheels_and_the_rover_drives_on_after(topic, 
     path = tmp_path / f'dropout_{topic}.yaml'
     path.write_text(yaml.safe_dump({
         'name': f'dropout_{topic}', 'drive': {'linear': 0.3, 'duration': 9.0},
+        # driving from the start (the start-up calibration's hold is not the case here)
+        'controller': {'odom_startup_calibration': False},
         'faults': [{'kind': 'sensor_dropout', 'at': 4.0, 'for': 2.0, 'topic': topic}]}))
     record = run_scenario(path, 'on')
     t = np.array(record['t'])

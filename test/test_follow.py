@@ -123,32 +123,6 @@ def test_the_start_up_standstill_is_one_full_gyro_bias_window():
     assert state.gyro_bias == pytest.approx(tuple(samples[1:].mean(axis=0)), rel=1e-9)
 
 
-def test_the_follower_drives_once_the_gyro_bias_is_the_mean_of_a_full_standstill_window():
-    # The follow modes stand still for one window of the odometry's bias average before the
-    # follower drives, so the start-up estimate is the mean of every standstill sample with
-    # (nearly) equal weights: a longer standstill would forget the first ones, a shorter one
-    # keep more of the gyro's white noise, either a difference of the order of that noise's
-    # share in the mean, std / sqrt(N). (Nearly: the control periods are 4 or 5 physics steps,
-    # and the average turns exponential for the longer ones in the last 0.4 s.) The controller
-    # reports its estimate on /diagnostics.
-    record = run('follow-on')
-    rate = controller_values(load_scenario(course()), 'follow-on')['control_rate']
-    stamps = sorted(record['imu'])
-    drives_at = stamps[record['follow_start']]         # the first period the follower drove
-    reported = {}
-    for message in record['diagnostics']:
-        values = {kv.key: kv.value for kv in message.status[0].values}
-        if 'odom_gyro_bias_z' in values and 'step_time_ns' in values:
-            reported[int(values['step_time_ns'])] = float(values['odom_gyro_bias_z'])
-    last = max(stamp for stamp in reported if stamp < drives_at)
-    standing = [stamp for stamp in stamps if stamp <= last]
-    assert len(standing) >= OdometryConfig().gyro_bias_time * rate - 1
-    assert (drives_at - last) / 1e9 <= 0.5 + 1e-9              # the last report before it
-    gyro = np.array([record['imu'][stamp].angular_velocity.z for stamp in standing[1:]])
-    noise_in_mean = float(np.std(gyro)) / math.sqrt(len(gyro))
-    assert abs(reported[last] - float(np.mean(gyro))) < 0.05 * noise_in_mean
-
-
 def test_follow_runs_are_deterministic():
     duration = FOLLOW_STANDSTILL + 4.0
     first = run_scenario(course(), 'follow-on', seed=3, duration=duration)

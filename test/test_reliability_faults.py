@@ -58,7 +58,10 @@ class Loop:
     def __init__(self, context, scenario='flat', **controller_params):
         self.context = context
         self.executor = SingleThreadedExecutor(context=context)
-        self.controller_params = {'use_sim_time': True, **controller_params}
+        # Driving from the start: these cases are about faults, not the start-up gyro
+        # calibration's hold (test_controller_runtime_calibration.py, test_ros_run.py).
+        self.controller_params = {'use_sim_time': True, 'odom_startup_calibration': False,
+                                  **controller_params}
         self.teleop = rclpy.create_node('reliability_teleop', context=context)
         self.cmd_pub = self.teleop.create_publisher(Twist, 'cmd_vel', 10)
         self.logs = []

@@ -31,7 +31,8 @@ import yaml
 
 from duaxel_control.campaign.course import nominal_course, outside
 from duaxel_control.campaign.schema import parameter_problems, run_controller_values
-from duaxel_control.campaign.values import SpecError
+from duaxel_control.campaign.values import Fixed, SpecError
+from duaxel_control.odometry import OdometryConfig
 from duaxel_control.sim.scenario import parse_scenario, ScenarioError
 
 #: Distance along the path (m) before which no terrain starts: the front wheels touch the ground
@@ -78,13 +79,33 @@ def _geometry(controller):
             float(values['wheel_radius']), float(values['max_steer_angle']))
 
 
-def _sample_path(case, rng, data, params, geometry):
+def startup_hold(controller):
+    """Seconds the controller holds the wheels at start for its gyro calibration (0 if off).
+
+    A run's drive starts at once, so a scenario's ``drive.duration`` includes this hold; a
+    case's ``duration`` is driving time, and the run adds it.
+    """
+    values = run_controller_values(controller)
+    return OdometryConfig().gyro_bias_time if values['odom_startup_calibration'] else 0.0
+
+
+def _fixed_values(parameters):
+    """The overrides of ``parameters`` that are one value for every run (no draw, no grid)."""
+    fixed = {name: sampler.value for name, sampler in parameters.sampled.items()
+             if isinstance(sampler, Fixed)}
+    fixed.update({name: values[0] for name, values in parameters.grid.items()
+                  if len(values) == 1})
+    return fixed
+
+
+def _sample_path(case, rng, data, params, geometry, hold):
     drive = dict(data.get('drive') or {})
     path = dict(data.get('path') or {'type': 'straight'})
     if case.speed is not None:
         drive['linear'] = params['speed'] = case.speed.sample(rng)
     if case.duration is not None:
-        drive['duration'] = params['duration'] = case.duration.sample(rng)
+        params['duration'] = case.duration.sample(rng)
+        drive['duration'] = params['duration'] + hold
     linear = float(drive.get('linear', 0.1))
     spec = case.path
     if spec is not None and spec.type == 'straight':
@@ -107,7 +128,7 @@ def _sample_path(case, rng, data, params, geometry):
     elif spec is not None:
         path = {'type': 'waypoints', 'points': [list(map(float, p)) for p in spec.points]}
     data['path'], data['drive'] = path, drive
-    distance = abs(linear) * float(drive.get('duration', 60.0))
+    distance = abs(linear) * max(0.0, float(drive.get('duration', 60.0)) - hold)
     return nominal_course(path, data.get('start') or {}, distance)
 
 
@@ -244,7 +265,8 @@ def sample_terrain(spec, case, member, split='cases'):
     params = {'_member': member}
     base_controller = dict(data.get('controller') or {})
     geometry = _geometry(base_controller)
-    course = _sample_path(case, rng, data, params, geometry)
+    course = _sample_path(case, rng, data, params, geometry,
+                          startup_hold({**base_controller, **_fixed_values(case.controller)}))
     if case.friction is not None:
         data['ground'] = dict(data.get('ground') or {})
         data['ground']['friction'] = params['friction'] = case.friction.sample(rng)

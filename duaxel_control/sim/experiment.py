@@ -91,6 +91,10 @@ def _parser():
     parser.add_argument('--readme', default=None,
                         help=f'with --suite: write the table into this file between the lines '
                              f'{README_BEGIN!r} and {README_END!r}')
+    parser.add_argument('--loop', choices=('ros', 'library'), default='ros',
+                        help="'ros' (default): the nodes over real ROS topics, recorded as "
+                             "bags; 'library': the nodes' runtimes in one process without ROS "
+                             '(the same figures bit for bit, several times faster, no bags)')
     parser.add_argument('--no-bags', action='store_true', help='do not record ROS 2 bags')
     parser.add_argument('--no-plots', action='store_true', help='skip the figures')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
@@ -128,7 +132,7 @@ def main(argv=None):
              else (args.seed if args.seed is not None else 0,))
     common = dict(modes=modes, seeds=tuple(seeds), plots=not args.no_plots,
                   show_progress=not args.quiet, duration=args.duration, bags=not args.no_bags,
-                  workers=args.jobs, domains=domains)
+                  workers=args.jobs, domains=domains, loop=args.loop)
     if args.suite:
         return _main_suite(args, common)
     try:
@@ -176,7 +180,8 @@ def _main_suite(args, common):
         return 2
     table = suite_markdown(rows, common['seeds'])
     print(f'\n{table}\n\nwrote {output}/suite.csv, {output}/suite.md and one folder per '
-          f'scenario (summary.json, CSVs' + (', bags' if common['bags'] else '') + ')')
+          f'scenario (summary.json, CSVs' + (', bags' if common['bags'] and args.loop == 'ros'
+                                              else '') + ')')
     if args.readme is not None:
         try:
             update_readme(args.readme, table)

@@ -49,12 +49,17 @@ def run_job(job):
     output = Path(job['output'])
     output.mkdir(parents=True, exist_ok=True)
     name = run_name(scenario.name, job['mode'], job['seed'], job['seeded'])
-    bag = output / 'bags' / name if job['bag'] else None
+    library = job.get('loop', 'ros') == 'library'
+    bag = output / 'bags' / name if job['bag'] and not library else None
+    loop = None
+    if library:
+        from duaxel_control.sim.library_loop import LibraryLoop   # the nodes' runtimes, no ROS
+        loop = LibraryLoop
     for attempt in range(1, RUN_ATTEMPTS + 1):
         try:
             record = run_scenario(job['scenario'], job['mode'], seed=job['seed'],
                                   duration=job['duration'], progress=job.get('progress'),
-                                  bag=bag)
+                                  bag=bag, loop=loop)
             break
         except LoopStalled as error:
             # A lockstep run is deterministic, so a run repeated after a stall (a starved or
@@ -127,8 +132,12 @@ def run_jobs(jobs, *, workers=1, domains=None, show_progress=True, desc='experim
 # one scenario, several modes and seeds
 
 
-def scenario_jobs(scenario_path, output_dir, modes, seeds, seeded, duration, bags):
-    """The scenario and its jobs: one per mode and seed, in that order (modes outermost)."""
+def scenario_jobs(scenario_path, output_dir, modes, seeds, seeded, duration, bags, loop='ros'):
+    """The scenario and its jobs: one per mode and seed, in that order (modes outermost).
+
+    ``loop``: 'ros' (the nodes over ROS topics) or 'library' (their runtimes in one process,
+    :class:`~duaxel_control.sim.library_loop.LibraryLoop`: the same figures, no bags).
+    """
     scenario = load_scenario(scenario_path)
     jobs = []
     for mode in modes:
@@ -137,13 +146,13 @@ def scenario_jobs(scenario_path, output_dir, modes, seeds, seeded, duration, bag
         for seed in seeds:
             jobs.append(dict(scenario=str(scenario_path), output=str(output_dir), mode=mode,
                              seed=seed, seeded=seeded, duration=duration, bag=bags,
-                             periods=round(seconds * rate)))
+                             periods=round(seconds * rate), loop=loop))
     return scenario, jobs
 
 
 def run_experiment(scenario_path, output_dir, *, modes=('on', 'off'), seeds=(0,), seeded=None,
                    plots=True, show_progress=True, duration=None, bags=True, workers=1,
-                   domains=None):
+                   domains=None, loop='ros'):
     """Run the scenario in each mode and seed; write CSVs, bags, figures and the summary.
 
     ``seeded`` (default: more than one seed) selects the multi-seed summary format (mean,
@@ -155,7 +164,7 @@ def run_experiment(scenario_path, output_dir, *, modes=('on', 'off'), seeds=(0,)
     seeds = tuple(seeds)
     seeded = len(seeds) > 1 if seeded is None else seeded
     scenario, jobs = scenario_jobs(scenario_path, output_dir, modes, seeds, seeded, duration,
-                                   bags)
+                                   bags, loop)
     results = run_jobs(jobs, workers=workers, domains=domains, show_progress=show_progress,
                        desc=scenario.name)
     return report_scenario(scenario, jobs, results, output_dir, modes, seeded, plots)
@@ -171,7 +180,8 @@ def shipped_scenario_paths():
 
 
 def run_suite(output_dir, *, scenarios=None, modes=('on', 'off'), seeds=(0,), plots=True,
-              show_progress=True, duration=None, bags=True, workers=1, domains=None):
+              show_progress=True, duration=None, bags=True, workers=1, domains=None,
+              loop='ros'):
     """Every scenario in every mode and seed, one progress bar; returns the suite's rows.
 
     Each scenario's outputs go to ``<output_dir>/<scenario>/`` as with :func:`run_experiment`
@@ -185,7 +195,7 @@ def run_suite(output_dir, *, scenarios=None, modes=('on', 'off'), seeds=(0,), pl
     for path in scenarios:
         name = load_scenario(path).name
         scenario, mine = scenario_jobs(path, output_dir / name, modes, tuple(seeds), True,
-                                       duration, bags)
+                                       duration, bags, loop)
         plan.append((scenario, len(jobs), len(mine)))
         jobs += mine
     results = run_jobs(jobs, workers=workers, domains=domains, show_progress=show_progress,
