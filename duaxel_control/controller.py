@@ -23,7 +23,7 @@ import numpy as np
 from duaxel_control.control_law import (feasible_angular, feedforward_angular, nominal_steer,
                                         saturate_wheel_speeds, SteerLaw, wheel_commands)
 from duaxel_control.geometry import finite_float, finite_floats, Geometry
-from duaxel_control.kinematics import body_contact_points, tilt_rows, tilted_contact_heights
+from duaxel_control.kinematics import body_contact_points, tilt_rows
 from duaxel_control.settings import check_fields, setting, shared_setting
 from duaxel_control.steer_compensation import (FLAT_TOLERANCE, newton_steer,
                                                travel_heading_offset)
@@ -242,24 +242,26 @@ class DuAxelController:
         """
         c = self._config
         g = c.geometry
-        measured = (_joint_reading('steer_rear', state.steer_rear),
-                    _joint_reading('steer_front', state.steer_front))
-        front_roll = _joint_reading('front_roll', state.front_roll)
-        roll = finite_float('body_roll', state.body_roll)
-        pitch = finite_float('body_pitch', state.body_pitch)
-        linear, angular = _bounded_twist(linear, angular, c.max_wheel_speed * g.wheel_radius)
+        (steer_rear, steer_front, front_roll, roll, pitch, linear, angular, wheel_speeds,
+         dt) = _checked_step_inputs(linear, angular, state, dt,
+                                    c.max_wheel_speed * g.wheel_radius)
+        measured = (steer_rear, steer_front)
         nominal, steer_saturated = nominal_steer(linear, angular, g.wheelbase, c.max_steer_angle)
-        wheel_speeds = finite_floats('wheel_speeds', state.wheel_speeds)
-        dt = finite_float('dt', dt)
         # Algs. 1 and 2 work on the tilt relative to the ground plane last seen under all four
         # wheels (docs/model.md, "IMU tilt error"): an IMU roll or pitch error is common to that
         # reference and to the reading, and cancels.
         ground_roll, ground_pitch = (self._ground.update(roll, pitch, front_roll, dt)
                                      if self._learn_ground_tilt else (0.0, 0.0))
         tilt = tilt_rows(roll - ground_roll, pitch - ground_pitch, math.cos, math.sin)
+        # The contact points in {EE} (one set per step: Alg. 2's heights here, the travel aim
+        # below), their heights in {W} by tilt's last row (kinematics.tilted_contact_heights).
+        points = body_contact_points(g, steer_rear, steer_front, front_roll, math.cos, math.sin)
+        t20, t21, t22 = tilt[2]
+        (x0, y0, z0), (x1, y1, z1), (x2, y2, z2), (x3, y3, z3) = points
         # Alg. 2 runs every step, so its history is current when the switch is turned on.
         scales = self._scaler.advance(
-            tilted_contact_heights(g, tilt, measured[0], measured[1], front_roll),
+            (t20 * x0 + t21 * y0 + t22 * z0, t20 * x1 + t21 * y1 + t22 * z1,
+             t20 * x2 + t21 * y2 + t22 * z2, t20 * x3 + t21 * y3 + t22 * z3),
             wheel_speeds, dt)
         reference, ground_note = 'contacts', ''
         aim = nominal           # Psi_hat less each Axel's drift off Eq. 10 on its ground
@@ -270,7 +272,7 @@ class DuAxelController:
             reference, scales = 'terrain', ground.s_comp
             tilt = tilt_rows(roll, pitch, math.cos, math.sin)
             if c.roll_compensation and c.steer_compensation:
-                aim = _travel_aim(g, tilt, measured, front_roll, nominal, ground.slopes)
+                aim = _travel_aim(tilt, points, nominal, ground.slopes)
         elif ground is not None:
             ground_note = ground.reason
 
@@ -317,18 +319,18 @@ class DuAxelController:
                           linear == 0.0, note, reference, ground_note)
 
 
-def _travel_aim(geometry, tilt, steer, front_roll, nominal, slopes):
+def _travel_aim(tilt, points, nominal, slopes):
     """``Psi_hat`` less each Axel's travel off its Eq. 10 heading on its ground, rad.
 
     An Axel with a tilted axle on ground that rises along its travel moves sideways of the
     normal of its projected axle (:func:`~duaxel_control.steer_compensation.
     travel_heading_offset`); its ground here is its flatter wheel's: both wheels' when they
     are on one slope, the flat side's when one wheel is on an obstacle (the paper's premise).
-    Evaluated at the measured steers: it changes with the steer at second order only, so the
-    Newton solve keeps it fixed.
+    Evaluated at the measured steers (``points``: the contact points in {EE} there,
+    :func:`~duaxel_control.kinematics.body_contact_points`): it changes with the steer at
+    second order only, so the Newton solve keeps it fixed.
     """
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = tilt
-    points = body_contact_points(geometry, steer[0], steer[1], front_roll, math.cos, math.sin)
     aim = []
     for k in (0, 1):
         left, right = points[2 * k], points[2 * k + 1]
@@ -382,6 +384,46 @@ class GroundTilt:
             self.roll += (roll - self.roll) * gain
             self.pitch += (pitch - self.pitch) * gain
         return self.roll, self.pitch
+
+
+def _checked_step_inputs(linear, angular, state, dt, max_ground_speed):
+    """The step's inputs as floats, the twist bounded (:func:`_bounded_twist`).
+
+    Returns ``(steer_rear, steer_front, front_roll, roll, pitch, linear, angular,
+    wheel_speeds, dt)``. One sum checks that every input is finite; when it is not (or a
+    joint reading is beyond +-pi/2, or a conversion fails) the inputs are checked one by one
+    in their order and the first bad one raises (``ValueError``, named).
+    """
+    try:
+        steer_rear, steer_front = float(state.steer_rear), float(state.steer_front)
+        front_roll = float(state.front_roll)
+        roll, pitch = float(state.body_roll), float(state.body_pitch)
+        linear, angular = float(linear), float(angular)
+        wheel_speeds = tuple(map(float, state.wheel_speeds))
+        dt = float(dt)
+        plausible = (math.isfinite(steer_rear + steer_front + front_roll + roll + pitch
+                                   + linear + angular + sum(wheel_speeds) + dt)
+                     and abs(steer_rear) <= MAX_JOINT_READING
+                     and abs(steer_front) <= MAX_JOINT_READING
+                     and abs(front_roll) <= MAX_JOINT_READING)
+    except Exception:  # noqa: BLE001 - the checks one by one raise what the input deserves
+        plausible = False
+    if plausible:
+        cap = 1e6 * max_ground_speed
+        peak = max(abs(linear), abs(angular))
+        if peak > cap:
+            linear, angular = linear * (cap / peak), angular * (cap / peak)
+        return (steer_rear, steer_front, front_roll, roll, pitch, linear, angular,
+                wheel_speeds, dt)
+    steer_rear = _joint_reading('steer_rear', state.steer_rear)
+    steer_front = _joint_reading('steer_front', state.steer_front)
+    front_roll = _joint_reading('front_roll', state.front_roll)
+    roll = finite_float('body_roll', state.body_roll)
+    pitch = finite_float('body_pitch', state.body_pitch)
+    linear, angular = _bounded_twist(linear, angular, max_ground_speed)
+    wheel_speeds = finite_floats('wheel_speeds', state.wheel_speeds)
+    dt = finite_float('dt', dt)
+    return steer_rear, steer_front, front_roll, roll, pitch, linear, angular, wheel_speeds, dt
 
 
 def _joint_reading(name, value):

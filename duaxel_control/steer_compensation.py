@@ -95,18 +95,21 @@ def _error_terms(state, steer, nominal, flat_tolerance, ops):
     cs, ss = cos(steer[1]), sin(steer[1])
     # Rear-to-front vectors of the left and right contact points
     # (kinematics.body_contact_points), body frame, then rotated into {W}.
-    bx, by, bz = base - half * ss + half * sr, half * cs * cf + h * sf - half * cr, \
-        half * cs * sf - h * cf + h
+    # Each product once (negating one is exact, so -(a b) is (-a) b to the bit).
+    half_ss, half_sr, half_cr, half_cs = half * ss, half * sr, half * cr, half * cs
+    roll_y, roll_z, drop_y, drop_z = half_cs * cf, half_cs * sf, h * sf, h * cf
+    bx, by, bz = base - half_ss + half_sr, roll_y + drop_y - half_cr, roll_z - drop_z + h
     left = (r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz,
             r20 * bx + r21 * by + r22 * bz)
-    bx, by, bz = base + half * ss - half * sr, -half * cs * cf + h * sf + half * cr, \
-        -half * cs * sf - h * cf + h
+    bx, by, bz = base + half_ss - half_sr, -roll_y + drop_y + half_cr, -roll_z - drop_z + h
     right = (r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz,
              r20 * bx + r21 * by + r22 * bz)
-    # Left-to-right vectors of each Axel (x, y in {W}: Eq. 10 needs no z).
-    bx, by = 2 * half * sr, -2 * half * cr
+    # Left-to-right vectors of each Axel (x, y in {W}: Eq. 10 needs no z); width = 2 (d/2).
+    width = 2 * half
+    bx, by = width * sr, -width * cr
     axle_rear = (r00 * bx + r01 * by, r10 * bx + r11 * by)
-    bx, by, bz = 2 * half * ss, -2 * half * cs * cf, -2 * half * cs * sf
+    width_cs = width * cs
+    bx, by, bz = width * ss, -width_cs * cf, -width_cs * sf
     axle_front = (r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz)
 
     # Eq. 9: the left angle weighs by the right side's (smoothed) height difference and v.v.
