@@ -45,7 +45,10 @@ DT = 0.02
 
 
 def trajectory(n, seed=0):
-    """A drive over rough ground: smooth roll/pitch/front roll and a slowly varying command."""
+    """A drive over rough ground: smooth roll/pitch/front roll and a slowly varying command.
+
+    ``(linear, angular, RoverState)`` per step.
+    """
     rng = np.random.default_rng(seed)
     t = np.arange(n) * DT
     roll = 0.15 * np.sin(0.31 * t) + 0.01 * rng.standard_normal(n)
@@ -55,8 +58,12 @@ def trajectory(n, seed=0):
     angular = 0.05 * np.sin(0.07 * t)
     steer = 0.3 * np.sin(0.07 * t)[:, None] * [-1, 1] + 0.02 * rng.standard_normal((n, 2))
     speeds = 0.4 + 0.01 * rng.standard_normal((n, 4))
-    return [(linear[i], angular[i], RoverState(steer[i, 0], steer[i, 1], front_roll[i], roll[i],
-                                               pitch[i], tuple(speeds[i]))) for i in range(n)]
+    # Python floats, as the runtime hands the library its checked readings (numpy scalars
+    # would make every scalar operation of the hot path several times slower).
+    return [(float(linear[i]), float(angular[i]),
+             RoverState(float(steer[i, 0]), float(steer[i, 1]), float(front_roll[i]),
+                        float(roll[i]), float(pitch[i]), tuple(speeds[i].tolist())))
+            for i in range(n)]
 
 
 def finite_difference_newton(roll, pitch, front_roll, nominal, initial, max_iterations=10,

@@ -64,9 +64,8 @@ class _Settings(NamedTuple):
     slope_window: float
 
 
-#: Order of the wheels, as everywhere: rear left, rear right, front left, front right.
+#: The rear wheels in the order of every four (rear left, rear right, front left, front right).
 _REAR = (0, 1)
-_FRONT = (2, 3)
 
 
 class TerrainModel:
@@ -185,23 +184,27 @@ class TerrainModel:
                            r20 * bx + r21 * by + r22 * bz))
         if not self._started:
             self._seed(points)
-        travel = [self._radius * abs(w) * dt for w in wheel_speeds]
-        moving = [abs(w) >= self.still_speed for w in wheel_speeds]
+        # Plain comparisons, not comprehensions: this runs every step.
+        w0, w1, w2, w3 = wheel_speeds
+        still = self.still_speed
+        m0, m1, m2, m3 = abs(w0) >= still, abs(w1) >= still, abs(w2) >= still, abs(w3) >= still
         reason = ''
-        if not any(moving):
+        if not (m0 or m1 or m2 or m3):
             reason = 'standing still'
-        elif any(w < 0.0 for w, m in zip(wheel_speeds, moving) if m):
+        elif (m0 and w0 < 0.0) or (m1 and w1 < 0.0) or (m2 and w2 < 0.0) or (m3 and w3 < 0.0):
             reason = 'reversing: the rear wheels lead over unmapped ground'
         heights, anchor_reason, seeded = self._anchor(points)
         reason = reason or anchor_reason
         if heights is not None:
             self._height = heights
         height = self._height
-        for k, side in zip(_FRONT, (0, 1)):
-            self._since_sample[side] += travel[k]
-            if moving[k] and wheel_speeds[k] > 0.0 and self._since_sample[side] >= self.spacing:
-                self._since_sample[side] = 0.0
-                px, py, pz = points[k]
+        # The front wheels' travel, m; a sample per spacing of it while rolling forwards.
+        since, radius = self._since_sample, self._radius
+        for side, speed, moving in ((0, w2, m2), (1, w3, m3)):
+            since[side] += radius * abs(speed) * dt
+            if moving and speed > 0.0 and since[side] >= self.spacing:
+                since[side] = 0.0
+                px, py, pz = points[2 + side]
                 self._append(side, (px, py, height + pz, False))
         z = (height + points[0][2], height + points[1][2], height + points[2][2],
              height + points[3][2])
@@ -303,13 +306,12 @@ def _rigid_axel_scales(scales, slopes, sin_pitch_up):
     ``f = 1 / (cos(beta) + sin(beta) mean(tan(slope)))`` with ``sin(beta)`` the body's
     nose-up pitch sine.
     """
-    cos_pitch = math.sqrt(max(0.0, 1.0 - sin_pitch_up * sin_pitch_up))
-    out = []
-    for pair in (_REAR, _FRONT):
-        tangent = 0.0
-        for k in pair:
-            s = slopes[k]
-            tangent += s / math.sqrt(max(1e-12, 1.0 - s * s))
-        factor = 1.0 / (cos_pitch + sin_pitch_up * tangent / 2)
-        out.extend(scales[k] * factor for k in pair)
-    return tuple(out)
+    sqrt = math.sqrt
+    cos_pitch = sqrt(max(0.0, 1.0 - sin_pitch_up * sin_pitch_up))
+    s0, s1, s2, s3 = slopes
+    # The tangents summed from 0.0, as a loop would (a -0.0 slope then counts as +0.0).
+    rear = 0.0 + s0 / sqrt(max(1e-12, 1.0 - s0 * s0)) + s1 / sqrt(max(1e-12, 1.0 - s1 * s1))
+    front = 0.0 + s2 / sqrt(max(1e-12, 1.0 - s2 * s2)) + s3 / sqrt(max(1e-12, 1.0 - s3 * s3))
+    rear = 1.0 / (cos_pitch + sin_pitch_up * rear / 2)
+    front = 1.0 / (cos_pitch + sin_pitch_up * front / 2)
+    return (scales[0] * rear, scales[1] * rear, scales[2] * front, scales[3] * front)
