@@ -22,7 +22,8 @@ import numpy as np
 from duaxel_control.geometry import Geometry
 from duaxel_control.gyro_bias import GyroBias
 from duaxel_control.kinematics import contact_heights, contact_points, rot_x, rot_z, rotation_zyx
-from duaxel_control.odometry import _chord_factor, Odometry3D, OdometryConfig
+from duaxel_control.odometry import Odometry3D, OdometryConfig
+from duaxel_control.planar_odometry import _chord_factor
 from duaxel_control.velocity_scaling import VelocityScaler
 
 GEOMETRY = Geometry(wheelbase=1.2, wheel_separation=1.0, wheel_radius=0.25, axle_drop=0.15)
