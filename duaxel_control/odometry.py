@@ -62,7 +62,7 @@ import math
 
 import numpy as np
 
-from duaxel_control.geometry import wrap_angle
+from duaxel_control.geometry import Geometry, wrap_angle  # noqa: F401 (Geometry: doctests)
 from duaxel_control.gyro_bias import GyroBias
 # The constraint rows (step 1), the noise model, and what both odometries share: their own
 # modules, their names importable from here as well.
