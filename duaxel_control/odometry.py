@@ -51,18 +51,27 @@ Kelly's wmrde, on DuAxel's two chains). The derivation and the symbol table are 
 
 :class:`PlanarOdometry` is the baseline: ros2_controllers' diff_drive formulas on the averages of
 both Axels, flat-ground exact arc integration, the same ``update`` signature.
+
+The parts have modules of their own, their public names importable from here:
+:mod:`~duaxel_control.odometry_constraints` (step 1's rows), :mod:`~duaxel_control.
+odometry_config` (the noise model), :mod:`~duaxel_control.planar_odometry` (the estimate, what
+both odometries keep, the baseline).
 """
 
-from dataclasses import dataclass
 import math
-from typing import NamedTuple
 
 import numpy as np
 
-from duaxel_control.geometry import finite_float, finite_floats, Geometry, wrap_angle
+from duaxel_control.geometry import Geometry, wrap_angle  # noqa: F401 (Geometry: doctests)
 from duaxel_control.gyro_bias import GyroBias
-from duaxel_control.kinematics import rot_x, rot_z
-from duaxel_control.rotations import quaternion_from_rpy
+# The constraint rows (step 1), the noise model, and what both odometries share: their own
+# modules, their names importable from here as well.
+from duaxel_control.odometry_config import OdometryConfig
+from duaxel_control.odometry_constraints import (_CONTACT_CELLS, _contact_entries,
+                                                 _contact_lengths, _residual_scales,
+                                                 _row_weights, _trig, constraint_system)
+from duaxel_control.planar_odometry import (_ARC_EPSILON, _checked, _checked_force,
+                                            _PoseKeeper, OdometryState, PlanarOdometry)
 from duaxel_control.velocity_scaling import VelocityScaler
 
 # Entries of the 8 x 16 propagation Jacobian written each step (the rest are constant), flat:
@@ -75,375 +84,31 @@ _JACOBIAN_INDEX = np.array([5, 7, 8, 9, 10, 14, 15,
                             80 + 6, 80 + 12, 80 + 13])
 #: det(I - w C) below this: the wheels and joints alone do not fix the body rate (step 2b).
 _SINGULAR_KINEMATICS = 1e-12
+try:       # numpy's own LAPACK inverse, as np.linalg.inv calls it (numpy is pinned)
+    from numpy.linalg import _umath_linalg
+except ImportError:   # pragma: no cover - another numpy layout: the public function
+    _umath_linalg = None
+
+
+def _inverse(matrix):
+    """``np.linalg.inv`` of a float64 square matrix, to the bit, without its per-call work.
+
+    The public function checks the shape and type and sets numpy's error state around the
+    LAPACK call on every call, which costs as much as the 9x9 inverse itself; here the matrix
+    is the normal matrix of step 2 (always 9x9 float64). LAPACK marks a singular matrix with
+    NaN (and numpy warns of the invalid value): then the public function raises its
+    ``LinAlgError`` (a ``ValueError``), as before.
+    """
+    if _umath_linalg is None:
+        return np.linalg.inv(matrix)
+    inverse = _umath_linalg.inv(matrix, signature='d->d')
+    if inverse.item(0) != inverse.item(0):
+        return np.linalg.inv(matrix)
+    return inverse
+
+
 #: Time over which the rows' misfit is averaged to scale the twist covariance, s.
 MISFIT_AVERAGING = 1.0
-#: Below this |heading change| per step the arc is integrated as a straight chord, rad.
-_ARC_EPSILON = 1e-6
-
-
-@dataclass(frozen=True)
-class OdometryConfig:
-    """Noise model of :class:`Odometry3D` (1 sigma); invalid values raise ``ValueError``.
-
-    The weights of the least squares are their inverse squares, so only ratios matter for the
-    estimate; the absolute values set the covariances.
-    """
-
-    wheel_speed_noise: float = 0.02     #: rolling rows, m/s per wheel (slip, encoder)
-    lateral_noise: float = 0.02         #: lateral rows, m/s per wheel (side slip)
-    normal_noise: float = 0.05          #: normal rows, m/s per wheel (terrain not flat)
-    gyro_noise: float = 0.002           #: rad/s per axis
-    joint_rate_noise: float = 0.05      #: steer/roll joint rates by differencing, rad/s
-    tilt_noise: float = 0.005           #: IMU roll/pitch, rad (pose covariance and process)
-    #: all |wheel rates| below this (rad/s) and the joints still, and the gyro and
-    #: accelerometer as still as their white noise allows (``gyro_bias``): standing, the gyro
-    #: reads its bias. The first still ``gyro_bias_time`` s calibrate it (s; ``inf``: no
-    #: standstill learning); later standstills update it with gain ``dt / gyro_bias_time``.
-    #: The window trades the white noise left in the average (variance ``N^2 / (4 T)``, ``N``
-    #: the rate noise density) against the bias's drift within it (``sigma_b^2 T / tau``, a
-    #: Gauss-Markov bias of correlation time ``tau``): least at ``T = N sqrt(tau) / (2
-    #: sigma_b)``, 11 s for a VN-100 class gyro (6.1e-5 rad/s/sqrt(Hz), 4.8e-5 rad/s, 300 s).
-    standstill_wheel_rate: float = 0.02
-    gyro_bias_time: float = 10.0
-    #: hold ``calibrated`` false (the controller holds the wheels) until a still window of
-    #: ``gyro_bias_time`` has given the bias; False: start from a zero bias (an IMU whose
-    #: driver removes its own), learnt at standstills
-    startup_calibration: bool = True
-    #: the IMU's own figures (1 sigma), which the stillness test and the bias bounds read
-    #: (``gyro_bias``): white noise of one gyro reading (rad/s) and one accelerometer reading
-    #: (m/s^2), and the gyro's in-run bias stability (rad/s, the Gauss-Markov bias's sigma).
-    #: A VN-100 class unit at 50 Hz (docs/plant.md, ``mems_vn100``); a figure set too low
-    #: makes the rover's own vibration look like a hand on it (calibration never ends).
-    #: ``gyro_turn_on_bias``: the largest bias the gyro can have at power-on (rad/s); with the
-    #: wheels still, a faster reading is the rover being moved
-    gyro_white_noise: float = 3.1e-4
-    accelerometer_white_noise: float = 6.9e-3
-    gyro_bias_stability: float = 4.8e-5
-    gyro_turn_on_bias: float = 0.01
-    #: while driving, the yaw-axis bias follows the disagreement of the gyro with the body
-    #: rate the wheels and joints alone give (step 2b), averaged over this time (s; ``inf``
-    #: disables): the bias's own correlation time, 300 s for a VN-100 class gyro (the
-    #: plant's ``bias_correlation_time``), where the disagreement stays within what the
-    #: bias can have moved (``gyro_bias``; beyond it, it is slip). The controller's parameter
-    #: ``odom_gyro_bias_tracking_time`` (0 there = ``inf`` here)
-    gyro_bias_tracking_time: float = 300.0
-    #: the wheels' scale error (relative, 1 sigma: the rolling radius as known, the slope
-    #: correction's under-count), a constant error of every distance, for the covariance
-    wheel_scale_noise: float = 5e-4
-    #: per-wheel terrain slope from Alg. 2 (``velocity_scaling.VelocityScaler``, with the
-    #: controller's ``max_terrain_slope``, ``slope_min_travel`` and ``slope_window``)
-    #: corrects each wheel's rolling target to ``r omega cos(slope)``
-    slope_correction: bool = True
-    max_terrain_slope: float = 0.6
-    slope_min_travel: float = 0.005
-    slope_window: float = 0.1
-
-    def __post_init__(self):
-        for name in ('wheel_speed_noise', 'lateral_noise', 'normal_noise', 'gyro_noise',
-                     'joint_rate_noise', 'tilt_noise', 'gyro_white_noise',
-                     'accelerometer_white_noise', 'gyro_bias_stability',
-                     'gyro_turn_on_bias'):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f'{name} must be a finite standard deviation > 0, got {value!r}')
-        if not (isinstance(self.standstill_wheel_rate, (int, float))
-                and math.isfinite(self.standstill_wheel_rate) and self.standstill_wheel_rate >= 0):
-            raise ValueError('standstill_wheel_rate must be >= 0 rad/s, got '
-                             f'{self.standstill_wheel_rate!r}')
-        if not 0 < self.max_terrain_slope < math.pi / 2:
-            raise ValueError('max_terrain_slope must be in (0, pi/2) rad, got '
-                             f'{self.max_terrain_slope!r}')
-        if not (math.isfinite(self.slope_min_travel) and self.slope_min_travel >= 0):
-            raise ValueError(f'slope_min_travel must be >= 0 m, got {self.slope_min_travel!r}')
-        if not (isinstance(self.gyro_bias_time, (int, float)) and self.gyro_bias_time > 0):
-            raise ValueError(f'gyro_bias_time must be > 0 s (inf disables), got '
-                             f'{self.gyro_bias_time!r}')
-        if not (isinstance(self.wheel_scale_noise, (int, float))
-                and math.isfinite(self.wheel_scale_noise) and self.wheel_scale_noise >= 0):
-            raise ValueError(f'wheel_scale_noise must be a finite ratio >= 0, got '
-                             f'{self.wheel_scale_noise!r}')
-        if not (isinstance(self.gyro_bias_tracking_time, (int, float))
-                and self.gyro_bias_tracking_time > 0):
-            raise ValueError(f'gyro_bias_tracking_time must be > 0 s (inf disables), got '
-                             f'{self.gyro_bias_tracking_time!r}')
-
-
-class OdometryState(NamedTuple):
-    """One odometry estimate: ``odom`` -> ``base_link`` pose, body twist, covariances, slip.
-
-    ``pose_covariance`` is over ``(x, y, z, roll, pitch, yaw)`` and ``twist_covariance`` over
-    ``(v_x, v_y, v_z, omega_x, omega_y, omega_z)``, both row-major 6x6 as in
-    ``nav_msgs/Odometry``.
-    """
-
-    x: float                    #: m, odom frame
-    y: float
-    z: float
-    roll: float                 #: rad, ZYX Euler of base_link in odom
-    pitch: float
-    yaw: float                  #: rad, in (-pi, pi]
-    linear: tuple               #: (v_x, v_y, v_z) of base_link in base_link, m/s
-    angular: tuple              #: (omega_x, omega_y, omega_z) in base_link, rad/s
-    pose_covariance: np.ndarray   #: (6, 6)
-    twist_covariance: np.ndarray  #: (6, 6)
-    residual: float             #: slip indicator, RMS constraint misfit, m/s
-    distance: float             #: path length travelled, integral of |v| dt, m
-    gyro_bias: tuple = (0.0, 0.0, 0.0)   #: estimate subtracted from the gyro, rad/s
-    standing: bool = False      #: this step was a standstill (the bias was updated)
-
-    @property
-    def position(self):
-        """``(x, y, z)`` in ``odom``, m."""
-        return (self.x, self.y, self.z)
-
-    @property
-    def orientation(self):
-        """Unit quaternion ``(x, y, z, w)`` of ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
-        return quaternion_from_rpy(self.roll, self.pitch, self.yaw)
-
-
-def constraint_system(geometry, wheel_rates, steer_rear, steer_front, front_roll):
-    """The 10 reduced contact-constraint rows of step 1 beside their targets: ``[A | y]``.
-
-    Returns a ``(10, 10)`` array. Row order: rear ``[rolling mean, rolling difference,
-    lateral, normal u_z, normal Omega_x]``, then the same for the front Axel. Columns of ``A``:
-    ``v (3), omega (3), dPsi_r, dPsi_f, dPhi_f`` (body frame, m/s and rad/s); ``y = [V_r, W_r,
-    0, 0, 0, V_f, W_f, 0, 0, 0]`` with ``V_a = r (omega_l + omega_r) / 2`` and ``W_a =
-    r (omega_r - omega_l) / d`` (``wheel_rates`` in rad/s, order ``[RL, RR, FL, FR]``). An Axel
-    with axes ``m_x, m_y, m_z`` (columns of ``R_a`` in the body frame) and joint at
-    ``p = [p_x, 0, 0]`` has::
-
-        rolling mean:   v . m_x + omega . (p x m_x - h m_y) - h a_y qdot_a
-        rolling diff.:  omega . m_z + a_z qdot_a
-        lateral:        v . m_y + omega . (p x m_y + h m_x) + h a_x qdot_a
-        normal u_z:     v . m_z + omega . (p x m_z)
-        normal Omega_x: omega . m_x + a_x qdot_a
-
-    where ``a`` is a joint's axis in the Axel frame: ``e_z`` for a steer, ``(cos Psi_f,
-    -sin Psi_f, 0)`` for the front roll. This is the reference form; :class:`Odometry3D`
-    writes the same entries in place (:func:`_contact_entries`).
-
-    >>> g = Geometry(1.2, 1.0, 0.25, 0.15)
-    >>> (constraint_system(g, (4.0,) * 4, 0, 0, 0)[0] + 0.0).tolist()   # v_x - h omega_y = V_r
-    [1.0, 0.0, 0.0, 0.0, -0.4, 0.0, 0.0, 0.0, 0.0, 1.0]
-    """
-    rl, rr, fl, fr = finite_floats('wheel_rates', wheel_rates)
-    steer_rear = finite_float('steer_rear', steer_rear)
-    steer_front = finite_float('steer_front', steer_front)
-    front_roll = finite_float('front_roll', front_roll)
-    h, r, d = geometry.contact_drop, geometry.wheel_radius, geometry.wheel_separation
-    half_base = geometry.wheelbase / 2
-    rear_axes = rot_z(steer_rear)
-    front_axes = rot_x(front_roll) @ rot_z(steer_front)
-    # Joint axes in each Axel's frame, one column per joint (dPsi_r, dPsi_f, dPhi_f).
-    rear_joints = np.zeros((3, 3))
-    rear_joints[2, 0] = 1.0
-    front_joints = np.zeros((3, 3))
-    front_joints[2, 1] = 1.0
-    front_joints[:, 2] = (math.cos(steer_front), -math.sin(steer_front), 0.0)
-    rows = np.vstack([_axel_rows(rear_axes, -half_base, h, rear_joints),
-                      _axel_rows(front_axes, half_base, h, front_joints)])
-    targets = np.array([r * (rl + rr) / 2, r * (rr - rl) / d, 0.0, 0.0, 0.0,
-                        r * (fl + fr) / 2, r * (fr - fl) / d, 0.0, 0.0, 0.0])
-    return np.column_stack([rows, targets])
-
-
-def _axel_rows(axes, joint_x, h, joint_axes):
-    """The five reduced rows of one Axel (:func:`constraint_system`), ``(5, 9)``.
-
-    ``axes``: ``R_a`` (columns ``m_x, m_y, m_z``); ``joint_x``: ``p_x`` of its steering joint;
-    ``joint_axes``: ``(3, 3)``, column ``j`` the axis of joint ``j`` in the Axel frame.
-    """
-    m_x, m_y, m_z = axes.T
-    p = np.array([joint_x, 0.0, 0.0])
-    a_x, a_y, a_z = joint_axes
-    zero = np.zeros(3)
-    return np.array([
-        np.concatenate([m_x, np.cross(p, m_x) - h * m_y, -h * a_y]),    # rolling mean
-        np.concatenate([zero, m_z, a_z]),                               # rolling difference
-        np.concatenate([m_y, np.cross(p, m_y) + h * m_x, h * a_x]),     # lateral
-        np.concatenate([m_z, np.cross(p, m_z), zero]),                  # normal u_z
-        np.concatenate([zero, m_x, a_x]),                               # normal Omega_x
-    ])
-
-
-# The entries of [A | y] (constraint_system) that change with the inputs, in the order
-# _contact_entries returns them, as (row, column); every other entry is a constant (0, 1,
-# +-L/2, h) that Odometry3D writes once. test_odometry.py checks the two agree.
-_CONTACT_CELLS = (
-    # rear: rolling mean, rolling difference, lateral, normal Omega_x (normal u_z is constant)
-    (0, 0), (0, 1), (0, 3), (0, 4), (0, 5), (0, 9), (1, 9),
-    (2, 0), (2, 1), (2, 3), (2, 4), (2, 5), (4, 3), (4, 4),
-    # front: rolling mean, rolling difference, lateral, normal u_z, normal Omega_x
-    (5, 0), (5, 1), (5, 2), (5, 3), (5, 4), (5, 5), (5, 8), (5, 9),
-    (6, 4), (6, 5), (6, 9),
-    (7, 0), (7, 1), (7, 2), (7, 3), (7, 4), (7, 5), (7, 8),
-    (8, 1), (8, 2), (8, 4), (8, 5),
-    (9, 3), (9, 4), (9, 5), (9, 8))
-
-
-def _trig(steer_rear, steer_front, front_roll):
-    """``(cos, sin)`` of the three joint angles, flat."""
-    return (math.cos(steer_rear), math.sin(steer_rear), math.cos(steer_front),
-            math.sin(steer_front), math.cos(front_roll), math.sin(front_roll))
-
-
-def _contact_lengths(geometry):
-    """``(h, -h, L/2, -L/2, r, d)``, the lengths :func:`_contact_entries` takes."""
-    h, half_base = geometry.contact_drop, geometry.wheelbase / 2
-    return (h, -h, half_base, -half_base, geometry.wheel_radius, geometry.wheel_separation)
-
-
-def _contact_entries(lengths, wheel_rates, trig):
-    """The entries of :func:`constraint_system` at :data:`_CONTACT_CELLS`, a list.
-
-    The optimised form of the per-step path: the products written out in plain floats, with
-    ``lengths`` from :func:`_contact_lengths` and ``trig`` from :func:`_trig`. The rear Axel has
-    ``m_x = (c, s, 0)``, ``m_y = (-s, c, 0)``, ``m_z = e_z``; the front ``m_x = (c_f, c_r s_f,
-    s_r s_f)``, ``m_y = (-s_f, c_r c_f, s_r c_f)``, ``m_z = (0, -s_r, c_r)``.
-    """
-    h, neg_h, half_base, neg_half_base, r, d = lengths
-    rl, rr, fl, fr = wheel_rates
-    c, s, cf, sf, cr, sr = trig
-    mx0, mx1, mx2 = cf, cr * sf, sr * sf
-    my0, my1, my2 = -sf, cr * cf, sr * cf
-    return [
-        # rear (p = -L/2)
-        c, s, h * s, neg_h * c, neg_half_base * s, r * (rl + rr) / 2,
-        r * (rr - rl) / d,
-        -s, c, h * c, h * s, neg_half_base * c,
-        c, s,
-        # front (p = L/2)
-        mx0, mx1, mx2, neg_h * my0, neg_half_base * mx2 - h * my1, half_base * mx1 - h * my2,
-        h * sf, r * (fl + fr) / 2,
-        -sr, cr, r * (fr - fl) / d,
-        my0, my1, my2, h * mx0, neg_half_base * my2 + h * mx1, half_base * my1 + h * mx2,
-        h * cf,
-        -sr, cr, neg_half_base * cr, neg_half_base * sr,
-        mx0, mx1, mx2, cf,
-    ]
-
-
-def _row_weights(geometry, config):
-    """Weights of the reduced rows (per-wheel weight times the row combination's norm^2)."""
-    half_d2 = geometry.wheel_separation ** 2 / 2
-    roll, lateral, normal = (1 / config.wheel_speed_noise ** 2, 1 / config.lateral_noise ** 2,
-                             1 / config.normal_noise ** 2)
-    axel = [2 * roll, half_d2 * roll, 2 * lateral, 2 * normal, half_d2 * normal]
-    return np.array(axel + axel)
-
-
-def _residual_scales(geometry):
-    """Per reduced row, the factor that turns its misfit squared into per-wheel m^2/s^2."""
-    half_d2 = geometry.wheel_separation ** 2 / 2
-    axel = [2.0, half_d2, 2.0, 2.0, half_d2]
-    return np.array(axel + axel)
-
-
-def _chord_factor(heading_change):
-    """``sinc(dpsi / 2)``: chord over arc length of a circular step (1 on a straight)."""
-    half = heading_change / 2
-    return 1.0 if abs(half) < _ARC_EPSILON else math.sin(half) / half
-
-
-class _Inputs(NamedTuple):
-    dt: float
-    wheel_rates: tuple
-    steer_rear: float
-    steer_front: float
-    front_roll: float
-    body_roll: float
-    body_pitch: float
-    gyro: tuple
-
-
-def _checked(dt, wheel_rates, steer_rear, steer_front, front_roll, body_roll, body_pitch,
-             gyro):
-    """The inputs as floats (the fields of ``_Inputs``, a plain tuple), or ``ValueError``.
-
-    The error names the first bad input; when all are fine one sum checks them.
-    """
-    if len(wheel_rates) != 4:
-        raise ValueError('wheel_rates must be 4 values [rear_left, rear_right, front_left, '
-                         f'front_right] rad/s, got {len(wheel_rates)}')
-    if len(gyro) != 3:
-        raise ValueError(f'gyro must be 3 body rates (x, y, z) rad/s, got {len(gyro)}')
-    rl, rr, fl, fr = wheel_rates
-    gx, gy, gz = gyro
-    rl, rr, fl, fr, gx, gy, gz = (float(rl), float(rr), float(fl), float(fr), float(gx),
-                                  float(gy), float(gz))
-    dt, steer_rear, steer_front, front_roll, body_roll, body_pitch = (
-        float(dt), float(steer_rear), float(steer_front), float(front_roll), float(body_roll),
-        float(body_pitch))
-    # One sum: any non-finite input makes it non-finite (then the first bad one is named).
-    if not math.isfinite(dt + steer_rear + steer_front + front_roll + body_roll + body_pitch
-                         + rl + rr + fl + fr + gx + gy + gz):
-        for name, value in (('dt', dt), ('steer_rear', steer_rear), ('steer_front', steer_front),
-                            ('front_roll', front_roll), ('body_roll', body_roll),
-                            ('body_pitch', body_pitch)):
-            finite_float(name, value)
-        finite_floats('wheel_rates', (rl, rr, fl, fr))
-        finite_floats('gyro', (gx, gy, gz))
-    if dt < 0:
-        raise ValueError(f'dt must be >= 0 s, got {dt}')
-    return (dt, (rl, rr, fl, fr), steer_rear, steer_front, front_roll, body_roll, body_pitch,
-            (gx, gy, gz))
-
-
-def _checked_force(specific_force):
-    """An accelerometer reading as 3 finite floats, or ``ValueError``."""
-    if len(specific_force) != 3:
-        raise ValueError('specific_force must be 3 accelerometer values (x, y, z) m/s^2, got '
-                         f'{len(specific_force)}')
-    return finite_floats('specific_force', specific_force)
-
-
-class _PoseKeeper:
-    """State shared by both odometries: pose, covariance, wheel positions for differencing."""
-
-    def _set_model(self, geometry, config):
-        if not isinstance(geometry, Geometry):
-            raise TypeError(f'geometry must be a Geometry, got {type(geometry).__name__}')
-        self._geometry = geometry
-        self._config = OdometryConfig() if config is None else config
-
-    def reset(self, pose=None):
-        """Restart at ``pose = (x, y, z, roll, pitch, yaw)`` (zeros if None), zero covariance.
-
-        Raises ``ValueError`` on a non-finite pose or one of the wrong length.
-        """
-        pose = (0.0,) * 6 if pose is None else finite_floats('pose', pose)
-        if len(pose) != 6:
-            raise ValueError(f'pose must be (x, y, z, roll, pitch, yaw), got {len(pose)} values')
-        self._pose = [pose[0], pose[1], pose[2], pose[3], pose[4], wrap_angle(pose[5])]
-        self._covariance = np.zeros((6, 6))
-        self._distance = 0.0
-        self._wheel_positions = None
-        self._last = None
-
-    @property
-    def state(self):
-        """The latest :class:`OdometryState` (the reset pose, zero twist, before any update)."""
-        if self._last is None:
-            x, y, z, roll, pitch, yaw = self._pose
-            return OdometryState(x, y, z, roll, pitch, yaw, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
-                                 self._covariance.copy(), np.zeros((6, 6)), 0.0, self._distance)
-        return self._last
-
-    def update_from_positions(self, dt, wheel_positions, *args):
-        """:meth:`update` with wheel joint positions (rad) instead of rates.
-
-        The rates are the differences over ``dt``; the first call after a reset only records
-        the positions (zero rates). Other arguments as :meth:`update`.
-        """
-        positions = finite_floats('wheel_positions', wheel_positions)
-        previous, self._wheel_positions = self._wheel_positions, positions
-        dt_checked = finite_float('dt', dt)
-        if previous is None or dt_checked <= 0.0:
-            rates = (0.0, 0.0, 0.0, 0.0)
-        else:
-            rates = tuple((now - before) / dt_checked for now, before in zip(positions, previous))
-        return self.update(dt, rates, *args)
 
 
 class Odometry3D(_PoseKeeper):
@@ -655,7 +320,7 @@ class Odometry3D(_PoseKeeper):
             redundancy = 4
         # system: [A | y], prior rows included; normal = [[A'WA, A'Wy], [y'WA, y'Wy]].
         np.matmul(system_t, np.multiply(system, weights, out=weighted), out=self._normal)
-        covariance = np.linalg.inv(self._normal_matrix)            # Sigma_x = (A'WA)^-1
+        covariance = _inverse(self._normal_matrix)                 # Sigma_x = (A'WA)^-1
         np.dot(covariance, self._normal_rhs, out=self._solution)    # the solution x
         misfit = np.matmul(system, self._augmented, out=misfit_rows)   # A x - y, every row
         # Its squares summed twice: per wheel over the contact rows (the residual, m/s), and
@@ -804,70 +469,5 @@ class Odometry3D(_PoseKeeper):
         return self._last
 
 
-class PlanarOdometry(_PoseKeeper):
-    """Baseline: ros2_controllers' diff_drive odometry on both Axels, flat ground.
-
-    ``v = r (omega_l + omega_r) / 2`` and ``w = r (omega_r - omega_l) / d``, averaged over the
-    two Axels, integrated exactly on an arc (``integrateExact``: ``x += v/w (sin(psi + w dt) -
-    sin(psi))``, ``y -= v/w (cos(psi + w dt) - cos(psi))``; the midpoint rule below
-    ``1e-6`` rad). It ignores steer, roll and the IMU (the same :meth:`update` signature, so
-    the two are interchangeable), and therefore miscounts slopes and turns. ``z``, roll and
-    pitch stay at their reset values. ``residual`` is the RMS misfit of the four wheels to the
-    fitted ``(v, w)`` (m/s); the covariance follows from ``wheel_speed_noise``.
-
-    >>> odometry = PlanarOdometry(Geometry(1.2, 1.0, 0.25, 0.15))
-    >>> state = odometry.update(1.0, (4.0,) * 4, 0.0, 0.0, 0.0, 0.0, 0.0, (0.0,) * 3)
-    >>> state.x, state.y, state.yaw
-    (1.0, 0.0, 0.0)
-    """
-
-    def __init__(self, geometry, config=None, pose=None):
-        self._set_model(geometry, config)
-        self.reset(pose)
-
-    def update(self, dt, wheel_rates, steer_rear, steer_front, front_roll, body_roll,
-               body_pitch, gyro, specific_force=None):
-        """Advance by ``dt`` s from the wheel rates; the other inputs are checked, not used."""
-        inputs = _Inputs(*_checked(dt, wheel_rates, steer_rear, steer_front, front_roll,
-                                   body_roll, body_pitch, gyro))
-        if specific_force is not None:
-            _checked_force(specific_force)
-        g = self._geometry
-        r, d, dt = g.wheel_radius, g.wheel_separation, inputs.dt
-        rl, rr, fl, fr = (r * w for w in inputs.wheel_rates)
-        linear = (rl + rr + fl + fr) / 4
-        angular = ((rr - rl) + (fr - fl)) / (2 * d)
-        half = angular * d / 2
-        misfit = ((rl - linear + half) ** 2 + (rr - linear - half) ** 2
-                  + (fl - linear + half) ** 2 + (fr - linear - half) ** 2)
-        residual = math.sqrt(misfit / 4)
-        x, y, z, roll, pitch, yaw = self._pose
-        dyaw = angular * dt
-        if abs(dyaw) < _ARC_EPSILON:
-            mid = yaw + dyaw / 2
-            dx, dy = linear * dt * math.cos(mid), linear * dt * math.sin(mid)
-        else:
-            radius = linear / angular
-            dx = radius * (math.sin(yaw + dyaw) - math.sin(yaw))
-            dy = -radius * (math.cos(yaw + dyaw) - math.cos(yaw))
-        self._pose = [x + dx, y + dy, z, roll, pitch, wrap_angle(yaw + dyaw)]
-        self._distance += abs(linear) * dt
-        # Process model: white wheel-speed errors; var(v) = sigma^2 / 4, var(w) = sigma^2 / d^2.
-        sigma2 = self._config.wheel_speed_noise ** 2
-        var_v, var_w = sigma2 / 4, sigma2 / d ** 2
-        mid = yaw + dyaw / 2
-        jacobian = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
-        inputs_jacobian = np.array([[dt * math.cos(mid), 0.0], [dt * math.sin(mid), 0.0],
-                                    [0.0, dt]])
-        planar = self._covariance[np.ix_((0, 1, 5), (0, 1, 5))]
-        planar = (jacobian @ planar @ jacobian.T
-                  + inputs_jacobian @ np.diag([var_v, var_w]) @ inputs_jacobian.T)
-        covariance = np.zeros((6, 6))
-        covariance[np.ix_((0, 1, 5), (0, 1, 5))] = planar
-        self._covariance = covariance
-        twist_covariance = np.zeros((6, 6))
-        twist_covariance[0, 0], twist_covariance[5, 5] = var_v, var_w
-        self._last = OdometryState(self._pose[0], self._pose[1], z, roll, pitch, self._pose[5],
-                                   (linear, 0.0, 0.0), (0.0, 0.0, angular), covariance,
-                                   twist_covariance, residual, self._distance)
-        return self._last
+__all__ = ['constraint_system', 'MISFIT_AVERAGING', 'Odometry3D', 'OdometryConfig',
+           'OdometryState', 'PlanarOdometry']
