@@ -84,29 +84,6 @@ _JACOBIAN_INDEX = np.array([5, 7, 8, 9, 10, 14, 15,
                             80 + 6, 80 + 12, 80 + 13])
 #: det(I - w C) below this: the wheels and joints alone do not fix the body rate (step 2b).
 _SINGULAR_KINEMATICS = 1e-12
-try:       # numpy's own LAPACK inverse, as np.linalg.inv calls it (numpy is pinned)
-    from numpy.linalg import _umath_linalg
-except ImportError:   # pragma: no cover - another numpy layout: the public function
-    _umath_linalg = None
-
-
-def _inverse(matrix):
-    """``np.linalg.inv`` of a float64 square matrix, to the bit, without its per-call work.
-
-    The public function checks the shape and type and sets numpy's error state around the
-    LAPACK call on every call, which costs as much as the 9x9 inverse itself; here the matrix
-    is the normal matrix of step 2 (always 9x9 float64). LAPACK marks a singular matrix with
-    NaN (and numpy warns of the invalid value): then the public function raises its
-    ``LinAlgError`` (a ``ValueError``), as before.
-    """
-    if _umath_linalg is None:
-        return np.linalg.inv(matrix)
-    inverse = _umath_linalg.inv(matrix, signature='d->d')
-    if inverse.item(0) != inverse.item(0):
-        return np.linalg.inv(matrix)
-    return inverse
-
-
 #: Time over which the rows' misfit is averaged to scale the twist covariance, s.
 MISFIT_AVERAGING = 1.0
 
@@ -320,7 +297,7 @@ class Odometry3D(_PoseKeeper):
             redundancy = 4
         # system: [A | y], prior rows included; normal = [[A'WA, A'Wy], [y'WA, y'Wy]].
         np.matmul(system_t, np.multiply(system, weights, out=weighted), out=self._normal)
-        covariance = _inverse(self._normal_matrix)                 # Sigma_x = (A'WA)^-1
+        covariance = np.linalg.inv(self._normal_matrix)            # Sigma_x = (A'WA)^-1
         np.dot(covariance, self._normal_rhs, out=self._solution)    # the solution x
         misfit = np.matmul(system, self._augmented, out=misfit_rows)   # A x - y, every row
         # Its squares summed twice: per wheel over the contact rows (the residual, m/s), and
