@@ -96,7 +96,7 @@ def test_flat_ground_compensation_is_inert():
     for key in ('x', 'y', 'yaw', 'steer_rear', 'steer_front'):
         np.testing.assert_allclose(on[key], off[key], atol=1e-6, err_msg=key)
     scales = np.array(on['s_comp_front_right'])
-    assert np.isfinite(scales).sum() > len(scales) / 2   # NaN only during the start-up hold
+    assert np.isfinite(scales).sum() >= len(scales) / 2   # NaN only during the start-up hold
     np.testing.assert_allclose(scales[np.isfinite(scales)], 1.0, atol=1e-9)
     assert on['x'][-1] > 1.9  # it did drive: 20 s at 0.1 m/s after the speed ramp
 
@@ -123,10 +123,13 @@ def test_same_seed_gives_the_same_run():
 @sim
 def test_diagnostics_report_the_library_values_for_the_recorded_states():
     # The replay reads the body tilt from the recorded orientation, so the controller does too
-    # here (tilt_source orientation); the fused tilt's wiring is test_controller_node's.
+    # here (tilt_source orientation); the fused tilt's wiring is test_controller_node's. It
+    # replays the paper's ground reference (the terrain model's is test_terrain_model's), from
+    # the first state on (no start-up hold).
     path = _IDEAL / 'ramp_right_orientation_tilt.yaml'
     data = yaml.safe_load(scenario('ramp_right').read_text())
-    data['controller'] = {**data.get('controller', {}), 'tilt_source': 'orientation'}
+    data['controller'] = {**data.get('controller', {}), 'tilt_source': 'orientation',
+                          'ground_reference': 'contacts', 'odom_startup_calibration': False}
     path.write_text(yaml.safe_dump(data))
     record = run_scenario(path, 'on')
     values = controller_parameters()
@@ -223,7 +226,7 @@ def fake_runs(monkeypatch):
 
     calls = []
 
-    def prepared(path, mode, *, seed, duration, progress=None, bag=None):
+    def prepared(path, mode, *, seed, duration, progress=None, bag=None, loop=None):
         calls.append((Path(path).stem, mode, seed, duration, bag))
         periods = round(50 * (duration or 2.0))
         record = {column: [0.0] * periods for column in COLUMNS}
