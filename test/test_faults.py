@@ -13,7 +13,8 @@ import yaml
 
 from duaxel_control.sim.faults import (FaultSchedule, GyroBiasStep, GyroStuck, Push,
                                        SensorDropout)
-from duaxel_control.sim.scenario import parse_scenario, ScenarioError, Sensors
+from duaxel_control.sim.scenario import parse_scenario, ScenarioError
+from duaxel_control.sim.sensor_profiles import Sensors
 from duaxel_control.sim.sensor_model import SensorModel
 
 SECTION = [

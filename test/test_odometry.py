@@ -458,7 +458,8 @@ def ground_truth_run(name, sensors='ideal'):
     odometries run on the plant's joint and IMU readings (sensor profile ``sensors``).
     """
     from duaxel_control.resources import scenario_path
-    from duaxel_control.sim.scenario import load_scenario, Sensors
+    from duaxel_control.sim.scenario import load_scenario
+    from duaxel_control.sim.sensor_profiles import Sensors
 
     scenario = dataclasses.replace(load_scenario(scenario_path(name)),
                                    sensors=Sensors.from_profile(sensors))

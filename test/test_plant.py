@@ -15,7 +15,8 @@ from duaxel_control.resources import scenario_path
 from duaxel_control.rotations import quaternion_matrix, rotation_between
 from duaxel_control.sim.plant import DuAxelPlant
 from duaxel_control.sim.sensor_model import JOINT_NAMES, PASSIVE_JOINTS, WHEEL_JOINTS
-from duaxel_control.sim.scenario import Sensors, load_scenario, parse_scenario
+from duaxel_control.sim.scenario import load_scenario, parse_scenario
+from duaxel_control.sim.sensor_profiles import Sensors
 
 pytestmark = pytest.mark.sim
 

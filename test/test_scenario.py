@@ -8,9 +8,10 @@ import pytest
 from duaxel_control.odometry import OdometryConfig
 from duaxel_control.path_follower import check_path
 from duaxel_control.resources import SOURCE_ROOT, scenario_path
-from duaxel_control.sim.scenario import (SENSOR_KEYS, SENSOR_PROFILES, Box, Bump, Heightfield,
-                                         Ramp, ScenarioError, Sensors, load_scenario,
-                                         parse_scenario, resolve_scenario)
+from duaxel_control.sim.obstacles import Box, Bump, Heightfield, Ramp
+from duaxel_control.sim.scenario import (load_scenario, parse_scenario, resolve_scenario,
+                                         ScenarioError)
+from duaxel_control.sim.sensor_profiles import SENSOR_KEYS, SENSOR_PROFILES, Sensors
 
 SHIPPED = sorted(p.stem for p in (SOURCE_ROOT / 'config' / 'scenarios').glob('*.yaml'))
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from duaxel_control.sim.scenario import Sensors
+from duaxel_control.sim.sensor_profiles import Sensors
 from duaxel_control.sim.sensor_model import SensorModel
 
 

@@ -37,8 +37,8 @@ from duaxel_control.campaign.values import (Fixed, IntRange, non_negative, one_o
                                             positive, show, SpecError)
 from duaxel_control.resources import share_path
 from duaxel_control.sim.closed_loop import FOLLOW_MODES, MODES
-from duaxel_control.sim.scenario import (load_scenario, resolve_scenario, ScenarioError,
-                                         SENSOR_KEYS, SENSOR_PROFILES)
+from duaxel_control.sim.scenario import load_scenario, resolve_scenario, ScenarioError
+from duaxel_control.sim.sensor_profiles import SENSOR_KEYS, SENSOR_PROFILES
 
 #: Scalar figures of a run's ``summary.json`` a spec may name in ``metrics`` (all errors:
 #: smaller is better).

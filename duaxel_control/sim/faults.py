@@ -21,6 +21,9 @@ numpy and math only (no pybullet, no ROS), so a ROS-free loop can use the same s
 from dataclasses import dataclass
 import math
 
+from duaxel_control.sim.scenario_fields import (check_keys, choice, dotted, number,
+                                                ScenarioError, shown, vector3)
+
 #: The ``kind`` of each event in a scenario file.
 FAULT_KINDS = ('push', 'sensor_dropout', 'gyro_stuck', 'gyro_bias_step')
 #: The topics a :class:`SensorDropout` can silence.
@@ -164,3 +167,52 @@ class FaultSchedule:
             if isinstance(fault, GyroStuck) and is_active(fault, t):
                 reading[AXES.index(fault.axis)] = fault.value
         return tuple(reading)
+
+
+# ----------------------------------------------------------------------------------------------
+# The ``faults:`` section of a scenario file.
+
+#: The keys each event ``kind`` takes (``for`` is the window's duration, s).
+FAULT_KEYS = {
+    'push': {'kind', 'at', 'for', 'force', 'torque'},
+    'sensor_dropout': {'kind', 'at', 'for', 'topic'},
+    'gyro_stuck': {'kind', 'at', 'for', 'axis', 'value'},
+    'gyro_bias_step': {'kind', 'at', 'axis', 'value'},
+}
+
+
+def parse_fault(data, where, duration):
+    """One event of ``faults:``; ``duration`` is the drive's (an event must start within it)."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f'{where}: must be a mapping, got {shown(data)}')
+    kind = choice(data, 'kind', where, FAULT_KINDS)
+    check_keys(data, where, FAULT_KEYS[kind], required=('at',))
+    at = number(data, 'at', where, non_negative=True)
+    if at >= duration:
+        raise ScenarioError(f'{dotted(where, "at")}: {at:g} s is not within the drive '
+                            f'(drive.duration {duration:g} s)')
+    window = {}
+    if 'for' in FAULT_KEYS[kind]:
+        window['duration'] = number(data, 'for', where, default=None, positive=True)
+    if kind == 'push':
+        if 'force' not in data and 'torque' not in data:
+            raise ScenarioError(f'{where}: a push needs force [N] or torque [N m] (or both)')
+        return Push(at=at, force=vector3(data, 'force', where),
+                    torque=vector3(data, 'torque', where), **window)
+    if kind == 'sensor_dropout':
+        return SensorDropout(at=at, topic=choice(data, 'topic', where, DROPOUT_TOPICS),
+                             **window)
+    axis = choice(data, 'axis', where, AXES)
+    value = number(data, 'value', where)
+    if kind == 'gyro_stuck':
+        return GyroStuck(at=at, axis=axis, value=value, **window)
+    return GyroBiasStep(at=at, axis=axis, value=value)
+
+
+def parse_faults(data, where, duration):
+    """The events of a ``faults:`` section (``None``: none), in the file's order."""
+    if data is None:
+        return ()
+    if not isinstance(data, list):
+        raise ScenarioError(f'{where}: must be a list of events, got {shown(data)}')
+    return tuple(parse_fault(item, f'{where}[{i}]', duration) for i, item in enumerate(data))

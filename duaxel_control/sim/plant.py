@@ -16,7 +16,7 @@ friction is the scenario's ground friction. pybullet's default artificial link d
 switched off, so the only losses are the joint damping and the contacts.
 
 Sensors: :meth:`DuAxelPlant.imu` and :meth:`DuAxelPlant.measured_joint_state` are what a rover's
-IMU and encoders would report, with the scenario's :class:`~.scenario.Sensors` model (white
+IMU and encoders would report, with the scenario's :class:`~.sensor_profiles.Sensors` model (white
 noise, Gauss-Markov biases, encoder quantisation; see
 :class:`~.sensor_model.SensorModel`), seeded by ``seed``; :meth:`~DuAxelPlant.joint_state`,
 :meth:`~DuAxelPlant.base_pose` and :meth:`~DuAxelPlant.roll_pitch_yaw` are ground truth. Rough
@@ -168,9 +168,9 @@ class DuAxelPlant:
 
         ``physics_rate`` (Hz) sets the fixed time step; ``wheel_torque_limit`` (N m) is each
         wheel motor's maximum torque; ``joint_damping`` (N m s/rad) is the viscous damping of the
-        passive steer and roll joints; ``sensors`` (a :class:`~.scenario.Sensors`, default the
-        scenario's) the sensor model; ``settle_time`` (s) of zero wheel commands after spawning
-        (the clock restarts at 0 afterwards).
+        passive steer and roll joints; ``sensors`` (a :class:`~.sensor_profiles.Sensors`,
+        default the scenario's) the sensor model; ``settle_time`` (s) of zero wheel commands
+        after spawning (the clock restarts at 0 afterwards).
         """
         for name, value in (('physics_rate', physics_rate), ('wheel_torque_limit',
                                                              wheel_torque_limit)):
@@ -468,7 +468,7 @@ class DuAxelPlant:
 
     @property
     def sensors(self):
-        """The :class:`~.scenario.Sensors` model in force; assign to change it at run time."""
+        """The :class:`~.sensor_profiles.Sensors` in force; assign to change them at run time."""
         return self.sensor_model.sensors
 
     @sensors.setter

@@ -15,7 +15,7 @@ from pathlib import Path
 from duaxel_control.sim.closed_loop import controller_values, FOLLOW_MODES
 from duaxel_control.sim.metrics import aggregate
 from duaxel_control.sim.run import waypoints_of
-from duaxel_control.sim.scenario import Ramp
+from duaxel_control.sim.obstacles import Ramp
 
 #: Figures of ``summary.md``: (summary key, row label, format); a figure a mode lacks is left out.
 TABLE_COLUMNS = (

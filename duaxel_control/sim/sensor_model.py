@@ -1,7 +1,7 @@
 """The rover's sensors as a model: IMU noise and biases, encoder quantisation, gyro faults.
 
 :class:`SensorModel` turns the plant's true values into what a rover's IMU and encoders report,
-with the figures of a scenario's :class:`~duaxel_control.sim.scenario.Sensors` (white noise,
+with the figures of a scenario's :class:`~duaxel_control.sim.sensor_profiles.Sensors` (white noise,
 first-order Gauss-Markov biases, quantisation) and the gyro events of its ``faults:``
 (:class:`~duaxel_control.sim.faults.FaultSchedule`: a stuck channel, a bias step). numpy only:
 no pybullet, no ROS; the plant (``plant.py``) feeds it.
@@ -17,7 +17,7 @@ import numpy as np
 
 from duaxel_control.rotations import compose_rotation_vector
 from duaxel_control.sim.faults import FaultSchedule
-from duaxel_control.sim.scenario import Sensors
+from duaxel_control.sim.sensor_profiles import Sensors
 
 #: Every joint the plant reports, in URDF order.
 JOINT_NAMES = (
@@ -44,7 +44,7 @@ ENCODED_PASSIVE_JOINTS = PASSIVE_JOINTS
 
 
 class SensorModel:
-    """The noise of the rover's IMU and encoders, per :class:`~.scenario.Sensors`.
+    """The noise of the rover's IMU and encoders, per :class:`~.sensor_profiles.Sensors`.
 
     Each error source draws from its own stream (``numpy.random.SeedSequence(seed).spawn``), so
     switching one figure off leaves the others' samples unchanged, and the same seed and call
@@ -53,7 +53,7 @@ class SensorModel:
     as ``sigma z``; between two reads ``dt`` apart the exact discretisation
     ``z <- z exp(-dt / tau) + sqrt(1 - exp(-2 dt / tau)) N(0, 1)`` holds, so the statistics do
     not depend on how often the sensors are read. A figure of 0 draws nothing and adds
-    nothing: :data:`~.scenario.SENSOR_PROFILES` ``'ideal'`` is exactly noiseless.
+    nothing: :data:`~.sensor_profiles.SENSOR_PROFILES` ``'ideal'`` is exactly noiseless.
 
     ``faults`` (a :class:`~.faults.FaultSchedule`) applies its gyro events to the rates last,
     over the noise: a bias step adds its value, a stuck channel reads its value alone.
@@ -76,13 +76,13 @@ class SensorModel:
 
     @property
     def sensors(self):
-        """The :class:`~.scenario.Sensors` figures in force (may be replaced at run time)."""
+        """The :class:`~.sensor_profiles.Sensors` figures in force (may be replaced at run time)."""
         return self._sensors
 
     @sensors.setter
     def sensors(self, sensors):
         if not isinstance(sensors, Sensors):
-            raise TypeError(f'sensors: expected a scenario.Sensors, got {sensors!r}')
+            raise TypeError(f'sensors: expected a sensor_profiles.Sensors, got {sensors!r}')
         self._sensors = sensors
         self._ideal = sensors.is_ideal
 

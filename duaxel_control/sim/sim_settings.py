@@ -8,7 +8,7 @@ parameters override the scenario's ``sensors:`` section figure by figure
 from dataclasses import dataclass, field, make_dataclass
 
 from duaxel_control.settings import check_fields, ParameterSchema, setting
-from duaxel_control.sim.scenario import SENSOR_KEYS, SENSOR_PROFILES, Sensors
+from duaxel_control.sim.sensor_profiles import SENSOR_KEYS, SENSOR_PROFILES, Sensors
 
 #: Value of a ``sensors.<figure>`` parameter that means "as the scenario / profile says".
 FROM_SCENARIO = -1.0
@@ -128,7 +128,7 @@ SIM = ParameterSchema('duaxel_sim', SimSettings)
 
 
 def sensors_from_parameters(scenario_sensors, overrides):
-    """The :class:`~duaxel_control.sim.scenario.Sensors` from the scenario and the overrides.
+    """The :class:`~duaxel_control.sim.sensor_profiles.Sensors` from the scenario and the overrides.
 
     ``overrides`` is a :class:`SensorOverrides`: a non-empty profile replaces the scenario's
     section; every figure other than -1 overrides that figure.
