@@ -12,7 +12,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from duaxel_control.sim.plant import urdf_geometry
+from duaxel_control.sim.urdf_geometry import urdf_geometry
 from duaxel_control.sim.sensor_model import JOINT_NAMES
 from duaxel_control.parameters import controller_parameters
 from duaxel_control.resources import urdf_path

@@ -1,6 +1,6 @@
 """Obstacle meshes for the plant: ramp and bump vertices, the triangles of an extruded outline.
 
-numpy only (no pybullet): ``plant.py`` hands the vertices to pybullet, which takes their convex
+numpy only (no pybullet): ``world.py`` hands the vertices to pybullet, which takes their convex
 hull as the collision shape; the triangles are for the GUI's visual shape. Frames and units:
 the obstacle's own frame (x along its direction, y across, z up), metres.
 """

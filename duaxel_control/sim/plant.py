@@ -1,9 +1,9 @@
 """A headless pybullet plant of the DuAxel rover: the physics stand-in for a Gazebo diff-drive.
 
 :class:`DuAxelPlant` owns one pybullet client (``DIRECT`` unless ``gui``), so several plants can
-live in one process. It loads ``urdf/duaxel.urdf`` at a scenario's start pose, builds the ground
-and the scenario's obstacles, and steps the physics at a fixed rate. No ROS here: the node
-``sim_node.py`` wraps it.
+live in one process. It builds the scenario's world (``world.py``: the ground, the obstacles,
+``urdf/duaxel.urdf`` at the start pose), steps the physics at a fixed rate and reads the state
+and the sensors. No ROS here: the node ``sim_node.py`` wraps it.
 
 Conventions (``docs/conventions.md``): REP-103 world frame (x forward, y left, z up), SI units,
 quaternions ``[x, y, z, w]``. Wheel commands are joint velocities in rad/s in the order
@@ -11,146 +11,32 @@ quaternions ``[x, y, z, w]``. Wheel commands are joint velocities in rad/s in th
 steering joints and the front roll joint are passive (motor off, small viscous damping); the
 wheels are velocity-controlled motors with a torque limit, like ros2_control's velocity interface.
 
-Friction: pybullet multiplies the two bodies' coefficients; the wheels have 1.0, so the contact
-friction is the scenario's ground friction. pybullet's default artificial link damping (0.04) is
-switched off, so the only losses are the joint damping and the contacts.
-
 Sensors: :meth:`DuAxelPlant.imu` and :meth:`DuAxelPlant.measured_joint_state` are what a rover's
 IMU and encoders would report, with the scenario's :class:`~.sensor_profiles.Sensors` model (white
 noise, Gauss-Markov biases, encoder quantisation; see
 :class:`~.sensor_model.SensorModel`), seeded by ``seed``; :meth:`~DuAxelPlant.joint_state`,
-:meth:`~DuAxelPlant.base_pose` and :meth:`~DuAxelPlant.roll_pitch_yaw` are ground truth. Rough
-ground (a ``heightfield`` obstacle) is a pybullet ``GEOM_HEIGHTFIELD`` ringed by four flat slabs
-whose tops are the ground z = 0; ramps and bumps are convex meshes (``meshes.py``).
+:meth:`~DuAxelPlant.base_pose` and :meth:`~DuAxelPlant.roll_pitch_yaw` are ground truth
+(``plant_readings.py``).
 
 Faults: the scenario's ``faults:`` (:class:`~.faults.FaultSchedule`, :attr:`DuAxelPlant.faults`)
 on the plant's clock. A push is an external force and torque on the base at its centre of mass,
 world frame, applied before every physics step of its window (pybullet clears external forces
 after each step); the gyro events act in the sensor model; the dropouts in ``duaxel_sim``.
 """
-
-import ctypes
-from dataclasses import dataclass
-import importlib
 import math
-import os
-import sys
-import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from duaxel_control.geometry import Geometry
-from duaxel_control.resources import urdf_path
 from duaxel_control.rotations import quaternion_matrix, rotation_between
+from duaxel_control.sim.bullet import p
 from duaxel_control.sim.faults import FaultSchedule
-from duaxel_control.sim.meshes import bump_vertices, prism_indices, ramp_vertices
-from duaxel_control.sim.sensor_model import JOINT_NAMES, PASSIVE_JOINTS, SensorModel, WHEEL_JOINTS
-from duaxel_control.sim.terrain import gaussian_heightfield, height_at
-
-
-def _import_without_banner(name):
-    """Import the C extension ``name`` with whatever its initialisation prints kept quiet.
-
-    pybullet's module initialisation prints ``pybullet build time: ...`` on stderr (C
-    ``printf``), which would open every simulator start and experiment with a line that looks
-    like a problem: file descriptor 2 points at ``/dev/null`` for the import only (Python's
-    ``sys.stderr`` and the C streams flushed first, so nothing of ours is lost). An import that
-    fails still raises.
-    """
-    if name in sys.modules:
-        return sys.modules[name]
-    libc = ctypes.CDLL(None)
-    sys.stderr.flush()
-    libc.fflush(None)
-    saved, devnull = os.dup(2), os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 2)
-        module = importlib.import_module(name)
-        libc.fflush(None)
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-        os.close(devnull)
-    return module
-
-
-p = _import_without_banner('pybullet')
+from duaxel_control.sim.plant_readings import BasePose, ImuReading, WheelContact
+from duaxel_control.sim.sensor_model import JOINT_NAMES, SensorModel, WHEEL_JOINTS
+from duaxel_control.sim.urdf_geometry import urdf_geometry
+from duaxel_control.sim.world import build_terrain, spawn_rover
 
 GRAVITY = 9.81  # m/s^2
 _GRAVITY_WORLD = np.array([0.0, 0.0, -GRAVITY])
-
-
-def urdf_geometry(path=None):
-    """Read the rover :class:`~duaxel_control.geometry.Geometry` from the URDF.
-
-    L = distance between the steering joints along x, d = distance between the left and right
-    wheel joints, b = the wheel joints' drop below the steering joint, r = the rear left wheel's
-    visual cylinder radius (its collision shape is a sphere of the same radius).
-
-    >>> g = urdf_geometry()
-    >>> (g.wheelbase, g.wheel_separation, g.wheel_radius, g.axle_drop)
-    (1.2, 1.0, 0.25, 0.15)
-    """
-    root = ET.parse(str(path or urdf_path())).getroot()
-    joints = {j.get('name'): j for j in root.findall('joint')}  # not <ros2_control>'s
-
-    def origin(name):
-        xyz = joints[name].find('origin').get('xyz').split()
-        return np.array([float(v) for v in xyz])
-
-    wheel = next(link for link in root.iter('link') if link.get('name') == 'rear_left_wheel')
-    cylinder = wheel.find('visual/geometry/cylinder')
-    left, right = origin('rear_left_wheel_joint'), origin('rear_right_wheel_joint')
-    return Geometry(
-        wheelbase=round(float(origin('front_roll_joint')[0] - origin('rear_steer_joint')[0]), 9),
-        wheel_separation=round(float(left[1] - right[1]), 9),
-        wheel_radius=float(cylinder.get('radius')),
-        axle_drop=round(float(-left[2]), 9),
-    )
-
-
-@dataclass(frozen=True)
-class ImuReading:
-    """An IMU sample at the base_link origin.
-
-    ``orientation_xyzw``: the body's orientation, the body-to-world rotation ``R_WB`` as a unit
-    quaternion ``[x, y, z, w]`` (a vector in base_link maps to the world as ``R_WB v``);
-    ``angular_velocity`` (rad/s) and ``linear_acceleration`` (m/s^2, specific force: +9.81 on z
-    when level and still) in the body frame.
-    """
-
-    orientation_xyzw: np.ndarray
-    angular_velocity: np.ndarray
-    linear_acceleration: np.ndarray
-
-
-@dataclass(frozen=True)
-class BasePose:
-    """Ground truth of base_link, all in the world frame.
-
-    Position (m), orientation ``[x, y, z, w]``, linear (m/s) and angular (rad/s) velocity.
-    """
-
-    position: np.ndarray
-    orientation_xyzw: np.ndarray
-    linear_velocity: np.ndarray
-    angular_velocity: np.ndarray
-
-
-@dataclass(frozen=True)
-class WheelContact:
-    """One wheel's contact with the terrain.
-
-    ``point``: the normal-force-weighted mean contact point on the terrain (world frame, m; NaN
-    when not in contact); ``normal_force`` (N, summed); ``on_obstacle``: touching an obstacle
-    rather than the ground plane.
-    """
-
-    wheel: str
-    in_contact: bool
-    point: np.ndarray
-    normal_force: float
-    on_obstacle: bool
 
 
 class DuAxelPlant:
@@ -202,8 +88,7 @@ class DuAxelPlant:
         p.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=cid)
         p.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSubSteps=0,
                                     deterministicOverlappingPairs=1, physicsClientId=cid)
-        self._build_terrain()
-        self._spawn_robot(urdf)
+        self._build_world(urdf)
         self.step(round(settle_time * self.physics_rate))
         self._steps = 0
         self._pushes = self.faults.has_pushes
@@ -217,160 +102,30 @@ class DuAxelPlant:
         self._imu_rate = quaternion_matrix(pose.orientation_xyzw).T @ pose.angular_velocity
 
     # ------------------------------------------------------------------------------------------
-    # world building
+    # the world
 
-    def _build_terrain(self):
+    def _build_world(self, urdf):
         cid = self._cid
-        ground = self.scenario.ground
-        self.obstacle_ids = []
-        self.heightfield = None
-        rough = self.scenario.heightfield
-        if rough is None:
-            plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
-            self.ground_id = p.createMultiBody(0, plane, physicsClientId=cid)
-            self.ground_ids = [self.ground_id]
-        else:
-            self.ground_ids = self._build_rough_ground(rough)
-            self.ground_id = self.ground_ids[0]
-        d = self.geometry.wheel_separation
-        for obstacle in self.scenario.obstacles:
-            kind = type(obstacle).__name__
-            if kind == 'Heightfield':
-                continue
-            y = obstacle.lateral_position(d)
-            orientation = p.getQuaternionFromEuler((0.0, 0.0, obstacle.yaw))
-            if kind == 'Box':
-                shape = p.createCollisionShape(
-                    p.GEOM_BOX, halfExtents=[obstacle.length / 2, obstacle.width / 2,
-                                             obstacle.height / 2], physicsClientId=cid)
-                position = (obstacle.x, y, obstacle.height / 2)
-                visual = -1
-                if self.gui:
-                    visual = p.createVisualShape(
-                        p.GEOM_BOX, halfExtents=[obstacle.length / 2, obstacle.width / 2,
-                                                 obstacle.height / 2],
-                        rgbaColor=[0.5, 0.4, 0.3, 1.0], physicsClientId=cid)
-            else:
-                if kind == 'Ramp':
-                    vertices = ramp_vertices(obstacle.up_length, obstacle.top_length,
-                                             obstacle.down_length, obstacle.height, obstacle.width)
-                else:
-                    vertices = bump_vertices(obstacle.length, obstacle.height, obstacle.width)
-                # No indices: pybullet takes the vertices' convex hull as the collision shape.
-                shape = p.createCollisionShape(p.GEOM_MESH, vertices=vertices.tolist(),
-                                               physicsClientId=cid)
-                visual = -1
-                if self.gui:
-                    visual = p.createVisualShape(
-                        p.GEOM_MESH, vertices=vertices.tolist(),
-                        indices=prism_indices(len(vertices) // 2),
-                        rgbaColor=[0.5, 0.4, 0.3, 1.0], physicsClientId=cid)
-                position = (obstacle.x, y, 0.0)
-            body = p.createMultiBody(0, shape, visual, basePosition=position,
-                                     baseOrientation=orientation, physicsClientId=cid)
-            self.obstacle_ids.append(body)
-        if self.heightfield is not None:
-            self.obstacle_ids.append(self.heightfield_id)
-        for body in self.ground_ids + self.obstacle_ids:
-            p.changeDynamics(body, -1, lateralFriction=ground.friction,
-                             restitution=ground.restitution, physicsClientId=cid)
-
-    #: Half-size (m) of the flat slabs around a heightfield and their thickness.
-    SLAB_REACH = 200.0
-    SLAB_THICKNESS = 1.0
-
-    def _build_rough_ground(self, rough):
-        """A heightfield over ``rough.extent`` and four slabs (tops at z = 0) around it.
-
-        An infinite plane at z = 0 would poke through the field wherever it dips below 0, so
-        the flat ground is made of four boxes that leave the extent open. pybullet centres a
-        heightfield on its bounding box: x and y about the grid's middle, z about the middle of
-        the height range ``(h_min + h_max) / 2``; the body is placed to undo that, so the grid
-        node ``[i, j]`` is at ``(xs[i], ys[j], heights[i, j])`` in the world (the test checks
-        it with rays). Returns the slab body ids; the field itself goes in ``obstacle_ids``.
-        """
-        cid = self._cid
-        xs, ys, heights = gaussian_heightfield(
-            rough.seed, rough.rms_height, rough.correlation_length, rough.extent, rough.cell,
-            rough.blend_width)
-        self.heightfield = (xs, ys, heights)
-        nx, ny = heights.shape
-        cell = rough.cell
-        # pybullet's data is row-major with x fastest: data[i + j * nx] is node (i, j).
-        data = heights.T.ravel().tolist()
-        shape = p.createCollisionShape(
-            p.GEOM_HEIGHTFIELD, meshScale=[cell, cell, 1.0], heightfieldData=data,
-            numHeightfieldRows=nx, numHeightfieldColumns=ny, physicsClientId=cid)
-        centre = ((xs[0] + xs[-1]) / 2, (ys[0] + ys[-1]) / 2,
-                  (float(heights.min()) + float(heights.max())) / 2)
-        visual = -1
-        self.heightfield_id = p.createMultiBody(0, shape, visual, basePosition=centre,
-                                                physicsClientId=cid)
-        if self.gui:
-            p.changeVisualShape(self.heightfield_id, -1, rgbaColor=[0.5, 0.45, 0.35, 1.0],
-                                physicsClientId=cid)
-        x_min, x_max, y_min, y_max = xs[0], xs[-1], ys[0], ys[-1]
-        reach, thick = self.SLAB_REACH, self.SLAB_THICKNESS
-        slabs = (  # (x_lo, x_hi, y_lo, y_hi): behind, ahead, right of and left of the extent
-            (x_min - reach, x_min, -reach, reach), (x_max, x_max + reach, -reach, reach),
-            (x_min, x_max, -reach, y_min), (x_min, x_max, y_max, reach))
-        ids = []
-        for x_lo, x_hi, y_lo, y_hi in slabs:
-            half = [(x_hi - x_lo) / 2, (y_hi - y_lo) / 2, thick / 2]
-            box = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid)
-            ids.append(p.createMultiBody(
-                0, box, -1, basePosition=[(x_lo + x_hi) / 2, (y_lo + y_hi) / 2, -thick / 2],
-                physicsClientId=cid))
-        return ids
+        terrain = build_terrain(cid, self.scenario, self.geometry.wheel_separation, self.gui)
+        self.terrain = terrain
+        #: The ground's bodies (the plane, or the slabs around a heightfield), the first one.
+        self.ground_ids, self.ground_id = terrain.ground_ids, terrain.ground_ids[0]
+        #: The obstacles' bodies, the heightfield's last.
+        self.obstacle_ids = terrain.obstacle_ids
+        #: ``(xs, ys, heights)`` of the rough ground, or ``None``; its body id.
+        self.heightfield, self.heightfield_id = terrain.heightfield, terrain.heightfield_id
+        rover = spawn_rover(cid, self.scenario.start, self.geometry, terrain, self.joint_damping,
+                            urdf)
+        self.robot_id = rover.robot_id
+        self._joints, self._wheels = rover.joints, rover.wheels
+        self._apply_wheel_commands()
 
     def terrain_height(self, x, y):
         """The nominal ground height (m) at world (x, y): the heightfield's, else 0.
 
         Obstacles other than the heightfield are not included (use a ray test for those).
         """
-        if self.heightfield is None:
-            return 0.0
-        return height_at(*self.heightfield, x, y)
-
-    def _spawn_robot(self, urdf):
-        cid = self._cid
-        g = self.geometry
-        start = self.scenario.start
-        # base_link sits b + r above the wheel contacts; a millimetre of air avoids a start
-        # in penetration (on rough ground: above the highest point under the wheels).
-        c, s = math.cos(start.yaw), math.sin(start.yaw)
-        lift = max(self.terrain_height(start.x + c * px - s * py, start.y + s * px + c * py)
-                   for px in (-g.wheelbase / 2, g.wheelbase / 2)
-                   for py in (-g.wheel_separation / 2, g.wheel_separation / 2))
-        self.robot_id = p.loadURDF(
-            str(urdf or urdf_path()), basePosition=(start.x, start.y, max(lift, 0.0)
-                                                    + g.axle_drop + g.wheel_radius + 1e-3),
-            baseOrientation=p.getQuaternionFromEuler((0.0, 0.0, start.yaw)),
-            useFixedBase=False, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
-        index = {}
-        for j in range(p.getNumJoints(self.robot_id, physicsClientId=cid)):
-            info = p.getJointInfo(self.robot_id, j, physicsClientId=cid)
-            index[info[1].decode()] = j
-        missing = [n for n in JOINT_NAMES if n not in index]
-        if missing:
-            raise RuntimeError(f'URDF lacks joint(s): {", ".join(missing)}')
-        self._joint_index = index
-        self._joints = [index[n] for n in JOINT_NAMES]
-        self._wheels = [index[n] for n in WHEEL_JOINTS]
-        self._passive = [index[n] for n in PASSIVE_JOINTS]
-        for link in [-1] + list(range(p.getNumJoints(self.robot_id, physicsClientId=cid))):
-            p.changeDynamics(self.robot_id, link, linearDamping=0.0, angularDamping=0.0,
-                             physicsClientId=cid)
-        for j in self._wheels:
-            p.changeDynamics(self.robot_id, j, lateralFriction=1.0, spinningFriction=0.0,
-                             rollingFriction=0.0, jointDamping=0.0, physicsClientId=cid)
-        for j in self._passive:
-            # The default motor would hold the joint at its velocity target: switch it off.
-            p.setJointMotorControl2(self.robot_id, j, p.VELOCITY_CONTROL, targetVelocity=0.0,
-                                    force=0.0, physicsClientId=cid)
-            p.changeDynamics(self.robot_id, j, jointDamping=self.joint_damping,
-                             physicsClientId=cid)
-        self._apply_wheel_commands()
+        return self.terrain.height(x, y)
 
     # ------------------------------------------------------------------------------------------
     # commands and stepping

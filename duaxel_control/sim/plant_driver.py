@@ -76,7 +76,7 @@ class SensorSample(NamedTuple):
     orientation: tuple            #: IMU quaternion (x, y, z, w)
     angular_velocity: tuple       #: IMU body rates, rad/s
     linear_acceleration: tuple    #: IMU specific force, m/s^2
-    pose: object                  #: the true :class:`~duaxel_control.sim.plant.BasePose`
+    pose: object                  #: the true :class:`~duaxel_control.sim.plant_readings.BasePose`
     dropped: frozenset            #: sensor topics a scenario dropout holds back now
 
 
