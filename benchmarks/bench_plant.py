@@ -177,7 +177,8 @@ def run_closed_loop(scenario='ramp_right', sim_seconds=60.0, physics_rate=240.0,
     import numpy as np
     import rclpy  # noqa: F401  (the ROS part only when asked for)
 
-    from duaxel_control.sim.closed_loop import ClosedLoop, controller_values, follower_values
+    from duaxel_control.sim.closed_loop import ClosedLoop
+    from duaxel_control.sim.modes import controller_values, follower_values
     from duaxel_control.sim.run import FOLLOW_STANDSTILL
 
     path = scenario_path(scenario)

@@ -101,7 +101,8 @@ class LoopSet:
 
     def __init__(self, context):
         from duaxel_control.resources import scenario_path
-        from duaxel_control.sim.closed_loop import ClosedLoop, controller_parameters
+        from duaxel_control.parameters import controller_parameters
+        from duaxel_control.sim.closed_loop import ClosedLoop
 
         self.loop = ClosedLoop(scenario_path('flat'), controller_parameters(), record=False,
                                context=context)

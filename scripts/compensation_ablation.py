@@ -84,10 +84,10 @@ def _scenario_file(name, output, sensors, flat=False):
 def _run(job):
     """One run in this (worker) process: the variant's switches, the closed loop, its figures."""
     from duaxel_control import controller, controller_runtime
-    from duaxel_control.sim.closed_loop import COLUMNS
     from duaxel_control.sim.library_loop import LibraryLoop
     from duaxel_control.sim.metrics import summarise
     from duaxel_control.sim.record import write_csv
+    from duaxel_control.sim.record_row import COLUMNS
     from duaxel_control.sim.run import run_scenario
 
     mode, overrides, keywords, _ = VARIANTS[job['variant']]
@@ -97,7 +97,7 @@ def _run(job):
                                                             **keywords)
     values = None
     if overrides:
-        from duaxel_control.sim.closed_loop import controller_values
+        from duaxel_control.sim.modes import controller_values
         from duaxel_control.sim.scenario import load_scenario
 
         values = dict(controller_values(load_scenario(job['scenario'])), **overrides)

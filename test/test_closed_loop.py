@@ -8,8 +8,8 @@ import pytest
 
 from duaxel_control.parameters import controller_parameters
 from duaxel_control.resources import scenario_path
-from duaxel_control.sim.closed_loop import (ClosedLoop, control_rate_of, controller_values,
-                                            FOLLOW_MODES, LoopStalled, MODES)
+from duaxel_control.sim.closed_loop import ClosedLoop, LoopStalled
+from duaxel_control.sim.modes import control_rate_of, controller_values, FOLLOW_MODES, MODES
 from duaxel_control.sim.scenario import load_scenario
 
 FLAT = scenario_path('flat')

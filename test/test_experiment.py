@@ -216,7 +216,7 @@ def fake_runs(monkeypatch):
     summaries and the tables are the real ones.
     """
     from duaxel_control.sim import jobs
-    from duaxel_control.sim.closed_loop import COLUMNS
+    from duaxel_control.sim.record_row import COLUMNS
 
     calls = []
 
@@ -315,7 +315,7 @@ def test_seed_and_seeds_are_exclusive_and_checked(capsys):
 def test_waypoint_runs_get_the_top_down_figure_and_path_figures(tmp_path):
     from types import SimpleNamespace
 
-    from duaxel_control.sim.closed_loop import COLUMNS
+    from duaxel_control.sim.record_row import COLUMNS
     from duaxel_control.sim.report import report_scenario
     from duaxel_control.sim.run import waypoints_of
 
@@ -339,7 +339,8 @@ def test_waypoint_runs_get_the_top_down_figure_and_path_figures(tmp_path):
 
 def test_a_stalled_run_is_run_again_once_then_fails_naming_it(tmp_path, monkeypatch, capsys):
     from duaxel_control.sim import jobs
-    from duaxel_control.sim.closed_loop import COLUMNS, LoopStalled
+    from duaxel_control.sim.closed_loop import LoopStalled
+    from duaxel_control.sim.record_row import COLUMNS
 
     calls = []
 

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from duaxel_control.resources import scenario_path
-from duaxel_control.sim.closed_loop import ClosedLoop, controller_values, follower_values
+from duaxel_control.sim.closed_loop import ClosedLoop
+from duaxel_control.sim.modes import controller_values, follower_values
 from duaxel_control.sim.run import run_scenario, waypoints_of
 from duaxel_control.sim.metrics import summarise
 from duaxel_control.sim.scenario import load_scenario

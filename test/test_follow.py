@@ -14,8 +14,9 @@ import pytest
 
 from duaxel_control.geometry import Geometry
 from duaxel_control.odometry import Odometry3D, OdometryConfig
-from duaxel_control.sim.closed_loop import (ClosedLoop, controller_values, follower_values,
-                                            SHARED_WITH_CONTROLLER)
+from duaxel_control.parameters import SHARED_WITH_CONTROLLER
+from duaxel_control.sim.closed_loop import ClosedLoop
+from duaxel_control.sim.modes import controller_values, follower_values
 from duaxel_control.sim.run import FOLLOW_STANDSTILL, run_scenario, waypoints_of
 from duaxel_control.sim.metrics import summarise
 from duaxel_control.resources import scenario_path

@@ -10,7 +10,7 @@ test shows what the model changes.
 import pytest
 
 from duaxel_control.resources import share_path
-from duaxel_control.sim.closed_loop import controller_values
+from duaxel_control.sim.modes import controller_values
 from duaxel_control.sim.run import run_scenario
 from duaxel_control.sim.metrics import summarise
 from duaxel_control.sim.scenario import load_scenario

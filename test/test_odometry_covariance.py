@@ -58,7 +58,7 @@ def nees_series(seed, scenario='rough_course'):
     """``(t, error, covariance)`` every 0.5 s of a follow run, after the calibration."""
     pytest.importorskip('pybullet')
     from duaxel_control.resources import scenario_path
-    from duaxel_control.sim.closed_loop import controller_values, follower_values
+    from duaxel_control.sim.modes import controller_values, follower_values
     from duaxel_control.sim.library_loop import LibraryLoop
     from duaxel_control.sim.scenario import load_scenario
 

@@ -16,9 +16,10 @@ from pathlib import Path
 import sys
 import tempfile
 
-from duaxel_control.sim.closed_loop import FOLLOW_MODES, LoopStalled
+from duaxel_control.sim.closed_loop import LoopStalled
 from duaxel_control.sim.jobs import RUN_ATTEMPTS
 from duaxel_control.sim.library_loop import LibraryLoop
+from duaxel_control.sim.modes import FOLLOW_MODES
 from duaxel_control.sim.run import run_scenario, waypoints_of
 from duaxel_control.sim.metrics import summarise
 from duaxel_control.sim.scenario import load_scenario

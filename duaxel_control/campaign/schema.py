@@ -3,8 +3,8 @@
 The one place the campaign asks the nodes' schemas: :func:`parameter_problems` checks a set of
 controller overrides (``parameters.CONTROLLER``, what ``duaxel_controller`` accepts at start-up)
 and path follower overrides (``parameters.FOLLOWER``) as the run would merge them
-(:func:`~duaxel_control.sim.closed_loop.controller_values` and
-:func:`~duaxel_control.sim.closed_loop.follower_values`, then the overrides).
+(:func:`~duaxel_control.sim.modes.controller_values` and
+:func:`~duaxel_control.sim.modes.follower_values`, then the overrides).
 """
 
 from functools import lru_cache
@@ -12,7 +12,7 @@ from types import SimpleNamespace
 
 from duaxel_control.parameters import (CONTROLLER, controller_parameters, FOLLOWER,
                                        SHARED_WITH_CONTROLLER)
-from duaxel_control.sim.closed_loop import controller_values, follower_values, MODES
+from duaxel_control.sim.modes import controller_values, follower_values, MODES
 from duaxel_control.sim.scenario import CONTROLLER_SWITCHES, FOLLOWER_FIXED
 
 #: Controller parameters a campaign may set (the mode switches are the modes' own).

@@ -36,7 +36,7 @@ from duaxel_control.campaign.schema import (CONTROLLER_NAMES, FOLLOWER_NAMES,
 from duaxel_control.campaign.values import (Fixed, IntRange, non_negative, one_of, parse_value,
                                             positive, show, SpecError)
 from duaxel_control.resources import share_path
-from duaxel_control.sim.closed_loop import FOLLOW_MODES, MODES
+from duaxel_control.sim.modes import FOLLOW_MODES, MODES
 from duaxel_control.sim.scenario import load_scenario, resolve_scenario, ScenarioError
 from duaxel_control.sim.sensor_profiles import SENSOR_KEYS, SENSOR_PROFILES
 

@@ -31,11 +31,9 @@ fail (``test_reliability_faults.py`` drives restarts with a loop of its own).
 """
 
 import io
-import math
 import sys
 import time
 
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist
@@ -46,95 +44,22 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, JointState
 
 from duaxel_control.controller_node import DuAxelControllerNode
-from duaxel_control.geometry import wrap_angle
-from duaxel_control.interface import COMMAND_TOPIC, HEADING_OFFSET_TOPIC, NS_PER_S, WHEELS
-from duaxel_control.parameters import (CONTROLLER, controller_parameters, flatten_parameters,
-                                       FOLLOWER, node_parameters, SHARED_WITH_CONTROLLER)
+from duaxel_control.interface import COMMAND_TOPIC, HEADING_OFFSET_TOPIC
+from duaxel_control.parameters import flatten_parameters
 from duaxel_control.path_follower_node import PathFollowerNode
 from duaxel_control.ros_conversions import stamp_to_ns
-from duaxel_control.sim.metrics import path_errors
+from duaxel_control.sim.lockstep import period_steps, RateTimer
+from duaxel_control.sim.modes import control_rate_of
+from duaxel_control.sim.record_row import sample_row
 from duaxel_control.sim.sim_node import DuAxelSimNode
-from duaxel_control.steer_compensation import axel_headings
-
-#: Per-step columns of a run's record (SI units: m, rad, rad/s, s).
-COLUMNS = (
-    't', 'distance', 'x', 'y', 'z', 'yaw', 'heading_error', 'lateral_offset', 'front_roll',
-    'steer_rear', 'steer_front', 'rear_axel_heading_error', 'front_axel_heading_error',
-    'steer_target_rear', 'steer_target_front', 'heading_offset', 'newton_iterations',
-    's_comp_rear_left', 's_comp_rear_right', 's_comp_front_left', 's_comp_front_right',
-    'cmd_rear_left', 'cmd_rear_right', 'cmd_front_left', 'cmd_front_right', 'all_on_ground')
 
 
 class LoopStalled(RuntimeError):
     """A node did not answer within the wall-clock guard; the message says which."""
 
 
-#: Controller switches of each experiment mode, applied last (see :func:`controller_values`):
-#: the paper's ON and OFF, and each compensation term alone.
-MODES = {
-    'on': dict(roll_compensation=True, steer_compensation=True, velocity_scaling=True),
-    'off': dict(roll_compensation=False),
-    'steer-only': dict(roll_compensation=True, steer_compensation=True, velocity_scaling=False),
-    'scaling-only': dict(roll_compensation=True, steer_compensation=False,
-                         velocity_scaling=True),
-    # The path follower on the controller's odom, the compensation ON or OFF.
-    'follow-on': dict(roll_compensation=True, steer_compensation=True, velocity_scaling=True),
-    'follow-off': dict(roll_compensation=False),
-}
-#: The modes in which ``duaxel_path_follower`` drives the scenario's waypoints.
-FOLLOW_MODES = ('follow-on', 'follow-off')
-
 #: Topics never recorded: the parameter event stream says nothing about the run.
 _NOT_RECORDED = ('/parameter_events',)
-
-
-def controller_values(scenario, mode=None, defaults=None):
-    """The controller's parameter values for one run: the one place they are merged.
-
-    In this order, later wins: ``defaults`` (default: ``config/duaxel_controller.yaml`` through
-    :func:`~duaxel_control.parameters.controller_parameters`), the scenario's ``controller:``
-    overrides, then the switches of ``mode`` (a key of :data:`MODES`; ``None`` = no switches).
-    The mode comes last, so no scenario can make two modes equal. Returns flat ROS names.
-
-    >>> from types import SimpleNamespace
-    >>> values = controller_values(SimpleNamespace(controller={'kp': 1.0}), 'off')
-    >>> values['kp'], values['roll_compensation'], values['control_rate']
-    (1.0, False, 50.0)
-    """
-    if mode is not None and mode not in MODES:
-        raise ValueError(f"unknown mode {mode!r}: expected one of {', '.join(MODES)}")
-    values = dict(controller_parameters() if defaults is None else flatten_parameters(defaults))
-    values.update(flatten_parameters(scenario.controller))
-    values.update(MODES[mode] if mode is not None else {})
-    return values
-
-
-def follower_values(controller, path=None):
-    """The path follower's parameter values for a run, ``{ROS name: value}``.
-
-    ``config/duaxel_path_follower.yaml`` (or ``path``), then the parameters it shares with the
-    controller (:data:`~duaxel_control.parameters.SHARED_WITH_CONTROLLER`) from ``controller``
-    (the values of :func:`controller_values`): the follower's turn limit and settling time are
-    those of the controller it drives.
-
-    >>> values = follower_values({'kp': 1.0, 'wheelbase': 1.2, 'wheel_separation': 1.0,
-    ...                           'max_steer_angle': 0.7})
-    >>> values['kp'], values['max_steer_angle'], values['rate'] > 0
-    (1.0, 0.7, True)
-    """
-    from duaxel_control.resources import share_path
-
-    path = share_path('config', 'duaxel_path_follower.yaml') if path is None else path
-    values = node_parameters(path, FOLLOWER.node_name)
-    controller = flatten_parameters(controller)
-    for name in SHARED_WITH_CONTROLLER:
-        values[name] = float(controller.get(name, CONTROLLER.by_name[name].default))
-    return values
-
-
-def control_rate_of(values):
-    """The control rate (Hz) that ``values`` give the node (the schema default if unset)."""
-    return float(values.get('control_rate', CONTROLLER.by_name['control_rate'].default))
 
 
 class ClosedLoop:
@@ -142,14 +67,16 @@ class ClosedLoop:
 
     Args:
         scenario_path: scenario YAML (``config/scenarios/*.yaml``).
-        controller: the controller's parameter values as :func:`controller_values` merges them
-            (file, scenario, mode); the loop only adds ``use_sim_time``.
+        controller: the controller's parameter values as
+            :func:`~duaxel_control.sim.modes.controller_values` merges them (file, scenario,
+            mode); the loop only adds ``use_sim_time``.
         physics_rate: plant steps per second (Hz). seed: plant noise seed.
         stall_timeout: wall seconds a single wait may take before :class:`LoopStalled`.
         record: keep every ``joint_states``/``imu``/``odom``/``/diagnostics`` message (off for
             benchmarks).
-        follower: the path follower's parameter values (:func:`follower_values`) to drive the
-            scenario's waypoints with ``duaxel_path_follower``; ``None`` = teleop only.
+        follower: the path follower's parameter values
+            (:func:`~duaxel_control.sim.modes.follower_values`) to drive the scenario's
+            waypoints with ``duaxel_path_follower``; ``None`` = teleop only.
         context: an initialised ``rclpy.Context`` to build the nodes in; the loop creates and
             destroys only its own nodes, never inits or shuts the context down (a caller running
             many loops keeps one DDS participant). Default: a private context, shut down by
@@ -335,7 +262,7 @@ class ClosedLoop:
 
     @property
     def steps_per_period(self):
-        """Physics steps from this period to the next (:func:`period_steps`)."""
+        """Physics steps from this period to the next (:func:`.lockstep.period_steps`)."""
         return period_steps(self._period, self.physics_rate, self.control_rate)
 
     def run_period(self, linear=0.0, angular=0.0, *, follow=False):
@@ -425,7 +352,7 @@ class ClosedLoop:
             self.executor.spin_once(timeout_sec=0.01)
 
     def sample(self, stamp):
-        """Ground truth and controller state now, as a dict of floats (see ``COLUMNS``)."""
+        """Ground truth and controller state now, a dict of floats (:mod:`.record_row`)."""
         return sample_row(stamp, self.sim.plant, self.scenario, self.controller.last_result,
                           self.controller.last_command)
 
@@ -450,85 +377,6 @@ class ClosedLoop:
     def __exit__(self, *exc):
         """Close the loop."""
         self.close()
-
-
-def period_steps(k, physics_rate, control_rate):
-    """Physics steps from control period ``k`` to ``k + 1``; period k is at ceil(k rate / f).
-
-    >>> [period_steps(k, 240.0, 50.0) for k in range(5)]
-    [5, 5, 5, 5, 4]
-    """
-    return (math.ceil((k + 1) * physics_rate / control_rate)
-            - math.ceil(k * physics_rate / control_rate))
-
-
-class RateTimer:
-    """When a node's rate timer fires on a lockstep clock, as rcl fires it.
-
-    The first time is one period after the clock's start (0), then every multiple of the
-    period the clock reaches; periods the clock skipped over are missed, not made up.
-
-    >>> timer = RateTimer(20.0)
-    >>> [timer.due(t * 10**7) for t in (0, 4, 5, 6, 10, 25)]
-    [False, False, True, False, True, True]
-    """
-
-    def __init__(self, rate_hz):
-        self.period_ns = round(NS_PER_S / rate_hz)
-        self._due_ns = self.period_ns
-
-    def due(self, now_ns):
-        """Whether the timer fires at ``now_ns`` (the node's clock); advances it if so."""
-        if now_ns < self._due_ns:
-            return False
-        period = self.period_ns
-        self._due_ns += ((now_ns - self._due_ns) // period + 1) * period
-        return True
-
-
-def sample_row(stamp, plant, scenario, result, command):
-    """One record row (``COLUMNS``) at ``stamp`` (ns): ground truth and the controller's step.
-
-    ``result`` is the controller's ``StepResult`` (None after a stop), ``command`` the wheel
-    command it published, rad/s.
-    """
-    pose = plant.base_pose()
-    _, _, yaw = plant.roll_pitch_yaw()
-    joints = plant.joint_positions()
-    (desired,), (offset,) = path_errors(scenario.path, scenario.start, [pose.position[0]],
-                                        [pose.position[1]])
-    wheels = [plant.link_position(f'{wheel}_wheel') for wheel in WHEELS]
-    # Eq. 10 on the true wheel centres, against the path's tangent at each Axel's middle: on
-    # an arc each Axel points along its own tangent, which is what the nominal steer asks.
-    ground_headings = axel_headings(np.array(wheels))
-    heading = {}
-    for axel, (left, right), ground in zip(('rear', 'front'), (wheels[0:2], wheels[2:4]),
-                                           ground_headings):
-        middle = (left + right) / 2
-        (tangent,), _ = path_errors(scenario.path, scenario.start, [middle[0]], [middle[1]])
-        heading[axel] = float(wrap_angle(float(ground) - tangent))
-    contacts = plant.wheel_contacts()
-    row = {
-        't': stamp / NS_PER_S, 'x': float(pose.position[0]), 'y': float(pose.position[1]),
-        'z': float(pose.position[2]),
-        'yaw': float(yaw), 'heading_error': float(wrap_angle(float(yaw) - desired)),
-        'lateral_offset': float(offset), 'front_roll': joints['front_roll_joint'],
-        'steer_rear': joints['rear_steer_joint'], 'steer_front': joints['front_steer_joint'],
-        'rear_axel_heading_error': heading['rear'],
-        'front_axel_heading_error': heading['front'],
-        'all_on_ground': float(all(c.in_contact and not c.on_obstacle for c in contacts)),
-    }
-    nan = math.nan
-    row.update({
-        'steer_target_rear': result.steer_target[0] if result else nan,
-        'steer_target_front': result.steer_target[1] if result else nan,
-        'heading_offset': result.heading_offset if result else nan,
-        'newton_iterations': float(result.newton_iterations) if result else nan,
-    })
-    for i, wheel in enumerate(WHEELS):
-        row[f's_comp_{wheel}'] = result.s_comp[i] if result else nan
-        row[f'cmd_{wheel}'] = float(command[i])
-    return row
 
 
 def _publisher(node, topic):

@@ -7,8 +7,8 @@ and a ROS 2 bag (MCAP) of every topic, a figure in the layout of the paper's Fig
 path plot, and the figures (``summary.md``, ``summary.json``, also printed).
 
 The plant knows nothing about the compensation: the modes differ only in the controller's
-switches (:data:`~duaxel_control.sim.closed_loop.MODES`), applied after the file defaults and
-the scenario's overrides by :func:`~duaxel_control.sim.closed_loop.controller_values`.
+switches (:data:`~duaxel_control.sim.modes.MODES`), applied after the file defaults and
+the scenario's overrides by :func:`~duaxel_control.sim.modes.controller_values`.
 
 Output layout (``--output``, default ``results/<scenario>``)::
 
@@ -38,8 +38,9 @@ from pathlib import Path
 import sys
 
 from duaxel_control.resources import share_path
-from duaxel_control.sim.closed_loop import FOLLOW_MODES, LoopStalled, MODES
+from duaxel_control.sim.closed_loop import LoopStalled
 from duaxel_control.sim.jobs import run_experiment, run_name, run_suite, shipped_scenario_paths
+from duaxel_control.sim.modes import FOLLOW_MODES, MODES
 from duaxel_control.sim.report import README_BEGIN, README_END, suite_markdown, update_readme
 from duaxel_control.sim.run import waypoints_of
 from duaxel_control.sim.scenario import load_scenario, ScenarioError

@@ -17,10 +17,11 @@ import sys
 from tqdm import tqdm
 
 from duaxel_control.resources import share_path
-from duaxel_control.sim.closed_loop import (COLUMNS, control_rate_of, controller_values,
-                                            FOLLOW_MODES, LoopStalled)
+from duaxel_control.sim.closed_loop import LoopStalled
 from duaxel_control.sim.metrics import ODOMETRY_COLUMNS, summarise
+from duaxel_control.sim.modes import control_rate_of, controller_values, FOLLOW_MODES
 from duaxel_control.sim.record import write_csv
+from duaxel_control.sim.record_row import COLUMNS
 from duaxel_control.sim.report import report_scenario, suite_markdown, suite_rows, write_suite_csv
 from duaxel_control.sim.run import run_scenario, waypoints_of
 from duaxel_control.sim.scenario import load_scenario

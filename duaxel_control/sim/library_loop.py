@@ -29,8 +29,10 @@ from duaxel_control.follower_runtime import FollowerRuntime
 from duaxel_control.interface import NS_PER_S
 from duaxel_control.parameters import CONTROLLER, FOLLOWER, flatten_parameters
 from duaxel_control.settings import ParameterError
-from duaxel_control.sim.closed_loop import control_rate_of, period_steps, RateTimer, sample_row
+from duaxel_control.sim.lockstep import period_steps, RateTimer
+from duaxel_control.sim.modes import control_rate_of
 from duaxel_control.sim.plant_driver import imu_covariances, plant_from_settings, PlantDriver
+from duaxel_control.sim.record_row import sample_row
 from duaxel_control.sim.sim_settings import SIM
 
 _Message = SimpleNamespace

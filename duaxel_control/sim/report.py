@@ -12,8 +12,8 @@ import csv
 import json
 from pathlib import Path
 
-from duaxel_control.sim.closed_loop import controller_values, FOLLOW_MODES
 from duaxel_control.sim.metrics import aggregate
+from duaxel_control.sim.modes import controller_values, FOLLOW_MODES
 from duaxel_control.sim.run import waypoints_of
 from duaxel_control.sim.obstacles import Ramp
 

@@ -4,7 +4,7 @@
 and seed, drives it for the scenario's duration (the twist of ``drive:``) or, in the follow
 modes, stands for :data:`FOLLOW_STANDSTILL` s and then lets ``duaxel_path_follower`` drive the
 scenario's waypoints, and returns the record: one row of
-:data:`~duaxel_control.sim.closed_loop.COLUMNS` per control period, the messages received, and
+:data:`~duaxel_control.sim.record_row.COLUMNS` per control period, the messages received, and
 the odometries' tracks in the world frame (:func:`odometry_columns`). A bag of every topic is
 written on the way when asked (:class:`~duaxel_control.sim.record.BagWriter`).
 """
@@ -16,9 +16,11 @@ from pathlib import Path
 from duaxel_control.odometry import OdometryConfig, PlanarOdometry
 from duaxel_control.parameters import CONTROLLER
 from duaxel_control.ros_conversions import imu_rates, imu_tilt, quaternion_to_rpy, select_joints
-from duaxel_control.sim.closed_loop import (ClosedLoop, COLUMNS, control_rate_of, controller_values,
-                                            FOLLOW_MODES, follower_values)
+from duaxel_control.sim.closed_loop import ClosedLoop
+from duaxel_control.sim.modes import (control_rate_of, controller_values, FOLLOW_MODES,
+                                      follower_values)
 from duaxel_control.sim.record import BagWriter
+from duaxel_control.sim.record_row import COLUMNS
 from duaxel_control.sim.scenario import load_scenario, ScenarioError
 
 #: Follow modes: seconds of standstill (zero cmd_vel) before the follower drives, so that the
@@ -36,7 +38,7 @@ def run_scenario(scenario_path, mode='on', *, controller=None, physics_rate=240.
 
     Args:
         scenario_path: a scenario YAML file.
-        mode: a key of :data:`~duaxel_control.sim.closed_loop.MODES` (``'on'``, ``'off'``, ...).
+        mode: a key of :data:`~duaxel_control.sim.modes.MODES` (``'on'``, ``'off'``, ...).
         controller: controller parameter values in place of ``config/duaxel_controller.yaml``
             (the scenario's overrides and the mode's switches still apply on top).
         seed: the plant's noise seed.
@@ -48,7 +50,7 @@ def run_scenario(scenario_path, mode='on', *, controller=None, physics_rate=240.
             :class:`~duaxel_control.sim.library_loop.LibraryLoop` (the same logic without a
             middleware, the same figures; it records no bag).
 
-    In the follow modes (:data:`~duaxel_control.sim.closed_loop.FOLLOW_MODES`) the rover stands
+    In the follow modes (:data:`~duaxel_control.sim.modes.FOLLOW_MODES`) the rover stands
     for :data:`FOLLOW_STANDSTILL` s, then ``duaxel_path_follower`` drives the scenario's
     waypoints on the controller's ``odom`` until it reports the goal reached (then
     :data:`FOLLOW_SETTLE` s more) or the duration runs out.
