@@ -126,7 +126,7 @@ def node_usage(node_name, summary, topics, schema, examples=()):
     """The ``--help`` text of a node: usage, what it does, its topics, every parameter.
 
     ``topics`` are :class:`~duaxel_control.interface.Topic` rows, ``schema`` the node's
-    :class:`~duaxel_control.settings.ParameterSchema`; ``examples`` are command lines.
+    :class:`~duaxel_control.parameter_schema.ParameterSchema`; ``examples`` are command lines.
     """
     import textwrap
     lines = [f'usage: ros2 run duaxel_control {node_name} [-h] [--ros-args --params-file FILE '

@@ -3,7 +3,7 @@
 Every parameter is a field of a library configuration, declared once with its default, range,
 unit and meaning (:mod:`duaxel_control.settings`); a node's parameters are the fields of its
 settings dataclass, :class:`ControllerSettings` and :class:`FollowerSettings`, seen as flat ROS
-names by a :class:`~duaxel_control.settings.ParameterSchema` (:data:`CONTROLLER`,
+names by a :class:`~duaxel_control.parameter_schema.ParameterSchema` (:data:`CONTROLLER`,
 :data:`FOLLOWER`). From that one source come the nodes' declarations and run-time checks
 (:mod:`duaxel_control.ros_parameters`), the typed configurations they build, their ``--help``,
 the docs tables, and the campaigns' validation of sampled values. No ROS here.
@@ -23,8 +23,8 @@ from duaxel_control.geometry import Geometry
 from duaxel_control.odometry import OdometryConfig
 from duaxel_control.parameter_files import flatten_parameters, node_parameters
 from duaxel_control.path_follower import FollowerConfig
-from duaxel_control.settings import (check_fields, ParameterError, ParameterSchema,
-                                     parameter_specs, setting)
+from duaxel_control.parameter_schema import ParameterError, ParameterSchema, parameter_specs
+from duaxel_control.settings import check_fields, setting
 from duaxel_control.speed_limiter import TwistLimits
 from duaxel_control.supervisor import JointLayout, SupervisorConfig
 from duaxel_control.tilt_estimator import TiltConfig

@@ -1,6 +1,6 @@
 """The rclpy side of the parameter schemas: declare a node's parameters and watch their changes.
 
-:mod:`duaxel_control.settings` holds the schemas (names, defaults, ranges, checks) without
+:mod:`duaxel_control.parameter_schema` holds the schemas (names, defaults, ranges, checks) without
 ROS; :func:`declare_and_watch`, used by every node of the package, declares a schema's
 parameters with the ``rcl_interfaces/ParameterDescriptor`` that ``ros2 param describe`` shows,
 reports every invalid override at once naming the parameter, warns about overrides that name
@@ -19,7 +19,7 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.parameter import Parameter
 
 from duaxel_control.parameter_files import params_files, unmatched_sections
-from duaxel_control.settings import ParameterError
+from duaxel_control.parameter_schema import ParameterError
 
 #: Parameters every node has that are rclpy's, not the schema's.
 ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
@@ -91,10 +91,10 @@ def declare(node, schema, arguments=()):
     """Declare every parameter of ``schema`` on ``node``; its ``{name: value}``.
 
     An integer given for a double parameter (``-p kp:=1``, ``kp: 1`` in a file) is taken as
-    that double. Raises :class:`~duaxel_control.settings.ParameterError` listing every invalid
-    override and every rule the values break; overrides naming no parameter of the schema, and
-    each ``--params-file`` in ``arguments`` (:func:`node_arguments`) without a section for the
-    node, are logged as warnings.
+    that double. Raises :class:`~duaxel_control.parameter_schema.ParameterError` listing every
+    invalid override and every rule the values break; overrides naming no parameter of the
+    schema, and each ``--params-file`` in ``arguments`` (:func:`node_arguments`) without a
+    section for the node, are logged as warnings.
     """
     warn_unmatched_params_files(node, arguments)
     overrides = getattr(node, '_parameter_overrides', {})

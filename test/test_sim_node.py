@@ -27,7 +27,7 @@ from duaxel_control.resources import scenario_path
 from duaxel_control.sim.scenario import ScenarioError
 from duaxel_control.sim.sensor_profiles import SENSOR_PROFILES
 from duaxel_control.sim.sim_node import COMMAND_TOPIC, DuAxelSimNode, GROUND_TRUTH_TOPIC
-from duaxel_control.settings import ParameterError
+from duaxel_control.parameter_schema import ParameterError
 from duaxel_control.sim.sim_settings import SIM
 
 pytestmark = pytest.mark.sim

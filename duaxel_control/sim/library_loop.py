@@ -28,7 +28,7 @@ from duaxel_control.controller_runtime import ControllerRuntime
 from duaxel_control.follower_runtime import FollowerRuntime
 from duaxel_control.interface import NS_PER_S
 from duaxel_control.parameters import CONTROLLER, FOLLOWER, flatten_parameters
-from duaxel_control.settings import ParameterError
+from duaxel_control.parameter_schema import ParameterError
 from duaxel_control.sim.lockstep import period_steps, RateTimer
 from duaxel_control.sim.modes import control_rate_of
 from duaxel_control.sim.plant_driver import imu_covariances, plant_from_settings, PlantDriver

@@ -77,8 +77,9 @@ class DuAxelSimNode(Node):
     """The ``duaxel_sim`` node; ``plant`` is its :class:`~duaxel_control.sim.plant.DuAxelPlant`.
 
     Raises :class:`~duaxel_control.sim.scenario.ScenarioError` on a bad scenario file and
-    :class:`~duaxel_control.settings.ParameterError` on invalid parameters (every problem), and
-    ``rclpy.exceptions.InvalidParameterValueException`` for a parameter of an earlier version.
+    :class:`~duaxel_control.parameter_schema.ParameterError` on invalid parameters (every
+    problem), and ``rclpy.exceptions.InvalidParameterValueException`` for a parameter of an
+    earlier version.
     """
 
     def __init__(self, **kwargs):

@@ -1,13 +1,14 @@
 """The parameters of ``duaxel_sim``, declared once (no ROS): the plant's settings and its sensors.
 
-:data:`SIM` is the node's :class:`~duaxel_control.settings.ParameterSchema`; the ``sensors.*``
-parameters override the scenario's ``sensors:`` section figure by figure
+:data:`SIM` is the node's :class:`~duaxel_control.parameter_schema.ParameterSchema`; the
+``sensors.*`` parameters override the scenario's ``sensors:`` section figure by figure
 (:func:`sensors_from_parameters`), ``-1`` meaning "as the scenario says".
 """
 
 from dataclasses import dataclass, field, make_dataclass
 
-from duaxel_control.settings import check_fields, ParameterSchema, setting
+from duaxel_control.parameter_schema import ParameterSchema
+from duaxel_control.settings import check_fields, setting
 from duaxel_control.sim.sensor_profiles import SENSOR_KEYS, SENSOR_PROFILES, Sensors
 
 #: Value of a ``sensors.<figure>`` parameter that means "as the scenario / profile says".
