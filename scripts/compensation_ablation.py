@@ -32,8 +32,6 @@ import argparse
 import functools
 import json
 import math
-import multiprocessing
-import os
 from pathlib import Path
 import sys
 
@@ -82,7 +80,10 @@ def _scenario_file(name, output, sensors, flat=False):
 
 
 def _run(job):
-    """One run in this (worker) process: the variant's switches, the closed loop, its figures."""
+    """One run in this process: the variant's switches, the closed loop, its figures.
+
+    Returns ``{'figures', 'periods'}`` (:func:`~duaxel_control.sim.jobs.run_jobs` runs it).
+    """
     from duaxel_control import controller, controller_runtime
     from duaxel_control.sim.library_loop import LibraryLoop
     from duaxel_control.sim.metrics import summarise
@@ -104,18 +105,25 @@ def _run(job):
     # The library loop: the nodes' runtimes on the plant without ROS (bit-identical to the
     # ROS loop, test/test_library_loop.py), several times faster.
     record = run_scenario(job['scenario'], mode, seed=job['seed'], duration=job['duration'],
-                          controller=values, loop=LibraryLoop)
+                          controller=values, progress=job.get('progress'), loop=LibraryLoop)
     name = f"{job['case_stem']}_{job['variant']}_seed{job['seed']}.csv"
     csv = Path(job['output']) / 'runs' / name
     csv.parent.mkdir(parents=True, exist_ok=True)
     write_csv(record, csv, COLUMNS)
     summary = summarise(record)
-    return {key: summary[key] for key in ('final_heading_error_deg', 'final_lateral_offset_cm',
-                                          'max_lateral_offset_cm', 'settled_on_flat_ground')}
+    figures = {key: summary[key] for key in ('final_heading_error_deg', 'final_lateral_offset_cm',
+                                             'max_lateral_offset_cm', 'settled_on_flat_ground')}
+    return {'figures': figures, 'periods': len(record['t'])}
 
 
-def _init_worker(domains):
-    os.environ['ROS_DOMAIN_ID'] = str(domains.get())
+def _periods(scenario, mode, seconds):
+    """The control periods of one run (the progress bar's unit)."""
+    from duaxel_control.sim.modes import control_rate_of, controller_values
+    from duaxel_control.sim.scenario import load_scenario
+
+    scenario = load_scenario(scenario)
+    rate = control_rate_of(controller_values(scenario, mode))
+    return round((scenario.drive.duration if seconds is None else seconds) * rate)
 
 
 def _case(text):
@@ -168,27 +176,22 @@ def main(argv=None):
     for case in cases:
         name, seconds, flat = _case(case)
         for variant in variants:
-            sensors = VARIANTS[variant][3]
+            mode, _, _, sensors = VARIANTS[variant]
             path = _scenario_file(name, output, sensors, flat)
+            periods = _periods(path, mode, seconds)
             for seed in range(1 if sensors == 'ideal' else args.seeds):
                 jobs.append(dict(case=case, case_stem=case.replace('@', '_').replace('+', '_'),
-                                 variant=variant, seed=seed, scenario=str(path),
-                                 duration=seconds, output=str(output)))
-    from duaxel_control.sim.jobs import worker_domains
+                                 variant=variant, mode=mode, seed=seed, scenario=str(path),
+                                 duration=seconds, output=str(output), periods=periods))
+    from duaxel_control.sim.jobs import run_jobs
 
-    context = multiprocessing.get_context('spawn')
-    queue = context.Queue()
-    for domain in worker_domains(args.jobs):
-        queue.put(domain)
     results = {}
-    with context.Pool(args.jobs, initializer=_init_worker, initargs=(queue,)) as pool:
-        pending = [(job, pool.apply_async(_run, (job,))) for job in jobs]
-        for done, (job, result) in enumerate(pending, 1):
-            figures = dict(result.get(), seed=job['seed'])
-            results.setdefault(job['case'], {}).setdefault(job['variant'], []).append(figures)
-            print(f"[{done}/{len(jobs)}] {job['case']} {job['variant']} seed {job['seed']}: "
-                  f"heading {figures['final_heading_error_deg']:.3f} deg, lateral "
-                  f"{figures['final_lateral_offset_cm']:.2f} cm", file=sys.stderr, flush=True)
+    for job, result in zip(jobs, run_jobs(jobs, run=_run, workers=args.jobs, desc='ablation')):
+        figures = dict(result['figures'], seed=job['seed'])
+        results.setdefault(job['case'], {}).setdefault(job['variant'], []).append(figures)
+        print(f"{job['case']} {job['variant']} seed {job['seed']}: "
+              f"heading {figures['final_heading_error_deg']:.3f} deg, lateral "
+              f"{figures['final_lateral_offset_cm']:.2f} cm", file=sys.stderr, flush=True)
     output.mkdir(parents=True, exist_ok=True)
     (output / 'ablation.json').write_text(json.dumps(results, indent=2, default=_plain) + '\n',
                                           encoding='utf-8')

@@ -91,12 +91,16 @@ def worker_domains(jobs, base=None):
     return [(base + k) % 101 + 1 for k in range(jobs)]
 
 
-def run_jobs(jobs, *, workers=1, domains=None, show_progress=True, desc='experiment'):
+def run_jobs(jobs, *, run=run_job, workers=1, domains=None, show_progress=True,
+             desc='experiment'):
     """Run the jobs (dicts, see :func:`run_job`) and return their results in the same order.
 
     One progress bar over all of them (in control periods); with ``workers`` > 1 they run in
     that many processes (spawned, each in its own ROS domain from ``domains`` or
-    :func:`worker_domains`) and the bar advances as each run ends.
+    :func:`worker_domains`) and the bar advances as each run ends. ``run`` is what runs one
+    job (a module-level function, for the spawned workers): called with the job and, when
+    serial, ``progress`` (the bar's ``update``) in it; it returns a dict with the ``periods``
+    it ran. Every job has ``scenario``, ``mode``, ``seed`` and ``periods``.
     """
     total = sum(job['periods'] for job in jobs)
     with tqdm(total=total, unit='step', desc=desc, file=sys.stderr, disable=not show_progress,
@@ -106,7 +110,7 @@ def run_jobs(jobs, *, workers=1, domains=None, show_progress=True, desc='experim
             for job in jobs:
                 bar.set_postfix_str(f"{Path(job['scenario']).stem} {job['mode']} "
                                     f"seed {job['seed']}")
-                results.append(run_job(dict(job, progress=bar.update)))
+                results.append(run(dict(job, progress=bar.update)))
             return results
         workers = min(workers, len(jobs))
         context = multiprocessing.get_context('spawn')
@@ -117,7 +121,7 @@ def run_jobs(jobs, *, workers=1, domains=None, show_progress=True, desc='experim
         with context.Pool(workers, initializer=_init_worker, initargs=(queue,)) as pool:
             # Longest runs first, so the last one to finish is a short one.
             order = sorted(range(len(jobs)), key=lambda i: -jobs[i]['periods'])
-            pending = {i: pool.apply_async(run_job, (jobs[i],)) for i in order}
+            pending = {i: pool.apply_async(run, (jobs[i],)) for i in order}
             for i in order:
                 results[i] = pending[i].get()
                 bar.update(results[i]['periods'])
