@@ -1,5 +1,6 @@
 """The generated parts of the docs and ``--help`` agree with the code: topics and parameters."""
 
+import importlib
 import importlib.util
 from pathlib import Path
 import re
@@ -56,47 +57,32 @@ def _table(topics, node, skip=()):
             if t.name not in skip}
 
 
-def test_the_controller_help_lists_exactly_its_topics_and_parameters(context):
-    from duaxel_control.controller_node import DuAxelControllerNode, usage
-    node = DuAxelControllerNode(context=context, start_parameter_services=False)
+# (the node's module and class, its topics, topics it creates only on request, overrides)
+HELP_CASES = {
+    # /tf only with enable_odom_tf, which needs tf2_msgs (not in the PyPI wheels)
+    'controller': ('duaxel_control.controller_node', 'DuAxelControllerNode', CONTROLLER_TOPICS,
+                   ('/tf',), []),
+    'follower': ('duaxel_control.path_follower_node', 'PathFollowerNode', FOLLOWER_TOPICS, (),
+                 []),
+    'sim': ('duaxel_control.sim.sim_node', 'DuAxelSimNode', SIM_TOPICS, (),
+            [Parameter('lockstep', value=True)]),
+}
+
+
+@pytest.mark.parametrize('name', HELP_CASES)
+def test_the_help_lists_exactly_the_nodes_topics_and_parameters(context, name):
+    module_name, class_name, topics, skip, overrides = HELP_CASES[name]
+    module = importlib.import_module(module_name)
+    node = getattr(module, class_name)(context=context, start_parameter_services=False,
+                                       parameter_overrides=overrides)
     try:
-        # /tf only with enable_odom_tf, which needs tf2_msgs (not in the PyPI wheels)
-        assert _node_topics(node) == _table(CONTROLLER_TOPICS, node, skip=('/tf',))
+        assert _node_topics(node) == _table(topics, node, skip=skip)
         accepted = _accepted(node)
     finally:
         node.destroy_node()
-    text = usage()
-    assert _help_parameters(text) == accepted
-    for topic in CONTROLLER_TOPICS:
-        assert f'{topic.name}  {topic.type}' in text
-
-
-def test_the_follower_help_lists_exactly_its_topics_and_parameters(context):
-    from duaxel_control.path_follower_node import PathFollowerNode, usage
-    node = PathFollowerNode(context=context, start_parameter_services=False)
-    try:
-        assert _node_topics(node) == _table(FOLLOWER_TOPICS, node)
-        accepted = _accepted(node)
-    finally:
-        node.destroy_node()
-    text = usage()
-    assert _help_parameters(text) == accepted
-    for topic in FOLLOWER_TOPICS:
-        assert f'{topic.name}  {topic.type}' in text
-
-
-def test_the_sim_help_lists_exactly_its_topics_and_parameters(context):
-    from duaxel_control.sim.sim_node import DuAxelSimNode, usage
-    node = DuAxelSimNode(context=context, start_parameter_services=False,
-                         parameter_overrides=[Parameter('lockstep', value=True)])
-    try:
-        assert _node_topics(node) == _table(SIM_TOPICS, node)
-        accepted = _accepted(node)
-    finally:
-        node.destroy_node()
-    text = usage()
+    text = module.usage()
     assert _help_parameters(text) == accepted       # only parameters the node accepts
-    for topic in SIM_TOPICS:
+    for topic in topics:
         assert f'{topic.name}  {topic.type}' in text
     assert 'imu_noise_' not in text           # parameters of earlier versions, refused
 

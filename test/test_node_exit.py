@@ -38,8 +38,19 @@ def stop_and_time(process, signum, spin=None):
     return time.monotonic() - start
 
 
-def check_hard_exit(mode, stderr):
-    """The dump of the C-level watchdog (GIL held) or the Python watchdog's log line."""
+def kill_if_running(process):
+    if process.poll() is None:
+        process.kill()
+        process.wait()
+
+
+def check_hard_exit(mode, process, elapsed, stderr):
+    """Gone within the bound, with the watchdog's exit code and its report on ``stderr``.
+
+    The report: the dump of the C-level watchdog (GIL held) or the Python watchdog's log line.
+    """
+    assert elapsed < EXIT_BOUND_S, (elapsed, stderr)
+    assert process.returncode == HARD_EXIT_CODE, stderr
     if mode == 'gil':
         assert 'Timeout (' in stderr and 'most recent call first' in stderr, stderr
         assert 'stall_if_requested' in stderr, stderr
@@ -60,10 +71,7 @@ def test_controller_sends_its_zero_and_exits_within_2_s_when_teardown_stalls(
                                    env=env, stdout=stream, stderr=subprocess.STDOUT)
     teleop = Teleop(context)
     try:
-        teleop.spin_until(lambda: teleop.cmd.get_subscription_count() > 0
-                          and teleop.joints.get_subscription_count() > 0
-                          and teleop.imu.get_subscription_count() > 0, process,
-                          'the controller to subscribe', publish=False)
+        teleop.wait_for_subscriptions(process)
         teleop.spin_until(lambda: any(any(v != 0.0 for v in c) for c in teleop.commands),
                           process, 'a non-zero wheel command')
         elapsed = stop_and_time(process, signum,
@@ -71,15 +79,10 @@ def test_controller_sends_its_zero_and_exits_within_2_s_when_teardown_stalls(
         for _ in range(20):                       # anything still in flight
             teleop.executor.spin_once(timeout_sec=0.01)
     finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait()
+        kill_if_running(process)
         teleop.close()
-    output = log.read_text()
-    assert elapsed < EXIT_BOUND_S, (elapsed, output)
-    assert process.returncode == HARD_EXIT_CODE, output
+    check_hard_exit(mode, process, elapsed, log.read_text())
     assert teleop.commands[-1] == [0.0, 0.0, 0.0, 0.0]
-    check_hard_exit(mode, output)
 
 
 @pytest.mark.sim
@@ -107,12 +110,7 @@ def test_sim_exits_within_2_s_when_teardown_stalls(installed_env, tmp_path, cont
             executor.spin_once(timeout_sec=0.05)
         elapsed = stop_and_time(process, signum)
     finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait()
+        kill_if_running(process)
         executor.shutdown()
         probe.destroy_node()
-    output = log.read_text()
-    assert elapsed < EXIT_BOUND_S, (elapsed, output)
-    assert process.returncode == HARD_EXIT_CODE, output
-    check_hard_exit(mode, output)
+    check_hard_exit(mode, process, elapsed, log.read_text())

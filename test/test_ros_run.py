@@ -103,6 +103,13 @@ class Teleop:
                 self.publish()
             self.executor.spin_once(timeout_sec=0.05)
 
+    def wait_for_subscriptions(self, process):
+        """Until the controller has subscribed to cmd_vel, joint_states and imu."""
+        self.spin_until(lambda: self.cmd.get_subscription_count() > 0
+                        and self.joints.get_subscription_count() > 0
+                        and self.imu.get_subscription_count() > 0, process,
+                        'the controller to subscribe', publish=False)
+
     def close(self):
         self.executor.shutdown()
         self.node.destroy_node()
@@ -119,10 +126,7 @@ def test_installed_controller_drives_and_stops_cleanly_on_a_signal(installed_env
         env=installed_env, stdout=log, stderr=subprocess.STDOUT)
     teleop = Teleop(context)
     try:
-        teleop.spin_until(lambda: teleop.cmd.get_subscription_count() > 0
-                          and teleop.joints.get_subscription_count() > 0
-                          and teleop.imu.get_subscription_count() > 0, process,
-                          'the controller to subscribe', publish=False)
+        teleop.wait_for_subscriptions(process)
 
         def driving():
             return any(all(math.isfinite(v) for v in c) and any(v != 0.0 for v in c)

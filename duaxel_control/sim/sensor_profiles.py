@@ -38,6 +38,13 @@ SENSOR_PROFILES = {
 DEFAULT_SENSOR_PROFILE = 'mems_vn100'
 #: The override keys of ``sensors:`` (every field of :class:`Sensors` but ``profile``).
 SENSOR_KEYS = tuple(SENSOR_PROFILES['ideal'])
+_DEFAULT = SENSOR_PROFILES[DEFAULT_SENSOR_PROFILE]
+
+
+def _check_profile(profile):
+    if profile not in SENSOR_PROFILES:
+        raise ScenarioError(f"sensors.profile: must be one of "
+                            f"{', '.join(SENSOR_PROFILES)}, got {shown(profile)}")
 
 
 @dataclass(frozen=True)
@@ -60,29 +67,20 @@ class Sensors:
     """
 
     profile: str = DEFAULT_SENSOR_PROFILE
-    imu_orientation_noise: float = SENSOR_PROFILES[DEFAULT_SENSOR_PROFILE][
-        'imu_orientation_noise']
-    imu_orientation_bias: float = SENSOR_PROFILES[DEFAULT_SENSOR_PROFILE][
-        'imu_orientation_bias']
-    imu_angular_velocity_noise: float = SENSOR_PROFILES[DEFAULT_SENSOR_PROFILE][
-        'imu_angular_velocity_noise']
-    gyro_bias: float = SENSOR_PROFILES[DEFAULT_SENSOR_PROFILE]['gyro_bias']
-    imu_linear_acceleration_noise: float = SENSOR_PROFILES[DEFAULT_SENSOR_PROFILE][
-        'imu_linear_acceleration_noise']
-    accelerometer_bias: float = SENSOR_PROFILES[DEFAULT_SENSOR_PROFILE]['accelerometer_bias']
-    bias_correlation_time: float = SENSOR_PROFILES[DEFAULT_SENSOR_PROFILE][
-        'bias_correlation_time']
-    joint_position_resolution: float = SENSOR_PROFILES[DEFAULT_SENSOR_PROFILE][
-        'joint_position_resolution']
-    wheel_speed_noise: float = SENSOR_PROFILES[DEFAULT_SENSOR_PROFILE]['wheel_speed_noise']
-    wheel_position_resolution: float = SENSOR_PROFILES[DEFAULT_SENSOR_PROFILE][
-        'wheel_position_resolution']
+    imu_orientation_noise: float = _DEFAULT['imu_orientation_noise']
+    imu_orientation_bias: float = _DEFAULT['imu_orientation_bias']
+    imu_angular_velocity_noise: float = _DEFAULT['imu_angular_velocity_noise']
+    gyro_bias: float = _DEFAULT['gyro_bias']
+    imu_linear_acceleration_noise: float = _DEFAULT['imu_linear_acceleration_noise']
+    accelerometer_bias: float = _DEFAULT['accelerometer_bias']
+    bias_correlation_time: float = _DEFAULT['bias_correlation_time']
+    joint_position_resolution: float = _DEFAULT['joint_position_resolution']
+    wheel_speed_noise: float = _DEFAULT['wheel_speed_noise']
+    wheel_position_resolution: float = _DEFAULT['wheel_position_resolution']
 
     def __post_init__(self):
         """Reject an unknown profile and negative or non-finite figures, naming the field."""
-        if self.profile not in SENSOR_PROFILES:
-            raise ScenarioError(f"sensors.profile: must be one of "
-                                f"{', '.join(SENSOR_PROFILES)}, got {shown(self.profile)}")
+        _check_profile(self.profile)
         for key in SENSOR_KEYS:
             value = getattr(self, key)
             ok = isinstance(value, (int, float)) and not isinstance(value, bool) \
@@ -103,9 +101,7 @@ class Sensors:
         >>> Sensors.from_profile('ideal', gyro_bias=1e-4).gyro_bias
         0.0001
         """
-        if profile not in SENSOR_PROFILES:
-            raise ScenarioError(f"sensors.profile: must be one of "
-                                f"{', '.join(SENSOR_PROFILES)}, got {shown(profile)}")
+        _check_profile(profile)
         unknown = sorted(set(overrides) - set(SENSOR_KEYS))
         if unknown:
             raise ScenarioError(f"sensors: unknown key(s) {', '.join(unknown)} (allowed: "
