@@ -15,7 +15,9 @@ a time ``t`` (s after the plant settled, the plant's clock):
 
 A window's ``duration`` ``None`` lasts to the end of the run. Where events overlap, pushes add
 up, bias steps add up, and a stuck channel reads the value of the last stuck event listed.
-numpy and math only (no pybullet, no ROS), so a ROS-free loop can use the same schedule.
+:func:`parse_faults` reads the section into these events, refusing what it does not
+understand with a :class:`~.scenario_fields.ScenarioError` naming the field. No pybullet, no
+ROS, so a ROS-free loop can use the same schedule.
 """
 
 from dataclasses import dataclass

@@ -23,6 +23,7 @@ on the plant's clock. A push is an external force and torque on the base at its 
 world frame, applied before every physics step of its window (pybullet clears external forces
 after each step); the gyro events act in the sensor model; the dropouts in ``duaxel_sim``.
 """
+
 import math
 
 import numpy as np
@@ -107,6 +108,7 @@ class DuAxelPlant:
     def _build_world(self, urdf):
         cid = self._cid
         terrain = build_terrain(cid, self.scenario, self.geometry.wheel_separation, self.gui)
+        #: The ground and the obstacles (:class:`~.world.Terrain`).
         self.terrain = terrain
         #: The ground's bodies (the plane, or the slabs around a heightfield), the first one.
         self.ground_ids, self.ground_id = terrain.ground_ids, terrain.ground_ids[0]

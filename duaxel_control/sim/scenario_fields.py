@@ -13,7 +13,7 @@ class ScenarioError(ValueError):
     """A scenario file is missing, unreadable or malformed; the message names the field."""
 
 
-
+#: The ``default`` of a key that is required.
 MISSING = object()
 
 
