@@ -57,6 +57,10 @@
     max_tilt: 0.8               # rad, body tilt beyond which the rover stops (ERROR tipping)
     tilt_source: fused          # fused (gyro + accelerometer) | orientation (the AHRS's own)
     tilt_time_constant: 5.0     # s, accelerometer averaging of the fused tilt
+    tilt_disagreement_warn: 0.1   # rad, two tilt sources further apart (filtered): WARN
+    tilt_disagreement_stop: 0.3   # rad, ... this far apart: imu refused (stop + ERROR)
+    tilt_check_time: 0.5        # s, low-pass of the tilt sources' differences
+    accelerometer_gated_warn_time: 2.0  # s, accelerometer gated out this long: WARN
     wheel_tracking_tolerance: 1.0   # rad/s, measured vs commanded wheel speed
     wheel_tracking_warn_time: 0.4   # s not following -> WARN naming the wheel
     wheel_tracking_error_time: 0.8  # s not following -> ERROR naming the wheel

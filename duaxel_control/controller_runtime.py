@@ -40,6 +40,7 @@ from duaxel_control.speed_limiter import limit_twist
 from duaxel_control.status import ERROR, OK, result_values, short, WARN
 from duaxel_control.supervisor import Supervisor
 from duaxel_control.terrain_model import GroundEstimate, TerrainModel
+from duaxel_control.tilt_check import TiltCrossCheck
 from duaxel_control.tilt_estimator import ImuOdometryPairing
 
 #: The twist limiters' axes, in ``(linear, angular)`` order.
@@ -80,6 +81,9 @@ class ControllerRuntime:
         self.odometry = Odometry3D(settings.geometry, settings.odometry_config)
         self.terrain = terrain_model(settings.control)
         self.tilt = ImuOdometryPairing(time_constant=settings.tilt.tilt_time_constant)
+        self.tilt_check = TiltCrossCheck(*_check_settings(settings))
+        self._check_stamp_ns = None       # stamp of the imu sample last cross-checked
+        self.tilt_disagreement = 0.0      # the cross-check's largest filtered difference, rad
         self._limits_of(settings)
         self._gyro = None                 # body rates of the latest usable imu, rad/s
         self._specific_force = None       # its accelerometer, m/s^2 (None: not reported)
@@ -117,8 +121,9 @@ class ControllerRuntime:
             self.odometry = self.odometry.with_model(settings.geometry, settings.odometry_config)
         if _terrain_settings(settings.control) != _terrain_settings(old.control):
             self.terrain = terrain_model(settings.control)
-        if settings.tilt != old.tilt:
+        if settings.tilt.tilt_time_constant != old.tilt.tilt_time_constant:
             self.tilt = ImuOdometryPairing(time_constant=settings.tilt.tilt_time_constant)
+        self.tilt_check.configure(*_check_settings(settings))
         self._limits_of(settings)
 
     # --- inputs -----------------------------------------------------------------------------
@@ -154,11 +159,37 @@ class ControllerRuntime:
                 self._gyro = sample.angular_velocity
                 self._specific_force = sample.specific_force
                 value = self._body_tilt(stamp_ns or now_ns, sample)
+                error = self._cross_check(stamp_ns or now_ns, sample, value)
+                if error:
+                    value = None
         except Exception as failure:  # noqa: BLE001 - no message may kill the controller
             self._gyro, self._specific_force, self.tilt_source = None, None, None
             self.tilt.reset()
             value, error, stamp_ns = None, _unexpected('imu', failure), None
         return self.supervisor.receive_sensor('imu', now_ns, stamp_ns, value, error)
+
+    def _cross_check(self, stamp_ns, sample, tilt):
+        """The tilt sources of one imu judged together (:mod:`~duaxel_control.tilt_check`).
+
+        Returns the reason to refuse the imu, or None; the WARN goes to the supervisor. Only
+        with ``tilt_source: fused`` (the other two sources come with the filter).
+        """
+        if self.settings.tilt.tilt_source != 'fused':
+            self.supervisor.tilt_warning = None
+            return None
+        previous, self._check_stamp_ns = self._check_stamp_ns, stamp_ns
+        if previous is not None and stamp_ns <= previous:
+            return None                          # a skipped sample: nothing new to judge
+        dt = 0.0 if previous is None else min((stamp_ns - previous) / 1e9, 1.0)
+        estimator = self.tilt.estimator
+        orientation = sample.orientation
+        fused = (tilt.roll, tilt.pitch) if self.tilt_source in ('fused', 'gyro') else None
+        verdict = self.tilt_check.update(dt, {
+            'ahrs': (orientation.roll, orientation.pitch), 'fused': fused,
+            'accelerometer': estimator.accelerometer_tilt}, gated=estimator.gated)
+        self.supervisor.tilt_warning = verdict.warning
+        self.tilt_disagreement = verdict.disagreement
+        return verdict.error
 
     def _body_tilt(self, stamp_ns, sample):
         """The roll and pitch the controller and odometry use, from one (usable) imu.
@@ -273,6 +304,8 @@ class ControllerRuntime:
         self.odometry.reset(_pose(self.odometry.state))   # the pose is kept
         self.terrain.reset()
         self.tilt.reset()
+        self.tilt_check.reset()
+        self._check_stamp_ns = None
         log.append((WARN, f'clock jumped back by {(previous - now_ns) / 1e9:.3f} s (simulation '
                           'reset?): controller history reset, inputs received before the jump '
                           'dropped'))
@@ -381,9 +414,19 @@ class ControllerRuntime:
         pairs.update({'gyro_calibration': calibration.message,
                       'gyro_calibration_restarts': calibration.restarts,
                       'imu_stamps_skipped': self.tilt.skipped_stamps,
+                      'tilt_disagreement': round(self.tilt_disagreement, 6),
+                      'accelerometer_gated_time': round(self.tilt_check.gated_time, 3),
+                      'accelerometer_gated_total': round(self.tilt_check.gated_total, 3),
                       'tilt_bias': [round(b, 9) for b in self.tilt.estimator.bias]})
         pairs.update(self.supervisor.ages(now_ns))
         return pairs
+
+
+def _check_settings(settings):
+    """The :class:`TiltCrossCheck` arguments of a ``ControllerSettings``."""
+    tilt = settings.tilt
+    return (tilt.tilt_disagreement_warn, tilt.tilt_disagreement_stop, tilt.tilt_check_time,
+            settings.supervision.max_tilt, tilt.accelerometer_gated_warn_time)
 
 
 def terrain_model(config):

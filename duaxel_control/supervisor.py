@@ -164,9 +164,10 @@ class SupervisorConfig:
         "(arrival only, for drivers that do not stamp). Wrong: 'stamp' with an unstamped "
         "driver stops the rover (ERROR 'not stamped').", choices=('stamp', 'arrival'))
     fault_hold_time: float = setting(
-        0.5, 'Shortest stop after an unusable joint_states or imu (or a failed step), s: '
-        'garbage interleaved with good data gives a stop, not stop-and-go. Too long delays '
-        'the restart after one glitch.', unit='s', low=0.0, high=10.0)
+        0.5, 'Shortest stop after an unusable joint_states or imu (or a failed step), s, at '
+        'least 0.1 s: garbage interleaved with good data (up to 0.1 s apart) gives a stop, '
+        'not stop-and-go. Too long delays the restart after one glitch.', unit='s', low=0.1,
+        high=10.0)
     max_tilt: float = setting(
         0.8, 'Tilt of the body (angle between its z axis and the vertical, from the imu) '
         'beyond which the rover stops with ERROR tipping, rad, in (0, pi/2]. Too high drives '
@@ -269,6 +270,8 @@ class Supervisor:
         self._hold_reason = None
         #: A warning about the ROS graph (e.g. a cmd_vel publisher of the other type), or None.
         self.graph_warning = None
+        #: A warning about the imu's tilt sources (disagreement, gated accelerometer), or None.
+        self.tilt_warning = None
         #: ``{input name: text}``: why an input may not arrive, from the ROS graph (a publisher
         #: whose QoS the subscription cannot match); said instead of the generic hint.
         self.input_hints = {}
@@ -491,8 +494,9 @@ class Supervisor:
             warnings.append(f'cmd_vel lost: none for {cmd_age:.1f} s (cmd_vel_timeout '
                             f'{timeout:g} s): braking to a stop — check '
                             'the teleop link')
-        if self.graph_warning:
-            warnings.append(self.graph_warning)
+        for warning in (self.tilt_warning, self.graph_warning):
+            if warning:
+                warnings.append(warning)
         warnings += self.input_hints.values()       # a publisher the inputs cannot match
         for level, reason in tracking:
             (errors if level == ERROR else warnings).append(reason)

@@ -155,6 +155,11 @@ class TiltEstimator:
         self.roll = None
         self.pitch = None
         self._samples = 0         # accelerometer samples folded in since the restart
+        #: ``(roll, pitch)`` of the last sample's gravity direction (rad), None when it had
+        #: no accelerometer reading or the gate refused it.
+        self.accelerometer_tilt = None
+        #: The last sample's accelerometer reading was there but gated out (step 3).
+        self.gated = False
 
     def rebase_bias(self, change):
         """The gyro's bias correction upstream moved by ``change`` (x, y), rad/s.
@@ -185,6 +190,7 @@ class TiltEstimator:
         if gap or gyro is None:
             self.reset()
         gravity = None
+        self.gated = False
         if specific_force is not None:
             gravity = (specific_force[0] - acceleration[0], specific_force[1] - acceleration[1],
                        specific_force[2] - acceleration[2])
@@ -192,6 +198,8 @@ class TiltEstimator:
                              + gravity[2] * gravity[2])     # inf, not OverflowError, if huge
             if not abs(norm - GRAVITY) <= self.accel_gate:
                 gravity = None
+                self.gated = True
+        self.accelerometer_tilt = None if gravity is None else gravity_tilt(gravity)
         if self.roll is None:
             if gravity is None:
                 # Nothing better than the AHRS until a usable accelerometer sample arrives.
@@ -346,6 +354,27 @@ class TiltConfig:
         5.0, "Time over which the 'fused' tilt averages the accelerometer, s. Too short: "
         'vibration and accelerations the odometry does not see tilt it; too long: the gyro '
         'bias does (bias x time constant).', unit='s', low=0.1, high=100.0)
+    tilt_disagreement_warn: float = setting(
+        0.1, "Filtered difference of roll or pitch between two of the imu's tilt sources (the "
+        "AHRS orientation, the 'fused' tilt, the accelerometer's gravity direction) above which "
+        'a WARN names them, rad: some 11 sigma of a VN-100 class AHRS (0.5 deg static). Too '
+        'low warns on the accelerations the odometry does not see.', unit='rad', low=0.01,
+        high=1.0)
+    tilt_disagreement_stop: float = setting(
+        0.3, 'Filtered difference of two tilt sources above which the imu is refused (stop + '
+        'ERROR naming them), rad, at least tilt_disagreement_warn. Too high drives on a dead or '
+        'offset gyro, or an AHRS that lost its attitude, for seconds.', unit='rad', low=0.02,
+        high=1.5)
+    tilt_check_time: float = setting(
+        0.5, "Time constant of the low-pass on the tilt sources' differences, s: vibration and "
+        'single bumps average out. Too long delays the stop on a source gone wrong.', unit='s',
+        low=0.02, high=5.0)
+    accelerometer_gated_warn_time: float = setting(
+        2.0, 'Time the accelerometer may be gated out without a break (|gravity estimate| '
+        "not g: saturated, shaken) before a WARN, s; the 'fused' tilt rests on the gyro alone "
+        'meanwhile.', unit='s', low=0.1, high=60.0)
 
     def __post_init__(self):
         check_fields(self)
+        if self.tilt_disagreement_stop < self.tilt_disagreement_warn:
+            raise ValueError('tilt_disagreement_stop must be at least tilt_disagreement_warn')
