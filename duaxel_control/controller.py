@@ -91,10 +91,12 @@ class ControllerConfig:
     newton_tolerance: float = setting(
         1e-10, 'Alg. 1 convergence threshold on the heading error, rad. Too large leaves a '
         'steer error; too small never converges (then the last good solution is used and a '
-        'WARN shown).', unit='rad', low=0.0, high=0.01, low_open=True)
+        'WARN shown), so at least 1e-14 rad, some 50 ulp of an angle.', unit='rad',
+        low=1e-14, high=0.01)
     newton_max_iterations: int = setting(
-        10, 'Alg. 1 iteration cap per step. Too low reports non-convergence on large rolls.',
-        low=1, high=1000)
+        10, 'Alg. 1 iteration cap per step, at most 50, so that a solve that never converges '
+        'stays well within a control period. Too low reports non-convergence on large rolls.',
+        low=1, high=50)
     newton_max_step: float = setting(
         0.5, 'Largest Alg. 1 update of Psi_comp per iteration, rad. Too large can jump to a '
         'wrong solution near singular geometry.', unit='rad', low=0.0, high=1.0, low_open=True)

@@ -95,6 +95,8 @@ class DuAxelControllerNode(Node):
         except ParameterError:
             self.destroy_node()
             raise
+        # Runs before the parameter is set, so before the clock switches.
+        self.add_pre_set_parameters_callback(self._on_clock_switch)
         settings = CONTROLLER.build(self._values)
         self.runtime = ControllerRuntime(settings, topics={
             name: self.resolve_topic_name(name) for name in ('joint_states', 'imu')})
@@ -314,6 +316,23 @@ class DuAxelControllerNode(Node):
         return hints
 
     # --- parameters -------------------------------------------------------------------------
+    def _on_clock_switch(self, parameters):
+        """``use_sim_time`` changed at run time: one zero command before the clock switches.
+
+        The control timer runs on the node clock; on the new one it may not fire for a while
+        (no ``/clock`` yet), and the command on the wire must not be the last driving one.
+        The limiters restart from rest. The parameters are returned as they came.
+        """
+        for parameter in parameters:
+            if parameter.name != 'use_sim_time':
+                continue
+            if parameter.value != self.get_parameter('use_sim_time').value:
+                self.publish_zero()
+                self._set_status(WARN, f'use_sim_time switched to {parameter.value} at run '
+                                 'time: zero command published; driving resumes on the new '
+                                 'clock')
+        return parameters
+
     def _on_parameters_changed(self, values, changed):
         """A validated run-time change: the runtime and the odom output take the new settings."""
         settings = CONTROLLER.build(values)

@@ -307,6 +307,23 @@ class TwistLimiter:
         self.angular.reset()
 
 
+#: Longest braking from ``max_velocity`` to rest that the limits may ask for, s: a teleop lost
+#: at full speed (``cmd_vel_timeout``) must bring the rover to rest this soon after.
+MAX_STOP_TIME = 2.0
+
+
+def stop_time(velocity, deceleration, jerk=0.0):
+    """Seconds to brake from ``velocity`` to rest at ``deceleration`` (with ``jerk``: 0 = none).
+
+    The jerk ramps the deceleration up from zero and back down: ``v / a + a / j``, an upper
+    bound of the jerk-limited stop (which reaches ``a`` only when ``v >= a^2 / j``).
+
+    >>> stop_time(1.0, 0.5), stop_time(1.0, 1.0, 4.0)
+    (2.0, 1.25)
+    """
+    return velocity / deceleration + (deceleration / jerk if jerk > 0.0 else 0.0)
+
+
 def _axis_settings(parameter, unit, what, velocity, acceleration, deceleration):
     """The four settings of one axis (``parameter``: ``linear.x`` or ``angular.z``)."""
     return dict(
@@ -320,11 +337,15 @@ def _axis_settings(parameter, unit, what, velocity, acceleration, deceleration):
             low=0.0, high=100.0, low_open=True, parameter=f'{parameter}.max_acceleration'),
         max_deceleration=setting(
             deceleration, f'Rate at which |{what}| may shrink (braking, also on a cmd_vel '
-            f'timeout), {unit}/s. Too low lengthens the stopping distance.', unit=f'{unit}/s',
+            f'timeout), {unit}/s, such that braking from max_velocity takes at most '
+            f'{MAX_STOP_TIME:g} s (max_velocity / max_deceleration, + max_deceleration / '
+            'max_jerk with a jerk limit). Too low lengthens the stopping distance.',
+            unit=f'{unit}/s',
             low=0.0, high=100.0, low_open=True, parameter=f'{parameter}.max_deceleration'),
         max_jerk=setting(
             0.0, f'Limit of the change of acceleration, {unit}/s^2; 0 = no jerk limit. Too low '
-            'makes braking overshoot the deceleration ramp.', unit=f'{unit}/s^2', low=0.0,
+            'makes braking overshoot the deceleration ramp and lengthens the stop (bounded '
+            'with max_deceleration, above).', unit=f'{unit}/s^2', low=0.0,
             high=1000.0, parameter=f'{parameter}.max_jerk'),
     )
 
@@ -352,6 +373,20 @@ class TwistLimits:
 
     def __post_init__(self):
         check_fields(self)
+        problems = []
+        for side, axis in (('linear', 'linear.x'), ('angular', 'angular.z')):
+            velocity, deceleration, jerk = (getattr(self, f'{side}_max_{kind}') for kind in (
+                'velocity', 'deceleration', 'jerk'))
+            seconds = stop_time(velocity, deceleration, jerk)
+            if seconds > MAX_STOP_TIME:
+                jerk_part = f' + {axis}.max_deceleration / max_jerk' if jerk > 0.0 else ''
+                problems.append(
+                    f'{axis}: braking from max_velocity takes {seconds:.3g} s ({axis}.max_velocity'
+                    f' / max_deceleration{jerk_part}), more than {MAX_STOP_TIME:g} s: a lost '
+                    f'teleop would drive on; raise {axis}.max_deceleration'
+                    + (' or max_jerk' if jerk > 0.0 else ''))
+        if problems:
+            raise ValueError('; '.join(problems))
 
     def limiter(self, axis):
         """A fresh :class:`SpeedLimiter` of ``axis`` (``'linear.x'`` or ``'angular.z'``)."""

@@ -547,6 +547,30 @@ def test_use_sim_time_without_clock_warns_after_a_few_wall_seconds(rig_factory):
     assert node.check_clock_and_graph(wall_s=104.0) == []
 
 
+def test_a_use_sim_time_switch_at_run_time_puts_a_zero_command_on_the_wire_first(rig_factory):
+    # Switched at run time, the clock the control timer runs on changes (here sim -> wall);
+    # on a clock without /clock it would never fire, leaving the last driving command on the
+    # wire. One zero command goes out before the switch, the status (and the log) says why.
+    rig = rig_factory()
+    driving = rig.advance(30, cmd=(0.4, 0.0))
+    assert driving[0] > 0.5
+    published = rig.controller.commands_published
+    (result,) = rig.controller.set_parameters([Parameter('use_sim_time', value=False)])
+    assert result.successful
+    assert rig.controller.commands_published == published + 1     # no step ran meanwhile
+    rig.spin_until(lambda: len(rig.commands) > published, 'the zero command')
+    assert list(rig.commands[published]) == [0.0] * 4       # the first one after the switch
+    rig.wait_for_log('use_sim_time switched to False at run time: zero command published',
+                     Log.WARN)
+    before = len([m for m in rig.logs if 'use_sim_time switched' in m.msg])
+    (result,) = rig.controller.set_parameters([Parameter('use_sim_time', value=False)])
+    assert result.successful          # unchanged: nothing published for it, nothing said
+    assert len([m for m in rig.logs if 'use_sim_time switched' in m.msg]) == before
+    published = rig.controller.commands_published
+    (result,) = rig.controller.set_parameters([Parameter('use_sim_time', value=True)])
+    assert result.successful and rig.controller.commands_published == published + 1
+
+
 def test_a_cmd_vel_publisher_of_the_other_type_is_named_with_the_parameter(rig_factory):
     from geometry_msgs.msg import TwistStamped
     import rclpy

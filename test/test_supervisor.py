@@ -163,11 +163,26 @@ def test_interleaved_garbage_gives_a_stop_not_stop_and_go():
     assert stopped == 49
 
 
-def test_fault_hold_time_zero_means_no_hold():
-    supervisor = fed(fault_hold_time=0.0)
-    supervisor.receive_sensor('imu', ns(1.0), ns(1.0), None, 'quaternion is zero')
-    feed(supervisor, 1.01)
-    assert supervisor.faults(ns(1.01)) == []
+def test_the_shortest_fault_hold_still_stops_garbage_interleaved_every_tenth_second():
+    # fault_hold_time 0 is refused (it let 57 % of the steps drive under interleaved
+    # garbage); at the shortest hold, 0.1 s, garbage every 0.1 s between good readings at
+    # 50 Hz stops every step, and the rover may drive 0.1 s after the last of it.
+    assert CONTROLLER.validate_change(CONTROLLER.defaults(), {'fault_hold_time': 0.0})[0] \
+        is None
+    supervisor = fed(fault_hold_time=0.1)
+    stopped = []
+    for k in range(1, 100):
+        t = 1.0 + 0.02 * k
+        if k % 5 == 0:
+            supervisor.receive_sensor('imu', ns(t), ns(t), None, 'quaternion is zero')
+        else:
+            feed(supervisor, t)
+        stopped.append(bool(supervisor.faults(ns(t))))
+    assert all(stopped[4:])          # from the first garbage on
+    for k in range(1, 10):
+        t = 2.98 + 0.02 * k
+        feed(supervisor, t)
+        assert bool(supervisor.faults(ns(t))) == (t < 2.9 + 0.1 - 1e-9)
 
 
 @pytest.mark.parametrize('roll, pitch, tipping', [
