@@ -67,6 +67,8 @@
     max_message_size: 65536     # bytes, larger joint_states/imu/cmd_vel dropped unread (read-only)
     steer_joint_limit: 1.1      # rad, |steer| reading refused above it (joint range 1.0)
     roll_joint_limit: 0.6       # rad, |front roll| reading refused above it (joint range 0.5)
+    steer_rate_limit: 10.0      # rad/s, a steer reading that moved faster is refused
+    roll_rate_limit: 10.0       # rad/s, a front roll reading that moved faster is refused
     wheel_velocity_limit: 30.0  # rad/s, |wheel velocity| reading refused above it
     gyro_range: 34.9            # rad/s, imu refused with a rate beyond (2000 deg/s full scale)
     accelerometer_range: 156.9  # m/s^2, imu refused with an acceleration beyond (16 g)

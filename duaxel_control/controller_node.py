@@ -258,7 +258,8 @@ class DuAxelControllerNode(Node):
 
         With ``use_sim_time``, a node clock that stood still for :data:`CLOCK_WARN_AFTER` wall
         seconds gives a WARN (logged and on ``/diagnostics``, whose own timer runs on the
-        stopped clock); a ``cmd_vel`` publisher of the other type gives a WARN naming
+        stopped clock), and so does more than one ``/clock`` publisher, named (the clock jumps
+        between them); a ``cmd_vel`` publisher of the other type gives a WARN naming
         ``use_stamped_vel``; a ``joint_states`` or ``imu`` publisher whose QoS the subscription
         cannot match (:meth:`qos_mismatches`) is named in the status, instead of the generic
         hint while nothing arrives. Each is logged once by the status of the steps that show it
@@ -271,6 +272,12 @@ class DuAxelControllerNode(Node):
             if still is not None:
                 warnings.append(f'no /clock for {still:.0f} s: is the simulator running? '
                                 '(use_sim_time is true)')
+            clocks = self.get_publishers_info_by_topic('/clock')
+            if len(clocks) > 1:
+                names = ', '.join(sorted(f"{c.node_namespace.rstrip('/')}/{c.node_name}"
+                                         for c in clocks))
+                warnings.append(f'{len(clocks)} /clock publishers ({names}): the node clock '
+                                'jumps between them — stop all but one')
         ours = _TYPE_NAMES[self._twist_type]
         for info in self.get_publishers_info_by_topic(self.resolve_topic_name('cmd_vel')):
             if info.topic_type != ours:

@@ -27,6 +27,7 @@ Nothing escapes an input: a conversion or filter that raises refuses that messag
 reason (the stop holds ``fault_hold_time``), so a value no check foresaw cannot kill the node.
 """
 
+from collections import deque
 from dataclasses import fields
 import math
 import traceback
@@ -38,11 +39,15 @@ from duaxel_control.ros_conversions import (finite_twist, imu_sample, select_joi
                                             stamp_to_ns, Tilt)
 from duaxel_control.speed_limiter import limit_twist
 from duaxel_control.status import ERROR, OK, result_values, short, WARN
-from duaxel_control.supervisor import Supervisor
+from duaxel_control.supervisor import JointRateCheck, Supervisor
 from duaxel_control.terrain_model import GroundEstimate, TerrainModel
 from duaxel_control.tilt_check import TiltCrossCheck
 from duaxel_control.tilt_estimator import ImuOdometryPairing
 
+#: Jumps back of the node clock within :data:`CLOCK_JUMP_WINDOW` (s of control steps) that
+#: are not a simulation reset but two clocks: a WARN on the status while they go on.
+CLOCK_JUMPS_WARN = 3
+CLOCK_JUMP_WINDOW = 5.0
 #: The twist limiters' axes, in ``(linear, angular)`` order.
 AXES = ('linear.x', 'angular.z')
 ZERO_COMMAND = (0.0, 0.0, 0.0, 0.0)
@@ -82,6 +87,8 @@ class ControllerRuntime:
         self.terrain = terrain_model(settings.control)
         self.tilt = ImuOdometryPairing(time_constant=settings.tilt.tilt_time_constant)
         self.tilt_check = TiltCrossCheck(*_check_settings(settings))
+        self.joint_rates = JointRateCheck(())
+        self._clock_jumps = deque()       # step counts of the recent jumps back
         self._check_stamp_ns = None       # stamp of the imu sample last cross-checked
         self.tilt_disagreement = 0.0      # the cross-check's largest filtered difference, rad
         self._limits_of(settings)
@@ -100,8 +107,13 @@ class ControllerRuntime:
     def _limits_of(self, settings):
         supervision = settings.supervision
         self._joint_limits = supervision.joint_limits(self.layout)
+        rates = supervision.rate_limits(self.layout)
+        names = self.layout.names
+        self.joint_rates.limits = [(k, name, rates[name]) for k, name in enumerate(names)
+                                   if name in rates]
         self._velocity_limits = supervision.velocity_limits(self.layout)
         self._period = 1.0 / settings.control.control_rate
+        self._jump_window_steps = round(CLOCK_JUMP_WINDOW / self._period)
 
     # --- parameters -------------------------------------------------------------------------
     def configure(self, settings):
@@ -143,6 +155,10 @@ class ControllerRuntime:
                 velocities_needed=self.layout.wheel_joints, limits=self._joint_limits,
                 velocity_limits=self._velocity_limits)
             stamp_ns = stamp_to_ns(msg.header.stamp)
+            if value is not None:
+                error = self.joint_rates.check(stamp_ns or now_ns, value.positions)
+                if error:
+                    value = None
         except Exception as failure:  # noqa: BLE001 - no message may kill the controller
             value, error, stamp_ns = None, _unexpected('joint_states', failure), None
         return self.supervisor.receive_sensor('joint_states', now_ns, stamp_ns, value, error)
@@ -239,7 +255,8 @@ class ControllerRuntime:
         supervisor = self.supervisor
         faults, waiting = supervisor.faults(now_ns), supervisor.waiting(now_ns)
         if faults or waiting:
-            return self._stop('wheels stopped: ' + '; '.join(faults + waiting), log,
+            clock = [supervisor.clock_warning] if supervisor.clock_warning else []
+            return self._stop('wheels stopped: ' + '; '.join(faults + waiting + clock), log,
                               level=ERROR if faults else WARN)
 
         desired, fresh, cmd_age = supervisor.command(now_ns)
@@ -292,11 +309,16 @@ class ControllerRuntime:
         """``dt`` since the previous step (s); a clock that jumped back resets the history."""
         previous, self.last_step_ns = self.last_step_ns, now_ns
         self.steps += 1
+        self._clock_warning_expires()
         if previous is None:
             return self._period
         if now_ns >= previous:
             return (now_ns - previous) / 1e9
         # A simulation reset: the rover restarted from rest on a new timeline.
+        jumps = self._clock_jumps
+        jumps.append(self.steps)
+        while jumps and self.steps - jumps[0] > self._jump_window_steps:
+            jumps.popleft()
         self.controller.reset()
         for limiter in self.limiters.values():
             limiter.reset()
@@ -305,11 +327,24 @@ class ControllerRuntime:
         self.terrain.reset()
         self.tilt.reset()
         self.tilt_check.reset()
+        self.joint_rates.reset()
         self._check_stamp_ns = None
         log.append((WARN, f'clock jumped back by {(previous - now_ns) / 1e9:.3f} s (simulation '
                           'reset?): controller history reset, inputs received before the jump '
                           'dropped'))
+        if len(jumps) >= CLOCK_JUMPS_WARN:
+            warning = (f'clock jumped back {len(jumps)} times in {CLOCK_JUMP_WINDOW:g} s: '
+                       'another /clock publisher (a second simulator or bag player)?')
+            self.supervisor.clock_warning = warning
+            log.append((WARN, warning))
         return self._period
+
+    def _clock_warning_expires(self):
+        """The repeated-jump warning stays a window after the last jump back."""
+        jumps = self._clock_jumps
+        if jumps and self.steps - jumps[-1] > self._jump_window_steps:
+            jumps.clear()
+            self.supervisor.clock_warning = None
 
     def _rover_state(self, joints):
         """The library's :class:`RoverState` from the latest joint_states and imu."""

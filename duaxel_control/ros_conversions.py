@@ -302,13 +302,25 @@ def is_zero_stamp(stamp):
     return stamp.sec == 0 and stamp.nanosec == 0
 
 
+#: |linear.x| (m/s) and |angular.z| (rad/s) below which a commanded axis counts as zero: far
+#: below any motion the wheels can make (1 um/s), far above the rounding noise of a twist
+#: computed as zero. Without it a twist of 1e-300 m/s and 1e-300 rad/s is a 1 m radius turn
+#: (the law's exact-zero rule for a straight or on-the-spot command does not see it).
+TWIST_DEADBAND = 1e-6
+
+
 def finite_twist(linear, angular):
     """``(linear, angular)`` as floats, or ``None`` and the reason if either is NaN/inf.
 
+    An axis below :data:`TWIST_DEADBAND` is zero.
+
     >>> finite_twist(0.1, float('inf'))
     (None, 'cmd_vel has a non-finite value: linear.x 0.1, angular.z inf')
+    >>> finite_twist(1e-300, -1e-300), finite_twist(0.5, 1e-9)
+    (((0.0, 0.0), None), ((0.5, 0.0), None))
     """
     linear, angular = float(linear), float(angular)
     if not (math.isfinite(linear) and math.isfinite(angular)):
         return None, f'cmd_vel has a non-finite value: linear.x {linear}, angular.z {angular}'
-    return (linear, angular), None
+    return (linear if abs(linear) >= TWIST_DEADBAND else 0.0,
+            angular if abs(angular) >= TWIST_DEADBAND else 0.0), None

@@ -195,6 +195,17 @@ class SupervisorConfig:
         '(urdf/duaxel.urdf: 0.5 rad): too low stops the rover on big obstacles; too high lets '
         'a bad reading steer the roll compensation.', unit='rad', low=0.0, high=math.pi,
         low_open=True, high_open=True)
+    steer_rate_limit: float = setting(
+        10.0, 'Rate of a steering joint above which a joint_states reading is refused as '
+        'implausible' + _STOPS + ', rad/s: its change since the last accepted reading, less '
+        'JOINT_RATE_MARGIN, over the stamps between them. Set to what the joint can do '
+        '(urdf/duaxel.urdf: 10 rad/s): too low refuses fast steering; too high lets a second, '
+        'hung driver interleave a frozen angle with the real one.', unit='rad/s', low=0.0,
+        high=1000.0, low_open=True)
+    roll_rate_limit: float = setting(
+        10.0, 'Rate of the front roll joint above which a joint_states reading is refused as '
+        'implausible' + _STOPS + ', rad/s, as steer_rate_limit (urdf/duaxel.urdf: 10 '
+        'rad/s).', unit='rad/s', low=0.0, high=1000.0, low_open=True)
     wheel_velocity_limit: float = setting(
         30.0, '|velocity| of a wheel joint above which a joint_states reading is refused as '
         'implausible' + _STOPS + ', rad/s, above max_wheel_speed: faster than the drives can '
@@ -221,6 +232,13 @@ class SupervisorConfig:
         """``{joint: (largest plausible |position|, parameter)}`` of the steer and roll joints."""
         steer = (self.steer_joint_limit, 'steer_joint_limit')
         roll = (self.roll_joint_limit, 'roll_joint_limit')
+        return {layout.rear_steer_joint: steer, layout.front_steer_joint: steer,
+                layout.front_roll_joint: roll}
+
+    def rate_limits(self, layout):
+        """``{joint: (largest plausible |rate|, parameter)}`` of the steer and roll joints."""
+        steer = (self.steer_rate_limit, 'steer_rate_limit')
+        roll = (self.roll_rate_limit, 'roll_rate_limit')
         return {layout.rear_steer_joint: steer, layout.front_steer_joint: steer,
                 layout.front_roll_joint: roll}
 
@@ -272,6 +290,8 @@ class Supervisor:
         self.graph_warning = None
         #: A warning about the imu's tilt sources (disagreement, gated accelerometer), or None.
         self.tilt_warning = None
+        #: A warning about the node clock (it keeps jumping back), or None.
+        self.clock_warning = None
         #: ``{input name: text}``: why an input may not arrive, from the ROS graph (a publisher
         #: whose QoS the subscription cannot match); said instead of the generic hint.
         self.input_hints = {}
@@ -494,7 +514,7 @@ class Supervisor:
             warnings.append(f'cmd_vel lost: none for {cmd_age:.1f} s (cmd_vel_timeout '
                             f'{timeout:g} s): braking to a stop — check '
                             'the teleop link')
-        for warning in (self.tilt_warning, self.graph_warning):
+        for warning in (self.tilt_warning, self.clock_warning, self.graph_warning):
             if warning:
                 warnings.append(warning)
         warnings += self.input_hints.values()       # a publisher the inputs cannot match
@@ -567,6 +587,53 @@ class TrackingMonitor:
                              f'(wheel_tracking_tolerance {self.tolerance:g} rad/s): stalled, '
                              'spinning or disconnected drive?'))
         return verdicts
+
+
+#: Change of a joint angle (rad) allowed on top of its rate limit between two readings: the
+#: encoders' resolution, their noise and the stamps' jitter.
+JOINT_RATE_MARGIN = 0.02
+
+
+class JointRateCheck:
+    """Steer and roll readings against the last accepted one: no joint moves faster than it can.
+
+    ``limits`` is ``[(index in the selection, name, (rate limit rad/s, parameter)), ...]``.
+    :meth:`check` takes a reading's stamp (ns) and its selected positions; a joint whose angle
+    changed by more than ``limit * dt + JOINT_RATE_MARGIN`` since the last accepted reading
+    (``dt`` between their stamps, 0 for a stamp not after it) refuses the reading, with the
+    reason; an accepted reading becomes the reference. A refused one does not, so a second,
+    hung driver interleaving a frozen angle with fresh stamps is refused each time, and the
+    real readings are judged against each other.
+
+    >>> check = JointRateCheck([(0, 'rear_steer_joint', (10.0, 'steer_rate_limit'))])
+    >>> check.check(0, (0.0,)), check.check(20_000_000, (0.05,))
+    (None, None)
+    >>> check.check(40_000_000, (0.9,))
+    "joint 'rear_steer_joint' moved 0.85 rad in 0.020 s (42.5 rad/s) beyond steer_rate_limit \
+10 rad/s: a second driver or a bad encoder?"
+    """
+
+    def __init__(self, limits):
+        self.limits = list(limits)
+        self.reset()
+
+    def reset(self):
+        """Forget the reference reading (the next one is accepted as it is)."""
+        self._stamp_ns = None
+        self._positions = None
+
+    def check(self, stamp_ns, positions):
+        """The reason to refuse the reading, or None (it becomes the reference)."""
+        if self._positions is not None:
+            dt = max(0.0, (stamp_ns - self._stamp_ns) / NS_PER_S)
+            for k, name, (limit, parameter) in self.limits:
+                moved = abs(positions[k] - self._positions[k])
+                if moved > limit * dt + JOINT_RATE_MARGIN:
+                    rate = f' ({moved / dt:.3g} rad/s)' if dt > 0.0 else ''
+                    return (f'joint {name!r} moved {moved:.2f} rad in {dt:.3f} s{rate} beyond '
+                            f'{parameter} {limit:g} rad/s: a second driver or a bad encoder?')
+        self._stamp_ns, self._positions = stamp_ns, tuple(positions)
+        return None
 
 
 class ClockWatch:

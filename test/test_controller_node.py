@@ -571,6 +571,33 @@ def test_a_use_sim_time_switch_at_run_time_puts_a_zero_command_on_the_wire_first
     assert result.successful and rig.controller.commands_published == published + 1
 
 
+def test_a_second_clock_publisher_is_named_in_a_warning(rig_factory):
+    # Two /clock publishers (a second simulator, a bag player) make the node clock jump back
+    # and forth; the graph check names them.
+    import rclpy
+    from rclpy.node import Node
+    rig = rig_factory()
+    assert rig.controller.check_clock_and_graph(wall_s=100.0) == []
+    elsewhere = rclpy.Context()                    # another process, as far as DDS can tell
+    rclpy.init(context=elsewhere)
+    player = Node('bag_player', context=elsewhere)
+    try:
+        player.create_publisher(Clock, '/clock', 10)
+        rig.spin_until(lambda: '/bag_player' in ''.join(
+            rig.controller.check_clock_and_graph(wall_s=100.0)), 'the graph')
+        (warning,) = rig.controller.check_clock_and_graph(wall_s=100.0)
+        assert warning == ('2 /clock publishers (/bag_player, /rig): the node clock jumps '
+                           'between them — stop all but one')
+        rig.advance(1, cmd=(0.2, 0.0))
+        assert rig.controller.status[0] == DiagnosticStatus.WARN
+        assert '/bag_player' in rig.controller.status[1]
+    finally:
+        player.destroy_node()
+        rclpy.shutdown(context=elsewhere)
+    rig.spin_until(lambda: rig.node.count_publishers('/clock') == 1, 'the graph')
+    assert rig.controller.check_clock_and_graph(wall_s=100.0) == []
+
+
 def test_a_cmd_vel_publisher_of_the_other_type_is_named_with_the_parameter(rig_factory):
     from geometry_msgs.msg import TwistStamped
     import rclpy

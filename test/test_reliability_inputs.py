@@ -224,6 +224,9 @@ JOINT_FAULTS = {
     'roll_beyond_joint_limit': (_joints([0.0, 0.0, 0.7] + [0.0] * 4),
                                 "'front_roll_joint' position 0.7 rad outside"),
     'nan_wheel_velocity': (_joints(velocities=[0.0] * 6 + [math.nan]), 'velocity is nan'),
+    # Within the joint range, but 0.9 rad from the last reading 20 ms before: 45 rad/s.
+    'steer_jump_between_samples': (_joints([0.9] + [0.0] * 6),
+                                   "'rear_steer_joint' moved 0.90 rad in"),
 }
 
 
@@ -581,6 +584,24 @@ def test_case6_interleaved_garbage_gives_a_stop_not_stop_and_go(rig_factory):
     assert zero >= 0.95, f'{zero:.0%} of the commands zero'
     levels = {d.status[0].level for d in rig.diagnostics}
     assert levels == {ERROR}                                   # no OK/ERROR flipping
+
+
+def test_case6_2_a_hung_driver_interleaving_a_frozen_steer_is_refused(rig_factory):
+    # A second driver repeats a frozen rear steer of 0.9 rad with fresh stamps between the
+    # real readings (0 rad): it reached 5.35 rad/s of wheel command with status OK. Each
+    # frozen reading is refused (steer_rate_limit): the stop holds throughout.
+    rig = rig_factory(**FAST_LIMITS)
+    rig.run(3, cmd=(0.3, 0.0))
+    commands = []
+    for k in range(60):
+        rig.steer = [0.9 if k % 2 else 0.0, 0.0]
+        commands.append(rig.run(1, cmd=(0.3, 0.0))[-1])
+    zero = np.mean([np.all(c == 0.0) for c in commands])
+    assert zero >= 0.95 and np.max(np.abs(commands)) <= 1.2 + 1e-9
+    status = rig.wire_status()
+    assert status.level == ERROR and 'beyond steer_rate_limit 10 rad/s' in reasons_of(status)
+    rig.steer = [0.0, 0.0]
+    assert steps_held(rig) <= 0.5 / PERIOD
 
 
 @pytest.mark.parametrize('measured, words', [
