@@ -19,6 +19,7 @@
     odom_timeout: 0.5               # s, older odometry stops the rover (ERROR)
     corner_radius: 1.0              # m, polyline corners rounded at this radius (or less)
     max_pose_jump: 0.25             # m beyond what cruise_speed covers: an odom jump, stop
+    max_cross_track: 1.0            # m off the path: stop (ERROR) until a new plan
 
     # --- the rover (as config/duaxel_controller.yaml) ---
     wheelbase: 1.2                  # L, m

@@ -14,7 +14,7 @@ from duaxel_control.path_follower import PathFollower, stopped
 from duaxel_control.ros_conversions import quaternion_to_rpy, stamp_to_ns
 
 #: Statuses under which the command is zero (the follower is not driving the rover).
-HOLDING = ('error', 'ended', 'jumped', 'goal_reached', 'idle')
+HOLDING = ('error', 'ended', 'jumped', 'off_path', 'goal_reached', 'idle')
 
 
 class FollowerRuntime:

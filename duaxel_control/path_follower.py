@@ -59,6 +59,9 @@ steering adds:
   the pose moved plus the lookahead per step, so no single pose can skip legs (one pose 3 m
   off used to latch the last leg: the rover never reached the first corner, ran 88 cm off the
   path and reported the goal reached).
+- **Off the path.** A rover farther than ``max_cross_track`` from the path is not following
+  the plan, whatever the reason (its odometry gone wrong, progress latched past a leg, a
+  push): it stops with ``off_path``, an ERROR, until a new plan arrives.
 - **The end.** The braking profile brings the rover to ``min_speed`` at the goal, so it stops
   *at* the goal: the status is ``goal_reached`` (command zero) once the rover is within
   ``goal_tolerance`` of the last waypoint and its projection has reached the end of the path
@@ -149,6 +152,12 @@ class FollowerConfig:
         'covers in the time between them, m, > 0: a farther one is an odometry fault and the '
         'rover stops (ERROR). Too small stops on a legitimate relocalisation; too large lets a '
         'bad pose skip legs of the path.', unit='m', low=0.0, high=100.0, low_open=True)
+    max_cross_track: float = setting(
+        1.0, 'Distance from the path beyond which the rover stops with an ERROR until a new '
+        'plan arrives, m, > 0: a rover this far off is not following the plan (odometry gone '
+        'wrong, progress latched past a leg, the rover pushed off). Too small stops a rover '
+        'joining the path from beside it; too large lets it cut across a corner of the plan.',
+        unit='m', low=0.0, high=100.0, low_open=True)
 
     def __post_init__(self):
         check_fields(self)
@@ -176,7 +185,7 @@ class FollowerCommand(NamedTuple):
 
     linear: float               #: V, m/s
     angular: float              #: omega, rad/s
-    #: 'idle' | 'following' | 'goal_reached' | 'ended' | 'jumped' | 'error'
+    #: 'idle' | 'following' | 'goal_reached' | 'ended' | 'jumped' | 'off_path' | 'error'
     status: str
     message: str                #: what a person reads on /diagnostics
     progress: float             #: distance along the path of the projection / path length
@@ -457,8 +466,8 @@ class PathFollower:
         if not math.isfinite(heading_offset):
             return stopped('error', f'heading offset is not finite: {heading_offset}: stopped')
 
-        if self._finished == 'jumped':
-            return self._jumped
+        if self._finished in ('jumped', 'off_path'):
+            return self._latched
         path = self._path
         goal = path[-1]
         to_goal = math.hypot(goal[0] - x, goal[1] - y)
@@ -472,11 +481,11 @@ class PathFollower:
             allowed = c.max_pose_jump + travel
             if moved > allowed:
                 self._finished = 'jumped'
-                self._jumped = stopped(
+                self._latched = stopped(
                     'jumped', f'odometry jumped {moved:.2f} m between two steps (more than '
                     f'{allowed:.2f} m): stopped, send a new plan', previous[2] / total
                     if total else 0.0, distance_to_goal=to_goal)
-                return self._jumped
+                return self._latched
             # No farther along than the rover can have rolled (at twice the cruise speed,
             # if the time is known), plus the lookahead (a corner cut moves the projection
             # ahead of the rover).
@@ -488,6 +497,13 @@ class PathFollower:
             projection = self._project(x, y, reach)
         self._previous = (x, y, projection.along)
         progress = 1.0 if total == 0.0 else min(1.0, projection.along / total)
+        if abs(projection.cross) > c.max_cross_track and self._finished is None:
+            self._finished = 'off_path'
+            self._latched = stopped(
+                'off_path', f'{abs(projection.cross):.2f} m off the path (max_cross_track '
+                f'{c.max_cross_track:g} m): stopped, send a new plan', progress,
+                projection.cross, to_goal)
+            return self._latched
         at_end = len(path) == 1 or projection.along >= total
         if (to_goal <= c.goal_tolerance and at_end) or self._finished == 'goal_reached':
             self._finished = 'goal_reached'

@@ -45,7 +45,7 @@ NODE_NAME = 'duaxel_path_follower'
 STATUS_NAME = 'duaxel_path_follower: path'
 _OK, _WARN, _ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 _LEVELS = {'idle': _OK, 'following': _OK, 'goal_reached': _OK, 'ended': _WARN, 'jumped': _WARN,
-           'error': _ERROR}
+           'off_path': _ERROR, 'error': _ERROR}
 _NUMBER = re.compile(r'[-+]?(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?|nan|inf')
 
 

@@ -7,6 +7,7 @@ All of the turn rate lags here; on the rover the wheel differential's feedforwar
 so the rover is better damped than this model (docs/odometry.md has the closed-loop figures).
 """
 
+import dataclasses
 import math
 import re
 
@@ -103,10 +104,11 @@ def test_a_circle_is_tracked_with_its_own_curvature_once_settled():
 
 
 def test_no_command_is_tighter_than_the_passive_limit():
-    follower = PathFollower(CONFIG)
+    follower = PathFollower(dataclasses.replace(CONFIG, max_cross_track=5.0))
     follower.set_path([(0.0, 0.0), (10.0, 0.0)])
-    # Turned to face away from the path while following it (a plan that starts behind the
-    # rover is refused), the pursuit wants to turn on the spot: it is held at R_min.
+    # Turned to face away from the path while following it, 2 m beside it (a plan that starts
+    # behind the rover is refused), the pursuit wants to turn on the spot: it is held at
+    # R_min.
     assert follower.step((1.0, 2.0, 0.0)).status == 'following'
     commands, _ = simulate(follower, (1.0, 2.0, math.pi / 2), 600)
     limit = 1 / CONFIG.min_turn_radius
@@ -197,10 +199,40 @@ def test_one_odometry_outlier_stops_the_rover_with_a_warning_instead_of_skipping
     assert follower.step((poses[-1][0], 0.0, 0.0), 0.0, 0.0, DT).status == 'following'
 
 
+def test_a_rover_pushed_off_the_path_stops_with_an_error_until_a_new_plan():
+    # The reported pose slides sideways 2 cm per step (within max_pose_jump: a push, or the
+    # odometry drifting away): the rover is stopped at the first step beyond max_cross_track
+    # (1 m), and stays stopped until a new plan.
+    follower = PathFollower(FollowerConfig())
+    assert follower.set_path(THREE_LEGS) is None
+    commands = []
+    for k in range(200):
+        commands.append(follower.step((0.5 + 0.001 * k, -0.02 * k, 0.0), 0.0, 0.0, DT))
+        if commands[-1].status != 'following':
+            break
+    last = commands[-1]
+    assert last.status == 'off_path' and (last.linear, last.angular) == (0.0, 0.0)
+    assert 1.0 < abs(last.cross_track_error) <= 1.0 + 0.02
+    assert max(abs(c.cross_track_error) for c in commands[:-1]) <= 1.0
+    assert last.message.startswith('1.02 m off the path (max_cross_track 1 m)')
+    assert follower.step((0.6, -0.5, 0.0), 0.0, 0.0, DT).status == 'off_path'
+    assert follower.set_path(THREE_LEGS) is None
+    assert follower.step((0.6, -0.5, 0.0), 0.0, 0.0, DT).status == 'following'
+
+
+def test_a_rover_joining_the_path_from_beside_it_is_not_off_it():
+    # 0.9 m beside a straight plan (within max_cross_track): joined, and the goal reached.
+    follower = PathFollower(FollowerConfig())
+    assert follower.set_path([(0.0, 0.0), (12.0, 0.0)]) is None
+    commands, _ = simulate(follower, (0.0, 0.9, 0.0), 3000)
+    assert commands[-1].status == 'goal_reached'
+
+
 def test_progress_never_runs_ahead_of_what_the_rover_can_have_rolled():
-    # The jump test switched off: the same outlier moves the projection by no more than the
-    # rover can roll in one step plus the lookahead, and the rover drives every leg.
-    follower = PathFollower(FollowerConfig(max_pose_jump=100.0))
+    # The jump and cross-track tests switched off: the same outlier moves the projection by
+    # no more than the rover can roll in one step plus the lookahead, and the rover drives
+    # every leg.
+    follower = PathFollower(FollowerConfig(max_pose_jump=100.0, max_cross_track=100.0))
     assert follower.set_path(THREE_LEGS) is None
     commands, poses = simulate(follower, (0.0, 0.0, 0.0), 20000, outliers={100: (1.0, 3.0)})
     assert commands[-1].status == 'goal_reached'

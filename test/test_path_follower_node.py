@@ -192,7 +192,7 @@ def test_a_path_is_followed_to_its_goal_and_the_rover_stops_there(rig_factory):
 
 
 def test_the_commanded_turn_is_never_tighter_than_the_passive_limit(rig_factory):
-    rig = rig_factory(max_steer_angle=0.5)
+    rig = rig_factory(max_steer_angle=0.5, max_cross_track=5.0)     # 2 m beside the plan
     rig.pose = [1.0, 2.0, 0.0]                 # a plan behind the rover would be refused
     rig.send_plan(plan([(0.0, 0.0), (10.0, 0.0)]))
     rig.tick()
@@ -217,6 +217,31 @@ def test_an_odometry_outlier_stops_the_rover_with_a_warning_until_a_new_plan(rig
     assert status.message.startswith('odometry jumped 3.')
     line, = rig.log_lines('odometry jumped')
     assert line.level == Log.WARN
+    rig.send_plan(plan(legs))
+    assert rig.tick().linear.x > 0.0
+
+
+def test_a_rover_off_its_path_is_an_error_and_a_stop_until_a_new_plan(rig_factory):
+    # A 10 m odometry jump is refused as a jump; one that creeps sideways (a second odom
+    # publisher drifting, a push) is stopped once 1 m off the path (max_cross_track).
+    from rcl_interfaces.msg import Log
+    rig = rig_factory()
+    legs = [(0.0, 0.0), (4.0, 0.0), (4.0, 3.0), (0.0, 3.0)]
+    rig.send_plan(plan(legs))
+    rig.drive(20)
+    for _ in range(100):
+        rig.pose[1] -= 0.02
+        command = rig.tick()
+        if rig.follower.last_command.status != 'following':
+            break
+    assert is_zero(command) and rig.follower.last_command.status == 'off_path'
+    status, values = rig.wire_status()
+    assert status.level == DiagnosticStatus.ERROR and values['status'] == 'off_path'
+    assert 'm off the path (max_cross_track 1 m): stopped, send a new plan' in status.message
+    line, = rig.log_lines('off the path')
+    assert line.level == Log.ERROR
+    rig.pose[1] = 0.0
+    assert is_zero(rig.tick())                                  # until a new plan
     rig.send_plan(plan(legs))
     assert rig.tick().linear.x > 0.0
 
