@@ -20,6 +20,7 @@
     corner_radius: 1.0              # m, polyline corners rounded at this radius (or less)
     max_pose_jump: 0.25             # m beyond what cruise_speed covers: an odom jump, stop
     max_cross_track: 1.0            # m off the path: stop (ERROR) until a new plan
+    max_path_poses: 2000            # waypoints; a longer plan is refused unread
 
     # --- the rover (as config/duaxel_controller.yaml) ---
     wheelbase: 1.2                  # L, m

@@ -29,13 +29,16 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, TwistStamped
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.time import Time
+from rclpy.type_support import check_is_valid_msg_type
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
@@ -59,9 +62,45 @@ STATUS_NAME = 'duaxel_controller: control'
 CLOCK_WARN_AFTER = 3.0
 #: Wall period of the clock and graph checks, s.
 WALL_CHECK_PERIOD = 1.0
+#: Wall period at which the newest cmd_vel is taken, s (and at each step); its receipt time
+#: is the take's.
+CMD_VEL_POLL_PERIOD = 0.005
+#: Messages taken per poll at most (the middleware holds one: depth 1).
+CMD_VEL_TAKES = 4
 #: Supervisor level -> DiagnosticStatus level (a byte).
 _LEVELS = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}
 _TYPE_NAMES = {Twist: 'geometry_msgs/msg/Twist', TwistStamped: 'geometry_msgs/msg/TwistStamped'}
+
+
+class PolledSubscription:
+    """A raw subscription no executor dispatches: :meth:`take` takes its messages.
+
+    The middleware keeps the newest ``depth`` messages, whatever the rate they arrive at; an
+    executor would queue a callback per arrival, ahead of the timers.
+    """
+
+    def __init__(self, node, msg_type, topic, qos):
+        self.msg_type = msg_type
+        check_is_valid_msg_type(msg_type)        # imports its type support
+        with node.handle:
+            self.handle = _rclpy.Subscription(node.handle, msg_type, topic,
+                                              qos.get_c_qos_profile())
+
+    @property
+    def topic_name(self):
+        """The resolved topic name."""
+        with self.handle:
+            return self.handle.get_topic_name()
+
+    def take(self):
+        """The serialised message waiting longest (bytes), or None."""
+        with self.handle:
+            taken = self.handle.take_message(self.msg_type, True)
+        return None if taken is None else taken[0]
+
+    def destroy(self):
+        """Destroy it (before its node)."""
+        self.handle.destroy_when_not_in_use()
 
 
 def _to_ns(time):
@@ -95,8 +134,8 @@ class DuAxelControllerNode(Node):
         except ParameterError:
             self.destroy_node()
             raise
-        # Runs before the parameter is set, so before the clock switches.
-        self.add_pre_set_parameters_callback(self._on_clock_switch)
+        # Runs within the parameter change, before any step on the new clock.
+        self.add_on_set_parameters_callback(self._on_clock_switch)
         settings = CONTROLLER.build(self._values)
         self.runtime = ControllerRuntime(settings, topics={
             name: self.resolve_topic_name(name) for name in ('joint_states', 'imu')})
@@ -121,7 +160,14 @@ class DuAxelControllerNode(Node):
         # Depth 1 (keep the latest): only the newest sample of an input matters, and the
         # middleware keeps a buffer per queued sample the size of the largest message seen,
         # so a deeper queue lets a burst of huge messages hold depth x their size.
-        self._subscribe(self._twist_type, 'cmd_vel', self._on_twist, 1)
+        # cmd_vel is taken, not dispatched: a flood of it cannot queue up in front of the
+        # control timer (the middleware keeps the newest message, the node takes it at
+        # CMD_VEL_POLL_PERIOD wall seconds and at each step).
+        self._cmd_vel = PolledSubscription(self, self._twist_type, 'cmd_vel',
+                                           QoSProfile(depth=1))
+        self._on_cmd_vel_bytes = self._raw_handler(self._twist_type, 'cmd_vel', self._on_twist)
+        self._cmd_vel_timer = self.create_timer(CMD_VEL_POLL_PERIOD, self.poll_cmd_vel,
+                                                clock=Clock(clock_type=ClockType.STEADY_TIME))
         sensors = QoSProfile(depth=1, reliability=(
             ReliabilityPolicy.BEST_EFFORT if node.sensor_qos == 'best_effort'
             else ReliabilityPolicy.RELIABLE))
@@ -210,6 +256,41 @@ class DuAxelControllerNode(Node):
         Nothing escapes the callback: a message that cannot even be deserialised is refused
         like any other unusable message.
         """
+        on_bytes = self._raw_handler(msg_type, topic, handler)
+        return self.create_subscription(msg_type, topic, on_bytes, qos, raw=True)
+
+    def poll_cmd_vel(self):
+        """Take the newest ``cmd_vel`` waiting, if any (the poll timer and each step call this).
+
+        At most :data:`CMD_VEL_TAKES` messages per call, the last one used: the work per call
+        is bounded whatever the publishers' rate.
+        """
+        if self._cmd_vel is None:         # destroyed
+            return
+        data = None
+        for _ in range(CMD_VEL_TAKES):
+            taken = self._cmd_vel.take()
+            if taken is None:
+                break
+            data = taken
+        if data is not None:
+            self._on_cmd_vel_bytes(data)
+
+    @property
+    def polled_subscriptions(self):
+        """The subscriptions the node takes from itself (not in ``subscriptions``)."""
+        return () if getattr(self, '_cmd_vel', None) is None else (self._cmd_vel,)
+
+    def destroy_node(self):
+        """Destroy the node, the polled ``cmd_vel`` subscription first (if made)."""
+        polled = getattr(self, '_cmd_vel', None)
+        if polled is not None:
+            polled.destroy()
+            self._cmd_vel = None
+        return super().destroy_node()
+
+    def _raw_handler(self, msg_type, topic, handler):
+        """``on_bytes(data)``: the size limit, deserialisation and ``handler(now_ns, msg)``."""
         limit = self.runtime.settings.node.max_message_size
 
         def on_bytes(data):
@@ -226,7 +307,7 @@ class DuAxelControllerNode(Node):
                                                  f'({type(error).__name__})'))
                 return
             handler(now_ns, msg)
-        return self.create_subscription(msg_type, topic, on_bytes, qos, raw=True)
+        return on_bytes
 
     def _log_drop(self, text):
         self.get_logger().warning(text, throttle_duration_sec=1.0)
@@ -328,7 +409,7 @@ class DuAxelControllerNode(Node):
 
         The control timer runs on the node clock; on the new one it may not fire for a while
         (no ``/clock`` yet), and the command on the wire must not be the last driving one.
-        The limiters restart from rest. The parameters are returned as they came.
+        The limiters restart from rest. Refuses nothing.
         """
         for parameter in parameters:
             if parameter.name != 'use_sim_time':
@@ -338,7 +419,7 @@ class DuAxelControllerNode(Node):
                 self._set_status(WARN, f'use_sim_time switched to {parameter.value} at run '
                                  'time: zero command published; driving resumes on the new '
                                  'clock')
-        return parameters
+        return SetParametersResult(successful=True)
 
     def _on_parameters_changed(self, values, changed):
         """A validated run-time change: the runtime and the odom output take the new settings."""
@@ -360,6 +441,7 @@ class DuAxelControllerNode(Node):
         start = time.perf_counter()
         try:
             now_ns = self._now_ns() if now is None else _to_ns(now)
+            self.poll_cmd_vel()
             try:
                 output = self.runtime.step(now_ns)
             except Exception as error:  # noqa: BLE001 - a crash here would stop the rover

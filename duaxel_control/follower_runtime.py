@@ -13,6 +13,9 @@ import math
 from duaxel_control.path_follower import PathFollower, stopped
 from duaxel_control.ros_conversions import quaternion_to_rpy, stamp_to_ns
 
+#: Serialised size of one ``geometry_msgs/PoseStamped`` of a plan at most, bytes: its stamp
+#: and pose (64), the frame id's length and padding, and a frame id of up to 50 characters.
+PATH_POSE_BYTES = 128
 #: Statuses under which the command is zero (the follower is not driving the rover).
 HOLDING = ('error', 'ended', 'jumped', 'off_path', 'goal_reached', 'idle')
 
@@ -67,6 +70,15 @@ class FollowerRuntime:
         rounded = ''.join(f', corner at waypoint {i} rounded at R = {radius:.2f} m'
                           for i, radius in self.follower.rounded_corners)
         return f'new plan: {len(points)} waypoints, {length:.2f} m{rounded}'
+
+    def refuse_plan(self, reason):
+        """A plan not even read (too large): the current one is dropped, the rover stops."""
+        self.follower.clear()
+        self._plan_error = reason
+
+    def plan_byte_limit(self):
+        """Largest serialised plan read, bytes (``max_path_poses`` of :data:`PATH_POSE_BYTES`)."""
+        return self.settings.follower.max_path_poses * PATH_POSE_BYTES + 1024
 
     def receive_odom(self, now_ns, msg):
         """A ``nav_msgs/Odometry`` (the rover's own estimate) arrived at ``now_ns``."""

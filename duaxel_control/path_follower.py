@@ -152,6 +152,11 @@ class FollowerConfig:
         'covers in the time between them, m, > 0: a farther one is an odometry fault and the '
         'rover stops (ERROR). Too small stops on a legitimate relocalisation; too large lets a '
         'bad pose skip legs of the path.', unit='m', low=0.0, high=100.0, low_open=True)
+    max_path_poses: int = setting(
+        2000, 'Most waypoints a plan may have, > 0; a longer one is refused (the rover stops, '
+        'ERROR) before it is read, so reading it cannot stall the follower: a 100 m plan at 5 '
+        "cm spacing. Too small refuses a planner's dense long plans; too large lets reading "
+        'one plan hold the follower for seconds.', low=1, high=100000)
     max_cross_track: float = setting(
         1.0, 'Distance from the path beyond which the rover stops with an ERROR until a new '
         'plan arrives, m, > 0: a rover this far off is not following the plan (odometry gone '
@@ -369,7 +374,11 @@ class PathFollower:
         planner has replaced.
         """
         config = self._config
-        plan, reason = check_path(points, frame_id, min_turn_radius=config.min_turn_radius)
+        if len(points) > config.max_path_poses:
+            plan, reason = None, (f'{len(points)} waypoints, more than max_path_poses '
+                                  f'{config.max_path_poses}: split the plan')
+        else:
+            plan, reason = check_path(points, frame_id, min_turn_radius=config.min_turn_radius)
         self._plan, self._error, self._segment = plan, reason, 0
         self._path, self.rounded_corners = None, ()
         if plan is not None:

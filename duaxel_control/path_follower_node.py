@@ -31,6 +31,7 @@ from nav_msgs.msg import Odometry, Path
 import rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64
 
 from duaxel_control.follower_runtime import FollowerRuntime
@@ -91,7 +92,9 @@ class PathFollowerNode(Node):
         self._cmd_pub = self.create_publisher(Twist, 'cmd_vel', 10)
         self._twist = Twist()
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Path, 'plan', self._on_plan, 10)
+        # Raw, depth 1: a plan beyond max_path_poses is refused before it is deserialised
+        # (reading 10^5 poses alone takes seconds), and a burst keeps the newest.
+        self.create_subscription(Path, 'plan', self._on_plan_bytes, 1, raw=True)
         self.create_subscription(Odometry, 'odom', self._on_odom, 10)
         self.create_subscription(Float64, HEADING_OFFSET_TOPIC, self._on_heading_offset, 10)
         node = settings.node
@@ -128,6 +131,22 @@ class PathFollowerNode(Node):
     # --- inputs -----------------------------------------------------------------------------
     def _now_ns(self):
         return self.get_clock().now().nanoseconds
+
+    def _on_plan_bytes(self, data):
+        limit = self.runtime.plan_byte_limit()
+        if len(data) > limit:
+            self.plans_received += 1
+            poses = self.runtime.settings.follower.max_path_poses
+            self.runtime.refuse_plan(f'plan of {len(data)} bytes, above the {limit} bytes of '
+                                     f'max_path_poses {poses}: not read; split the plan')
+            return
+        try:
+            msg = deserialize_message(data, Path)
+        except Exception as error:  # noqa: BLE001 - no message may kill the follower
+            self.plans_received += 1
+            self.runtime.refuse_plan(f'plan unreadable ({type(error).__name__})')
+            return
+        self._on_plan(msg)
 
     def _on_plan(self, msg):
         self.plans_received += 1

@@ -82,7 +82,7 @@ case "$cmd" in
     exec "$VENV/bin/python" -m pytest "$@" ;;
   bench)
     ensure_venv; ros_env
-    name="${1:?usage: scripts/run.sh bench core|controller|plant|odometry|gyro_bias|teardown|soak}"; shift
+    name="${1:?usage: scripts/run.sh bench core|controller|plant|odometry|gyro_bias|teardown|soak|flood}"; shift
     exec "$VENV/bin/python" "$ROOT/benchmarks/bench_${name}.py" "$@" ;;
   python)
     ensure_venv; ros_env

@@ -34,7 +34,7 @@ def _node_topics(node):
     found = set()
     for publisher in node.publishers:
         found.add(('out', publisher.topic_name, publisher.msg_type))
-    for subscription in node.subscriptions:
+    for subscription in (*node.subscriptions, *getattr(node, 'polled_subscriptions', ())):
         found.add(('in', subscription.topic_name, subscription.msg_type))
     return {(direction, name, f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}")
             for direction, name, kind in found if name not in ROS_TOPICS}

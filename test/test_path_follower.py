@@ -228,6 +228,14 @@ def test_a_rover_joining_the_path_from_beside_it_is_not_off_it():
     assert commands[-1].status == 'goal_reached'
 
 
+def test_a_plan_longer_than_max_path_poses_is_refused_with_the_reason():
+    follower = PathFollower(FollowerConfig(max_path_poses=100))
+    assert follower.set_path([(0.1 * k, 0.0) for k in range(100)]) is None
+    reason = follower.set_path([(0.1 * k, 0.0) for k in range(101)])
+    assert reason == '101 waypoints, more than max_path_poses 100: split the plan'
+    assert follower.path is None
+
+
 def test_progress_never_runs_ahead_of_what_the_rover_can_have_rolled():
     # The jump and cross-track tests switched off: the same outlier moves the projection by
     # no more than the rover can roll in one step plus the lookahead, and the rover drives

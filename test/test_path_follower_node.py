@@ -246,6 +246,33 @@ def test_a_rover_off_its_path_is_an_error_and_a_stop_until_a_new_plan(rig_factor
     assert rig.tick().linear.x > 0.0
 
 
+def test_a_plan_above_max_path_poses_is_refused_unread_and_the_rover_stops(rig_factory,
+                                                                          monkeypatch):
+    # A valid 10^5-pose Path froze the follower for 11.8 s (reading it alone takes seconds).
+    # Above max_path_poses (2000) a plan is refused before it is deserialised: the rover
+    # stops with an ERROR, the follower keeps stepping; a plan at the bound is followed.
+    import duaxel_control.path_follower_node as follower_node
+    read = []
+    real = follower_node.deserialize_message
+    monkeypatch.setattr(follower_node, 'deserialize_message',
+                        lambda data, kind: read.append(len(data)) or real(data, kind))
+    rig = rig_factory()
+    rig.send_plan(plan([(0.0, 0.0), (10.0, 0.0)]))
+    rig.drive(10)
+    huge = plan([(0.001 * k, 0.0) for k in range(100_000)])
+    rig.send_plan(huge)
+    assert not read or max(read) < 1000            # never deserialised
+    assert is_zero(rig.tick())
+    status, _ = rig.wire_status()
+    assert status.level == DiagnosticStatus.ERROR
+    assert 'above the 257024 bytes of max_path_poses 2000: not read' in status.message
+    rig.send_plan(plan([(0.005 * k, 0.0) for k in range(2000)]))
+    assert rig.tick().linear.x > 0.0
+    rig.send_plan(plan([(0.005 * k, 0.0) for k in range(2001)]))
+    assert is_zero(rig.tick())
+    assert '2001 waypoints, more than max_path_poses 2000' in rig.wire_status()[0].message
+
+
 def test_a_new_plan_logs_the_radius_of_each_rounded_corner(rig_factory):
     rig = rig_factory()
     rig.send_plan(plan([(0.0, 0.0), (4.0, 0.0), (4.0, 3.0)]))

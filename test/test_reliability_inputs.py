@@ -17,6 +17,7 @@ import copy
 import math
 import os
 from pathlib import Path
+import signal
 import subprocess
 import sys
 import time
@@ -602,6 +603,60 @@ def test_case6_2_a_hung_driver_interleaving_a_frozen_steer_is_refused(rig_factor
     assert status.level == ERROR and 'beyond steer_rate_limit 10 rad/s' in reasons_of(status)
     rig.steer = [0.0, 0.0]
     assert steps_held(rig) <= 0.5 / PERIOD
+
+
+FLOODER = """
+import sys, time
+import rclpy
+from geometry_msgs.msg import Twist
+rclpy.init()
+node = rclpy.create_node('cmd_vel_flood')
+pub = node.create_publisher(Twist, 'cmd_vel', 10)
+msg = Twist()
+msg.linear.x = 0.3
+while pub.get_subscription_count() == 0:
+    rclpy.spin_once(node, timeout_sec=0.01)
+print('flooding', flush=True)
+end = time.monotonic() + float(sys.argv[1])
+sent = 0
+try:
+    while time.monotonic() < end:
+        pub.publish(msg)
+        sent += 1
+except BaseException:    # SIGINT: the test is done
+    pass
+print(sent, flush=True)
+"""
+
+
+def test_case5_1_a_cmd_vel_flood_from_another_process_takes_the_newest_only(rig_factory):
+    # A separate process publishes cmd_vel as fast as it can (some 10^4 per second; the
+    # flood of 12.7 kHz dropped the command rate to 18.9 Hz with a 2.68 s gap). cmd_vel is
+    # taken, newest first, at the poll timer and each step, never queued as callbacks ahead of
+    # the control timer: every step of the lockstep gives its command, driving on the flood's
+    # twist, and the controller reads a bounded number of the messages.
+    rig = rig_factory(**FAST_LIMITS)
+    flood = subprocess.Popen([sys.executable, '-c', FLOODER, '60.0'], stdout=subprocess.PIPE,
+                             text=True, env=dict(os.environ))
+    try:
+        assert flood.stdout.readline().strip() == 'flooding'
+        before = rig.controller.input_counts()['cmd_vel']
+        commands = []
+        for _ in range(100):
+            counts = dict(rig.controller.input_counts())
+            rig.joint_pub.publish(rig.joint_state(rig.t + PERIOD))
+            rig.imu_pub.publish(rig.imu(rig.t + PERIOD))
+            rig.spin_until(lambda: all(rig.controller.input_counts()[name] > counts[name]
+                                       for name in ('joint_states', 'imu')), 'the sensors')
+            commands.append(rig.tick())
+        read = rig.controller.input_counts()['cmd_vel'] - before
+    finally:
+        flood.send_signal(signal.SIGINT)
+        sent = int(flood.communicate(timeout=30)[0].strip() or 0)
+    print(f'case 5.1: {sent} cmd_vel sent, {read} read by the controller')
+    assert sent > 10 * read > 0
+    assert np.all(np.array(commands[-50:]) > 0.0)                  # driving the flood's 0.3 m/s
+    assert rig.controller.last_twist == pytest.approx((0.3, 0.0))
 
 
 @pytest.mark.parametrize('measured, words', [
