@@ -1,6 +1,7 @@
 """cmd_vel flood: the controller's command rate and largest gap with and without a flood.
 
-``scripts/run.sh bench flood [--seconds 10] [--publishers 3]``
+``scripts/run.sh bench flood [--seconds 10] [--publishers 3]``; ``--flood SECONDS`` makes the
+script one flooding publisher (the node test starts it so).
 
 ``python -m duaxel_control.controller_node`` runs as its own process on the wall clock with the
 shipped parameters (no sensors: every step publishes a zero command, 50 Hz). This script
@@ -22,22 +23,37 @@ import rclpy
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-FLOODER = """
-import sys, time
-import rclpy
-from geometry_msgs.msg import Twist
-rclpy.init()
-node = rclpy.create_node('cmd_vel_flood')
-pub = node.create_publisher(Twist, 'cmd_vel', 10)
-msg = Twist()
-msg.linear.x = 0.3
-end = time.monotonic() + float(sys.argv[1])
-sent = 0
-while time.monotonic() < end:
-    pub.publish(msg)
-    sent += 1
-print(sent, flush=True)
-"""
+def flood(seconds):
+    """Publish ``cmd_vel`` (0.3 m/s) as fast as possible for ``seconds`` or until SIGINT.
+
+    Prints ``flooding`` once a subscriber matched, then the number of messages sent.
+    """
+    from geometry_msgs.msg import Twist
+    rclpy.init()
+    node = rclpy.create_node('cmd_vel_flood')
+    publisher = node.create_publisher(Twist, 'cmd_vel', 10)
+    msg = Twist()
+    msg.linear.x = 0.3
+    while publisher.get_subscription_count() == 0:
+        rclpy.spin_once(node, timeout_sec=0.01)
+    print('flooding', flush=True)
+    end = time.monotonic() + seconds
+    sent = 0
+    try:
+        while time.monotonic() < end:
+            publisher.publish(msg)
+            sent += 1
+    except BaseException:  # noqa: BLE001 - SIGINT ends the flood: report what was sent
+        pass
+    print(sent, flush=True)
+
+
+def flooder(seconds):
+    """A flooding process (:func:`flood`); its first stdout line is ``flooding``."""
+    process = subprocess.Popen([sys.executable, __file__, '--flood', str(seconds)],
+                               stdout=subprocess.PIPE, text=True)
+    assert process.stdout.readline().strip() == 'flooding'
+    return process
 
 
 def record(node, arrivals, seconds):
@@ -54,7 +70,12 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=10.0)
     parser.add_argument('--publishers', type=int, default=3)
+    parser.add_argument('--flood', type=float, metavar='SECONDS',
+                        help='be one flooding publisher for SECONDS instead')
     args = parser.parse_args()
+    if args.flood is not None:
+        flood(args.flood)
+        return
     controller = subprocess.Popen([sys.executable, '-m', 'duaxel_control.controller_node'])
     rclpy.init()
     node = Node('flood_recorder')
@@ -64,11 +85,8 @@ def main():
     try:
         record(node, arrivals, 3.0)                                   # start-up
         alone_rate, alone_gap = record(node, arrivals, args.seconds)
-        floods = [subprocess.Popen([sys.executable, '-c', FLOODER, str(args.seconds + 1.0)],
-                                   stdout=subprocess.PIPE, text=True)
-                  for _ in range(args.publishers)]
-        record(node, arrivals, 0.5)                                   # the flood starting
-        flood_rate, flood_gap = record(node, arrivals, args.seconds - 0.5)
+        floods = [flooder(args.seconds) for _ in range(args.publishers)]
+        flood_rate, flood_gap = record(node, arrivals, args.seconds)
         sent = sum(int(f.communicate()[0].strip() or 0) for f in floods)
     finally:
         start = time.monotonic()
@@ -81,7 +99,7 @@ def main():
         'alone': {'command_rate_hz': round(alone_rate, 2), 'max_gap_s': round(alone_gap, 4)},
         'flood': {'command_rate_hz': round(flood_rate, 2), 'max_gap_s': round(flood_gap, 4),
                   'publishers': args.publishers,
-                  'cmd_vel_rate_hz': round(sent / (args.seconds + 1.0))},
+                  'cmd_vel_rate_hz': round(sent / args.seconds)},
         'rate_ratio': round(flood_rate / alone_rate, 3) if alone_rate else None,
         'exit_s': round(exit_s, 3), 'exit_code': code,
     }

@@ -605,30 +605,6 @@ def test_case6_2_a_hung_driver_interleaving_a_frozen_steer_is_refused(rig_factor
     assert steps_held(rig) <= 0.5 / PERIOD
 
 
-FLOODER = """
-import sys, time
-import rclpy
-from geometry_msgs.msg import Twist
-rclpy.init()
-node = rclpy.create_node('cmd_vel_flood')
-pub = node.create_publisher(Twist, 'cmd_vel', 10)
-msg = Twist()
-msg.linear.x = 0.3
-while pub.get_subscription_count() == 0:
-    rclpy.spin_once(node, timeout_sec=0.01)
-print('flooding', flush=True)
-end = time.monotonic() + float(sys.argv[1])
-sent = 0
-try:
-    while time.monotonic() < end:
-        pub.publish(msg)
-        sent += 1
-except BaseException:    # SIGINT: the test is done
-    pass
-print(sent, flush=True)
-"""
-
-
 def test_case5_1_a_cmd_vel_flood_from_another_process_takes_the_newest_only(rig_factory):
     # A separate process publishes cmd_vel as fast as it can (some 10^4 per second; the
     # flood of 12.7 kHz dropped the command rate to 18.9 Hz with a 2.68 s gap). cmd_vel is
@@ -636,8 +612,8 @@ def test_case5_1_a_cmd_vel_flood_from_another_process_takes_the_newest_only(rig_
     # the control timer: every step of the lockstep gives its command, driving on the flood's
     # twist, and the controller reads a bounded number of the messages.
     rig = rig_factory(**FAST_LIMITS)
-    flood = subprocess.Popen([sys.executable, '-c', FLOODER, '60.0'], stdout=subprocess.PIPE,
-                             text=True, env=dict(os.environ))
+    flood = subprocess.Popen([sys.executable, str(ROOT / 'benchmarks' / 'bench_flood.py'),
+                              '--flood', '60'], stdout=subprocess.PIPE, text=True)
     try:
         assert flood.stdout.readline().strip() == 'flooding'
         before = rig.controller.input_counts()['cmd_vel']
