@@ -7,7 +7,10 @@ the order of a control period:
   (:mod:`~duaxel_control.ros_conversions`: plausibility, units) and handed to the
   :class:`~duaxel_control.supervisor.Supervisor`, which judges freshness and faults; the IMU's
   body rates and accelerometer also feed the tilt filter
-  (:class:`~duaxel_control.tilt_estimator.ImuOdometryPairing`);
+  (:class:`~duaxel_control.tilt_estimator.ImuOdometryPairing`), whose tilt is cross-checked
+  against the AHRS's and the accelerometer's (:mod:`~duaxel_control.tilt_check`); a steer or
+  roll reading that moved faster than its joint can is refused
+  (:class:`~duaxel_control.supervisor.JointRateCheck`);
 - one **control step** (:meth:`ControllerRuntime.step`): the supervisor's faults (stop at
   once, ERROR) and the inputs it still waits for at start-up (stopped, WARN), the commanded
   twist through the speed limiters, the 3D odometry
@@ -120,8 +123,8 @@ class ControllerRuntime:
         """Take new settings (:class:`~duaxel_control.parameters.ControllerSettings`).
 
         What was learnt is kept where it still applies: the limiters' motion, the inputs'
-        history, the odometry's pose and gyro bias; the tilt filter restarts if its settings
-        changed. The joint names and the control rate are fixed after start-up.
+        history, the odometry's pose and gyro bias; the tilt filter restarts if its source or
+        time constant changed. The joint names and the control rate are fixed after start-up.
         """
         old, self.settings = self.settings, settings
         self.controller.configure(**{f.name: getattr(settings.control, f.name)
@@ -133,7 +136,7 @@ class ControllerRuntime:
             self.odometry = self.odometry.with_model(settings.geometry, settings.odometry_config)
         if _terrain_settings(settings.control) != _terrain_settings(old.control):
             self.terrain = terrain_model(settings.control)
-        if settings.tilt.tilt_time_constant != old.tilt.tilt_time_constant:
+        if _filter_settings(settings.tilt) != _filter_settings(old.tilt):
             self.tilt = ImuOdometryPairing(time_constant=settings.tilt.tilt_time_constant)
         self.tilt_check.configure(*_check_settings(settings))
         self._limits_of(settings)
@@ -455,6 +458,11 @@ class ControllerRuntime:
                       'tilt_bias': [round(b, 9) for b in self.tilt.estimator.bias]})
         pairs.update(self.supervisor.ages(now_ns))
         return pairs
+
+
+def _filter_settings(tilt):
+    """What the tilt filter restarts for (the cross-check's bounds apply as they are)."""
+    return tilt.tilt_source, tilt.tilt_time_constant
 
 
 def _check_settings(settings):
