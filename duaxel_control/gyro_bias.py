@@ -23,7 +23,9 @@ does, per sample (``docs/odometry.md``, "Gyro bias"):
 3. **Zero-velocity updates.** At every later standstill the bias follows the gyro, each still
    sample with gain ``dt / gyro_bias_time``, committed :data:`COMMIT_DELAY` seconds late: a
    disturbance (or the wheels moving off) drops the samples not yet committed, where its
-   onset below the test's threshold lies.
+   onset below the test's threshold lies. The estimate (here and in step 2) is kept within
+   the datasheet's ``+-gyro_turn_on_bias`` per axis: an offset that creeps up by less than the
+   still test's band per sample is followed no farther.
 4. **Yaw tracking while driving (the odometry's step 2b).** The odometry hands in ``e = g_z -
    omega_kin,z`` each driving step: the bias left in the gyro's z rate plus the error of the
    wheels' own yaw rate (slip, and the contact model on uneven ground). Its integral is the
@@ -304,7 +306,7 @@ class GyroBias:
         window.add(dt, gyro, specific_force, half)
         if window.duration >= self._window_time - 1e-9:
             if window.halves_agree():
-                self.bias = tuple(window.gyro)
+                self.bias = self._bounded(window.gyro)
                 self._calibrated = True
                 self._set_reference(self._white ** 2 / window.n)
                 window.clear()
@@ -382,7 +384,7 @@ class GyroBias:
         moved = min(self._reference + bound, max(self._reference - bound,
                                                   bz + gain * window[0])) - bz
         self._variance *= 1.0 - gain
-        self.bias = (bx, by, bz + moved)
+        self.bias = self._bounded((bx, by, bz + moved))
         # The windows still waiting measured their disagreement against the bias before.
         for other in self._windows:
             other[0] -= moved
@@ -413,14 +415,24 @@ class GyroBias:
             self._pending_time -= old_dt
             gain = min(1.0, old_dt / self._window_time)
             bx, by, bz = self.bias
-            self.bias = (bx + gain * (old[0] - bx), by + gain * (old[1] - by),
-                         bz + gain * (old[2] - bz))
+            self.bias = self._bounded((bx + gain * (old[0] - bx), by + gain * (old[1] - by),
+                                       bz + gain * (old[2] - bz)))
             # The z variance after the sample (white noise of the reading, gain k):
             # (1 - k)^2 s^2 + k^2 N^2, from the variance the drive since the last update added.
             variance = (self._reference_variance + 2.0 * self._stability ** 2 * (
                 1.0 - math.exp(-self._since_reference / self._tracking_time)))
             self._set_reference((1.0 - gain) ** 2 * variance
                                 + gain ** 2 * self._white ** 2)
+
+    def _bounded(self, bias):
+        """``bias`` with each axis within the datasheet's ``+-gyro_turn_on_bias``.
+
+        No gyro of the class has a larger bias; a still gyro that reads more (an offset a
+        fault put there, creeping by less than the still test's band each sample) is not
+        learnt beyond it.
+        """
+        limit = self._turn_on_bias
+        return tuple(max(-limit, min(limit, float(b))) for b in bias)
 
     def _set_reference(self, variance):
         self._reference = self.bias[2]

@@ -232,6 +232,30 @@ def turn_with_slip(slip, tracking, seconds=600.0, seed=0, checks=(60.0, 300.0, 6
     return errors, odometry.gyro_bias
 
 
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_a_creeping_offset_at_standstills_is_learnt_no_farther_than_the_datasheet_bound(seed):
+    # A still gyro whose offset creeps by 3e-5 rad/s every second (x up, z down): each sample
+    # stays in the still test's band around the estimate, so the zero-velocity updates follow
+    # it; in 20 min it reached 0.036 rad/s. The estimate stays within gyro_turn_on_bias (0.01
+    # rad/s, the class's power-on bias) on every axis, and holds there.
+    config = OdometryConfig()
+    bias = GyroBias(config)
+    sensor = Vn100(seed)
+    for _ in range(500):
+        gyro, force, _ = sensor.read(DT, (0.0, 0.0, 0.0), 0.0, 0.0, (0.0,) * 4)
+        bias.update(DT, True, gyro, force)
+    assert bias.calibrated
+    largest = 0.0
+    for k in range(round(1200 / DT)):
+        creep = 3e-5 * DT * k
+        gyro, force, _ = sensor.read(DT, (creep, 0.0, -creep), 0.0, 0.0, (0.0,) * 4)
+        bias.update(DT, True, gyro, force)
+        largest = max(largest, *map(abs, bias.bias))
+    assert largest <= config.gyro_turn_on_bias
+    assert bias.bias[0] == config.gyro_turn_on_bias
+    assert bias.bias[2] == -config.gyro_turn_on_bias
+
+
 @pytest.mark.parametrize('slip', [0.01, 0.05])
 def test_a_steady_slip_in_a_turn_never_makes_the_tracking_worse_than_none(slip):
     # The wheels spinning 1 % faster than they roll (loose ground, a side slope) tell a yaw

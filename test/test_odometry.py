@@ -411,7 +411,8 @@ def test_the_tracked_disagreement_is_the_rate_of_the_wheels_and_joints_alone():
         roll, pitch = rng.normal(0.0, 0.1, 2)
         gyro = tuple(rng.normal(0.0, 0.05, 3))
         config = OdometryConfig(startup_calibration=False, gyro_bias_tracking_time=10.0,
-                                gyro_bias_stability=10.0, slope_correction=False)
+                                gyro_bias_stability=10.0, gyro_turn_on_bias=1.0,
+                                slope_correction=False)
         one_window = Odometry3D(GEOMETRY, config)
         wheels_only = Odometry3D(GEOMETRY, OdometryConfig(gyro_noise=1e5,
                                                           slope_correction=False))
