@@ -63,8 +63,8 @@ CLOCK_WARN_AFTER = 3.0
 #: Wall period of the clock and graph checks, s.
 WALL_CHECK_PERIOD = 1.0
 #: Wall period at which the newest cmd_vel is taken, s (and at each step); its receipt time
-#: is the take's.
-CMD_VEL_POLL_PERIOD = 0.005
+#: is the take's. Short, because a lockstep runner waits for the take before each step.
+CMD_VEL_POLL_PERIOD = 0.002
 #: Messages taken per poll at most (the middleware holds one: depth 1).
 CMD_VEL_TAKES = 4
 #: Supervisor level -> DiagnosticStatus level (a byte).
