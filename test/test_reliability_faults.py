@@ -58,7 +58,10 @@ class Loop:
     def __init__(self, context, scenario='flat', **controller_params):
         self.context = context
         self.executor = SingleThreadedExecutor(context=context)
-        self.controller_params = {'use_sim_time': True, **controller_params}
+        # Driving from the first period: these cases are about faults, not the start-up
+        # calibration's hold.
+        self.controller_params = {'use_sim_time': True, 'odom_startup_calibration': False,
+                                  **controller_params}
         self.teleop = rclpy.create_node('reliability_teleop', context=context)
         self.cmd_pub = self.teleop.create_publisher(Twist, 'cmd_vel', 10)
         self.logs = []
@@ -155,8 +158,11 @@ class Loop:
         if ctl is not None:
             self.spin_until(lambda: ctl.get_clock().now().nanoseconds == t_ns, '/clock')
             # The control timer is ready once the clock passed its time (not at the tick of a
-            # clock jump, which resets it): give the executor a few turns to run it.
-            for _ in range(3):
+            # clock jump, which resets it): give the executor a few turns to run it (the
+            # controller's wall timers, the cmd_vel poll among them, may take some).
+            for _ in range(20):
+                if ctl.commands_published > published:
+                    break
                 self.executor.spin_once(timeout_sec=0.0)
             stepped = ctl.commands_published > published
             if stepped:
