@@ -2,8 +2,8 @@
 
 Each case drives the ROS-free runtime with a VN-100 class IMU (test_gyro_bias.Vn100; its AHRS
 orientation carries the 0.5 deg static bias and the 0.05 deg noise of ``mems_vn100``) and one
-fault of the issue, with the figure the stop must meet. Several seeds; a healthy IMU on a fast
-roll raises nothing.
+fault that used to delay or bypass the tipping stop, with the figure the stop must meet.
+Several seeds; a healthy IMU on a fast roll raises nothing.
 """
 
 import math
