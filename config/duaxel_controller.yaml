@@ -57,12 +57,18 @@
     max_tilt: 0.8               # rad, body tilt beyond which the rover stops (ERROR tipping)
     tilt_source: fused          # fused (gyro + accelerometer) | orientation (the AHRS's own)
     tilt_time_constant: 5.0     # s, accelerometer averaging of the fused tilt
+    tilt_disagreement_warn: 0.1   # rad, two tilt sources further apart (filtered): WARN
+    tilt_disagreement_stop: 0.3   # rad, ... this far apart: imu refused (stop + ERROR)
+    tilt_check_time: 0.5        # s, low-pass of the tilt sources' differences
+    accelerometer_gated_warn_time: 2.0  # s, accelerometer gated out this long: WARN
     wheel_tracking_tolerance: 1.0   # rad/s, measured vs commanded wheel speed
     wheel_tracking_warn_time: 0.4   # s not following -> WARN naming the wheel
     wheel_tracking_error_time: 0.8  # s not following -> ERROR naming the wheel
     max_message_size: 65536     # bytes, larger joint_states/imu/cmd_vel dropped unread (read-only)
     steer_joint_limit: 1.1      # rad, |steer| reading refused above it (joint range 1.0)
     roll_joint_limit: 0.6       # rad, |front roll| reading refused above it (joint range 0.5)
+    steer_rate_limit: 10.0      # rad/s, a steer reading that moved faster is refused
+    roll_rate_limit: 10.0       # rad/s, a front roll reading that moved faster is refused
     wheel_velocity_limit: 30.0  # rad/s, |wheel velocity| reading refused above it
     gyro_range: 34.9            # rad/s, imu refused with a rate beyond (2000 deg/s full scale)
     accelerometer_range: 156.9  # m/s^2, imu refused with an acceleration beyond (16 g)

@@ -7,7 +7,10 @@ the order of a control period:
   (:mod:`~duaxel_control.ros_conversions`: plausibility, units) and handed to the
   :class:`~duaxel_control.supervisor.Supervisor`, which judges freshness and faults; the IMU's
   body rates and accelerometer also feed the tilt filter
-  (:class:`~duaxel_control.tilt_estimator.ImuOdometryPairing`);
+  (:class:`~duaxel_control.tilt_estimator.ImuOdometryPairing`), whose tilt is cross-checked
+  against the AHRS's and the accelerometer's (:mod:`~duaxel_control.tilt_check`); a steer or
+  roll reading that moved faster than its joint can is refused
+  (:class:`~duaxel_control.supervisor.JointRateCheck`);
 - one **control step** (:meth:`ControllerRuntime.step`): the supervisor's faults (stop at
   once, ERROR) and the inputs it still waits for at start-up (stopped, WARN), the commanded
   twist through the speed limiters, the 3D odometry
@@ -27,6 +30,7 @@ Nothing escapes an input: a conversion or filter that raises refuses that messag
 reason (the stop holds ``fault_hold_time``), so a value no check foresaw cannot kill the node.
 """
 
+from collections import deque
 from dataclasses import fields
 import math
 import traceback
@@ -38,10 +42,15 @@ from duaxel_control.ros_conversions import (finite_twist, imu_sample, select_joi
                                             stamp_to_ns, Tilt)
 from duaxel_control.speed_limiter import limit_twist
 from duaxel_control.status import ERROR, OK, result_values, short, WARN
-from duaxel_control.supervisor import Supervisor
+from duaxel_control.supervisor import JointRateCheck, Supervisor
 from duaxel_control.terrain_model import GroundEstimate, TerrainModel
+from duaxel_control.tilt_check import TiltCrossCheck
 from duaxel_control.tilt_estimator import ImuOdometryPairing
 
+#: Jumps back of the node clock within :data:`CLOCK_JUMP_WINDOW` (s of control steps) that
+#: are not a simulation reset but two clocks: a WARN on the status while they go on.
+CLOCK_JUMPS_WARN = 3
+CLOCK_JUMP_WINDOW = 5.0
 #: The twist limiters' axes, in ``(linear, angular)`` order.
 AXES = ('linear.x', 'angular.z')
 ZERO_COMMAND = (0.0, 0.0, 0.0, 0.0)
@@ -80,6 +89,11 @@ class ControllerRuntime:
         self.odometry = Odometry3D(settings.geometry, settings.odometry_config)
         self.terrain = terrain_model(settings.control)
         self.tilt = ImuOdometryPairing(time_constant=settings.tilt.tilt_time_constant)
+        self.tilt_check = TiltCrossCheck(*_check_settings(settings))
+        self.joint_rates = JointRateCheck(())
+        self._clock_jumps = deque()       # step counts of the recent jumps back
+        self._check_stamp_ns = None       # stamp of the imu sample last cross-checked
+        self.tilt_disagreement = 0.0      # the cross-check's largest filtered difference, rad
         self._limits_of(settings)
         self._gyro = None                 # body rates of the latest usable imu, rad/s
         self._specific_force = None       # its accelerometer, m/s^2 (None: not reported)
@@ -96,16 +110,21 @@ class ControllerRuntime:
     def _limits_of(self, settings):
         supervision = settings.supervision
         self._joint_limits = supervision.joint_limits(self.layout)
+        rates = supervision.rate_limits(self.layout)
+        names = self.layout.names
+        self.joint_rates.limits = [(k, name, rates[name]) for k, name in enumerate(names)
+                                   if name in rates]
         self._velocity_limits = supervision.velocity_limits(self.layout)
         self._period = 1.0 / settings.control.control_rate
+        self._jump_window_steps = round(CLOCK_JUMP_WINDOW / self._period)
 
     # --- parameters -------------------------------------------------------------------------
     def configure(self, settings):
         """Take new settings (:class:`~duaxel_control.parameters.ControllerSettings`).
 
         What was learnt is kept where it still applies: the limiters' motion, the inputs'
-        history, the odometry's pose and gyro bias; the tilt filter restarts if its settings
-        changed. The joint names and the control rate are fixed after start-up.
+        history, the odometry's pose and gyro bias; the tilt filter restarts if its source or
+        time constant changed. The joint names and the control rate are fixed after start-up.
         """
         old, self.settings = self.settings, settings
         self.controller.configure(**{f.name: getattr(settings.control, f.name)
@@ -117,8 +136,9 @@ class ControllerRuntime:
             self.odometry = self.odometry.with_model(settings.geometry, settings.odometry_config)
         if _terrain_settings(settings.control) != _terrain_settings(old.control):
             self.terrain = terrain_model(settings.control)
-        if settings.tilt != old.tilt:
+        if _filter_settings(settings.tilt) != _filter_settings(old.tilt):
             self.tilt = ImuOdometryPairing(time_constant=settings.tilt.tilt_time_constant)
+        self.tilt_check.configure(*_check_settings(settings))
         self._limits_of(settings)
 
     # --- inputs -----------------------------------------------------------------------------
@@ -138,6 +158,10 @@ class ControllerRuntime:
                 velocities_needed=self.layout.wheel_joints, limits=self._joint_limits,
                 velocity_limits=self._velocity_limits)
             stamp_ns = stamp_to_ns(msg.header.stamp)
+            if value is not None:
+                error = self.joint_rates.check(stamp_ns or now_ns, value.positions)
+                if error:
+                    value = None
         except Exception as failure:  # noqa: BLE001 - no message may kill the controller
             value, error, stamp_ns = None, _unexpected('joint_states', failure), None
         return self.supervisor.receive_sensor('joint_states', now_ns, stamp_ns, value, error)
@@ -157,11 +181,37 @@ class ControllerRuntime:
                     _largest_variance(msg.angular_velocity_covariance),
                     _largest_variance(msg.linear_acceleration_covariance))
                 value = self._body_tilt(stamp_ns or now_ns, sample)
+                error = self._cross_check(stamp_ns or now_ns, sample, value)
+                if error:
+                    value = None
         except Exception as failure:  # noqa: BLE001 - no message may kill the controller
             self._gyro, self._specific_force, self.tilt_source = None, None, None
             self.tilt.reset()
             value, error, stamp_ns = None, _unexpected('imu', failure), None
         return self.supervisor.receive_sensor('imu', now_ns, stamp_ns, value, error)
+
+    def _cross_check(self, stamp_ns, sample, tilt):
+        """The tilt sources of one imu judged together (:mod:`~duaxel_control.tilt_check`).
+
+        Returns the reason to refuse the imu, or None; the WARN goes to the supervisor. Only
+        with ``tilt_source: fused`` (the other two sources come with the filter).
+        """
+        if self.settings.tilt.tilt_source != 'fused':
+            self.supervisor.tilt_warning = None
+            return None
+        previous, self._check_stamp_ns = self._check_stamp_ns, stamp_ns
+        if previous is not None and stamp_ns <= previous:
+            return None                          # a skipped sample: nothing new to judge
+        dt = 0.0 if previous is None else min((stamp_ns - previous) / 1e9, 1.0)
+        estimator = self.tilt.estimator
+        orientation = sample.orientation
+        fused = (tilt.roll, tilt.pitch) if self.tilt_source in ('fused', 'gyro') else None
+        verdict = self.tilt_check.update(dt, {
+            'ahrs': (orientation.roll, orientation.pitch), 'fused': fused,
+            'accelerometer': estimator.accelerometer_tilt}, gated=estimator.gated)
+        self.supervisor.tilt_warning = verdict.warning
+        self.tilt_disagreement = verdict.disagreement
+        return verdict.error
 
     def _body_tilt(self, stamp_ns, sample):
         """The roll and pitch the controller and odometry use, from one (usable) imu.
@@ -211,7 +261,8 @@ class ControllerRuntime:
         supervisor = self.supervisor
         faults, waiting = supervisor.faults(now_ns), supervisor.waiting(now_ns)
         if faults or waiting:
-            return self._stop('wheels stopped: ' + '; '.join(faults + waiting), log,
+            clock = [supervisor.clock_warning] if supervisor.clock_warning else []
+            return self._stop('wheels stopped: ' + '; '.join(faults + waiting + clock), log,
                               level=ERROR if faults else WARN)
 
         desired, fresh, cmd_age = supervisor.command(now_ns)
@@ -264,11 +315,16 @@ class ControllerRuntime:
         """``dt`` since the previous step (s); a clock that jumped back resets the history."""
         previous, self.last_step_ns = self.last_step_ns, now_ns
         self.steps += 1
+        self._clock_warning_expires()
         if previous is None:
             return self._period
         if now_ns >= previous:
             return (now_ns - previous) / 1e9
         # A simulation reset: the rover restarted from rest on a new timeline.
+        jumps = self._clock_jumps
+        jumps.append(self.steps)
+        while jumps and self.steps - jumps[0] > self._jump_window_steps:
+            jumps.popleft()
         self.controller.reset()
         for limiter in self.limiters.values():
             limiter.reset()
@@ -276,10 +332,25 @@ class ControllerRuntime:
         self.odometry.reset(_pose(self.odometry.state))   # the pose is kept
         self.terrain.reset()
         self.tilt.reset()
+        self.tilt_check.reset()
+        self.joint_rates.reset()
+        self._check_stamp_ns = None
         log.append((WARN, f'clock jumped back by {(previous - now_ns) / 1e9:.3f} s (simulation '
                           'reset?): controller history reset, inputs received before the jump '
                           'dropped'))
+        if len(jumps) >= CLOCK_JUMPS_WARN:
+            warning = (f'clock jumped back {len(jumps)} times in {CLOCK_JUMP_WINDOW:g} s: '
+                       'another /clock publisher (a second simulator or bag player)?')
+            self.supervisor.clock_warning = warning
+            log.append((WARN, warning))
         return self._period
+
+    def _clock_warning_expires(self):
+        """The repeated-jump warning stays a window after the last jump back."""
+        jumps = self._clock_jumps
+        if jumps and self.steps - jumps[-1] > self._jump_window_steps:
+            jumps.clear()
+            self.supervisor.clock_warning = None
 
     def _rover_state(self, joints):
         """The library's :class:`RoverState` from the latest joint_states and imu."""
@@ -384,9 +455,24 @@ class ControllerRuntime:
         pairs.update({'gyro_calibration': calibration.message,
                       'gyro_calibration_restarts': calibration.restarts,
                       'imu_stamps_skipped': self.tilt.skipped_stamps,
+                      'tilt_disagreement': round(self.tilt_disagreement, 6),
+                      'accelerometer_gated_time': round(self.tilt_check.gated_time, 3),
+                      'accelerometer_gated_total': round(self.tilt_check.gated_total, 3),
                       'tilt_bias': [round(b, 9) for b in self.tilt.estimator.bias]})
         pairs.update(self.supervisor.ages(now_ns))
         return pairs
+
+
+def _filter_settings(tilt):
+    """What the tilt filter restarts for (the cross-check's bounds apply as they are)."""
+    return tilt.tilt_source, tilt.tilt_time_constant
+
+
+def _check_settings(settings):
+    """The :class:`TiltCrossCheck` arguments of a ``ControllerSettings``."""
+    tilt = settings.tilt
+    return (tilt.tilt_disagreement_warn, tilt.tilt_disagreement_stop, tilt.tilt_check_time,
+            settings.supervision.max_tilt, tilt.accelerometer_gated_warn_time)
 
 
 def terrain_model(config):

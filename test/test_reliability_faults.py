@@ -158,8 +158,11 @@ class Loop:
         if ctl is not None:
             self.spin_until(lambda: ctl.get_clock().now().nanoseconds == t_ns, '/clock')
             # The control timer is ready once the clock passed its time (not at the tick of a
-            # clock jump, which resets it): give the executor a few turns to run it.
-            for _ in range(3):
+            # clock jump, which resets it): give the executor a few turns to run it (the
+            # controller's wall timers, the cmd_vel poll among them, may take some).
+            for _ in range(20):
+                if ctl.commands_published > published:
+                    break
                 self.executor.spin_once(timeout_sec=0.0)
             stepped = ctl.commands_published > published
             if stepped:

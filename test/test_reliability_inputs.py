@@ -17,6 +17,7 @@ import copy
 import math
 import os
 from pathlib import Path
+import signal
 import subprocess
 import sys
 import time
@@ -224,6 +225,9 @@ JOINT_FAULTS = {
     'roll_beyond_joint_limit': (_joints([0.0, 0.0, 0.7] + [0.0] * 4),
                                 "'front_roll_joint' position 0.7 rad outside"),
     'nan_wheel_velocity': (_joints(velocities=[0.0] * 6 + [math.nan]), 'velocity is nan'),
+    # Within the joint range, but 0.9 rad from the last reading 20 ms before: 45 rad/s.
+    'steer_jump_between_samples': (_joints([0.9] + [0.0] * 6),
+                                   "'rear_steer_joint' moved 0.90 rad in"),
 }
 
 
@@ -581,6 +585,55 @@ def test_case6_interleaved_garbage_gives_a_stop_not_stop_and_go(rig_factory):
     assert zero >= 0.95, f'{zero:.0%} of the commands zero'
     levels = {d.status[0].level for d in rig.diagnostics}
     assert levels == {ERROR}                                   # no OK/ERROR flipping
+
+
+def test_case6_2_a_hung_driver_interleaving_a_frozen_steer_is_refused(rig_factory):
+    # A second driver repeats a frozen rear steer of 0.9 rad with fresh stamps between the
+    # real readings (0 rad): it reached 5.35 rad/s of wheel command with status OK. Each
+    # frozen reading is refused (steer_rate_limit): the stop holds throughout.
+    rig = rig_factory(**FAST_LIMITS)
+    rig.run(3, cmd=(0.3, 0.0))
+    commands = []
+    for k in range(60):
+        rig.steer = [0.9 if k % 2 else 0.0, 0.0]
+        commands.append(rig.run(1, cmd=(0.3, 0.0))[-1])
+    zero = np.mean([np.all(c == 0.0) for c in commands])
+    assert zero >= 0.95 and np.max(np.abs(commands)) <= 1.2 + 1e-9
+    status = rig.wire_status()
+    assert status.level == ERROR and 'beyond steer_rate_limit 10 rad/s' in reasons_of(status)
+    rig.steer = [0.0, 0.0]
+    assert steps_held(rig) <= 0.5 / PERIOD
+
+
+def test_case5_1_a_cmd_vel_flood_from_another_process_takes_the_newest_only(rig_factory):
+    # A separate process publishes cmd_vel as fast as it can (some 10^4 per second; the
+    # flood of 12.7 kHz dropped the command rate to 18.9 Hz with a 2.68 s gap). cmd_vel is
+    # taken, newest first, at the poll timer and each step, never queued as callbacks ahead of
+    # the control timer: every step of the lockstep gives its command, and the controller
+    # reads a bounded number of the messages.
+    rig = rig_factory(**FAST_LIMITS)
+    flood = subprocess.Popen([sys.executable, str(ROOT / 'benchmarks' / 'bench_flood.py'),
+                              '--flood', '60'], stdout=subprocess.PIPE, text=True)
+    try:
+        assert flood.stdout.readline().strip() == 'flooding'
+        before = rig.controller.input_counts()['cmd_vel']
+        commands = []
+        for _ in range(100):
+            counts = dict(rig.controller.input_counts())
+            rig.joint_pub.publish(rig.joint_state(rig.t + PERIOD))
+            rig.imu_pub.publish(rig.imu(rig.t + PERIOD))
+            rig.spin_until(lambda: all(rig.controller.input_counts()[name] > counts[name]
+                                       for name in ('joint_states', 'imu')), 'the sensors')
+            commands.append(rig.tick())
+        read = rig.controller.input_counts()['cmd_vel'] - before
+    finally:
+        flood.send_signal(signal.SIGINT)
+        sent = int(flood.communicate(timeout=30)[0].strip() or 0)
+    print(f'case 5.1: {sent} cmd_vel sent, {read} read by the controller')
+    # Every step gave its command (tick() waits for it); the flood's twist was driven (its
+    # wall-clock pace against the lockstep's decides for how many steps: not judged).
+    assert sent > 10 * read > 0
+    assert np.max(commands) == pytest.approx(1.2)                  # 0.3 m/s on 0.25 m wheels
 
 
 @pytest.mark.parametrize('measured, words', [
