@@ -98,7 +98,7 @@ def test_flat_ground_compensation_is_inert():
     scales = np.array(on['s_comp_front_right'])
     assert np.isfinite(scales).sum() >= len(scales) / 2   # NaN only during the start-up hold
     np.testing.assert_allclose(scales[np.isfinite(scales)], 1.0, atol=1e-9)
-    assert on['x'][-1] > 1.9  # it did drive: 20 s at 0.1 m/s after the speed ramp
+    assert on['x'][-1] > 0.9  # it did drive: 10 s at 0.1 m/s after the 10 s start-up hold
 
 
 @sim
