@@ -60,7 +60,9 @@ def _chord_factor(heading_change):
     return 1.0 if abs(half) < _ARC_EPSILON else math.sin(half) / half
 
 
-class _Inputs(NamedTuple):
+class OdometryInputs(NamedTuple):
+    """One step's inputs of an odometry's ``update``, in its argument order (s, rad/s, rad)."""
+
     dt: float
     wheel_rates: tuple
     steer_rear: float
@@ -73,7 +75,7 @@ class _Inputs(NamedTuple):
 
 def _checked(dt, wheel_rates, steer_rear, steer_front, front_roll, body_roll, body_pitch,
              gyro):
-    """The inputs as floats (the fields of ``_Inputs``, a plain tuple), or ``ValueError``.
+    """The inputs as floats (the fields of :class:`OdometryInputs`), or ``ValueError``.
 
     The error names the first bad input; when all are fine one sum checks them.
     """
@@ -184,7 +186,7 @@ class PlanarOdometry(_PoseKeeper):
     def update(self, dt, wheel_rates, steer_rear, steer_front, front_roll, body_roll,
                body_pitch, gyro, specific_force=None):
         """Advance by ``dt`` s from the wheel rates; the other inputs are checked, not used."""
-        inputs = _Inputs(*_checked(dt, wheel_rates, steer_rear, steer_front, front_roll,
+        inputs = OdometryInputs(*_checked(dt, wheel_rates, steer_rear, steer_front, front_roll,
                                    body_roll, body_pitch, gyro))
         if specific_force is not None:
             _checked_force(specific_force)

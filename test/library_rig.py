@@ -8,26 +8,18 @@ speeds. The caller decides the twist between the two (a fixed drive, a path foll
 odometry), so the loop is the same for every test that needs one.
 """
 
-from typing import NamedTuple
-
 from duaxel_control.controller import ControllerConfig, DuAxelController, RoverState
+from duaxel_control.planar_odometry import OdometryInputs
 from duaxel_control.ros_conversions import quaternion_to_rpy
 
 WHEELS = ('rear_left_wheel_joint', 'rear_right_wheel_joint', 'front_left_wheel_joint',
           'front_right_wheel_joint')
 
 
-class Reading(NamedTuple):
+class Reading(OdometryInputs):
     """One period's inputs, as the controller and the odometry take them (rad, rad/s, s)."""
 
-    dt: float
-    wheel_rates: tuple
-    steer_rear: float
-    steer_front: float
-    front_roll: float
-    body_roll: float
-    body_pitch: float
-    gyro: tuple
+    __slots__ = ()
 
     def odometry_args(self):
         """The arguments of ``Odometry3D.update`` / ``PlanarOdometry.update``, in order."""
