@@ -13,7 +13,8 @@ import re
 
 import pytest
 
-from duaxel_control.path_follower import check_path, FollowerConfig, PathFollower
+from duaxel_control.path_follower import FollowerConfig, PathFollower
+from duaxel_control.path_plan import check_path
 
 CONFIG = FollowerConfig(kp=0.5)           # tau = 1 s: a rover that settles in a metre or so
 DT = 0.02

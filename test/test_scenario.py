@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from duaxel_control.odometry import OdometryConfig
-from duaxel_control.path_follower import check_path
+from duaxel_control.path_plan import check_path
 from duaxel_control.resources import SOURCE_ROOT, scenario_path
 from duaxel_control.sim.obstacles import Box, Bump, Heightfield, Ramp
 from duaxel_control.sim.scenario import (load_scenario, parse_scenario, resolve_scenario,
