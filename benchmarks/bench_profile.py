@@ -22,7 +22,7 @@ import os
 import pstats
 
 from duaxel_control.resources import scenario_path
-from duaxel_control.sim.closed_loop import controller_values, follower_values
+from duaxel_control.sim.modes import controller_values, follower_values
 from duaxel_control.sim.library_loop import LibraryLoop
 from duaxel_control.sim.run import FOLLOW_STANDSTILL
 from duaxel_control.sim.scenario import load_scenario
