@@ -38,6 +38,7 @@ from duaxel_control.campaign.values import (Fixed, IntRange, non_negative, one_o
 from duaxel_control.resources import share_path
 from duaxel_control.sim.modes import FOLLOW_MODES, MODES
 from duaxel_control.sim.scenario import load_scenario, resolve_scenario, ScenarioError
+from duaxel_control.sim.scenario_fields import check_keys, dotted
 from duaxel_control.sim.sensor_profiles import SENSOR_KEYS, SENSOR_PROFILES
 
 #: Scalar figures of a run's ``summary.json`` a spec may name in ``metrics`` (all errors:
@@ -232,16 +233,10 @@ class CampaignSpec:
 
 
 def _check_keys(data, where, allowed):
-    if not isinstance(data, dict):
-        raise SpecError(f'{where or "spec"}: must be a mapping, got {show(data)}')
-    unknown = sorted(str(k) for k in data if k not in allowed)
-    if unknown:
-        raise SpecError(f"{where or 'spec'}: unknown key(s) {', '.join(unknown)} (allowed: "
-                        f"{', '.join(sorted(allowed))})")
+    check_keys(data, where, allowed, error=SpecError, root='spec')
 
 
-def _join(where, key):
-    return f'{where}.{key}' if where else key
+_join = dotted
 
 
 def _integer(data, key, where, *, default, low=0):

@@ -19,14 +19,15 @@ is validated once, before anything is sampled.
 from dataclasses import dataclass
 import math
 
+from duaxel_control.sim.scenario_fields import shown
+
 
 class SpecError(ValueError):
     """A campaign spec is malformed; the message names the field (``cases[1].rms_height``)."""
 
 
-def show(value):
-    """A value as an error message quotes it."""
-    return f"'{value}'" if isinstance(value, str) else repr(value)
+#: A value as an error message quotes it (the scenario files' wording).
+show = shown
 
 
 @dataclass(frozen=True)

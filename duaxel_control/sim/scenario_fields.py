@@ -17,18 +17,22 @@ class ScenarioError(ValueError):
 MISSING = object()
 
 
-def check_keys(data, where, allowed, required=()):
-    """Refuse a non-mapping, a key not in ``allowed`` or a missing ``required`` key."""
-    label = where or 'scenario'
+def check_keys(data, where, allowed, required=(), *, error=ScenarioError, root='scenario'):
+    """Refuse a non-mapping, a key not in ``allowed`` or a missing ``required`` key.
+
+    ``error`` is the exception raised and ``root`` names the top level (``where`` empty): the
+    campaign specs check their sections with the same wording (``SpecError``, ``spec``).
+    """
+    label = where or root
     if not isinstance(data, dict):
-        raise ScenarioError(f'{label}: must be a mapping, got {shown(data)}')
+        raise error(f'{label}: must be a mapping, got {shown(data)}')
     unknown = sorted(str(k) for k in data if k not in allowed)
     if unknown:
-        raise ScenarioError(
+        raise error(
             f"{label}: unknown key(s) {', '.join(unknown)} (allowed: {', '.join(sorted(allowed))})")
     for key in required:
         if key not in data:
-            raise ScenarioError(f'{dotted(where, key)}: required')
+            raise error(f'{dotted(where, key)}: required')
 
 
 def dotted(where, key):
@@ -73,7 +77,6 @@ def choice(data, key, where, choices, *, default=MISSING):
     if value not in choices:
         raise ScenarioError(f'{name}: must be one of {", ".join(choices)}, got {shown(value)}')
     return value
-
 
 
 def vector3(data, key, where):
