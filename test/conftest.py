@@ -15,6 +15,7 @@ context destroys its DDS participant, and Fast DDS can busy-wait there holding t
   stuck test and goes on when the GIL is free.
 """
 
+import fcntl
 import faulthandler
 import gc
 import os
@@ -25,6 +26,25 @@ import sys
 # Set before any test imports rclpy: the middleware reads these at rclpy.init().
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 100 + 1))
+
+
+def _parallel_worker_domain(base, worker, count):
+    """The ROS domain of parallel test worker ``worker`` of ``count`` (pytest-xdist's ``-n``).
+
+    The workers' closed loops use the same topic names, so each takes a domain of its own, far
+    enough from the others' that the job pools a test starts (domain + 1, + 2, ...) stay apart;
+    ids wrap within 1..101 as :func:`duaxel_control.sim.domains.worker_domains` does.
+
+    >>> [_parallel_worker_domain(10, k, 2) for k in range(2)]
+    [10, 60]
+    """
+    return (base - 1 + worker * (101 // max(count, 1))) % 101 + 1
+
+
+if os.environ.get('PYTEST_XDIST_WORKER', '').startswith('gw'):
+    os.environ['ROS_DOMAIN_ID'] = str(_parallel_worker_domain(
+        int(os.environ['ROS_DOMAIN_ID']), int(os.environ['PYTEST_XDIST_WORKER'][2:]),
+        int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1'))))
 
 import pytest  # noqa: E402  (after the environment, which must come first)
 
@@ -124,18 +144,27 @@ def pytest_unconfigure(config):
 
 @pytest.fixture(scope='session')
 def install_prefix(tmp_path_factory):
-    """colcon-built install space of the package (once per session); its install prefix.
+    """colcon-built install space of the package (once per run); its install prefix.
 
-    What colcon printed is kept beside it, in ``colcon_output.txt`` of the install's parent.
+    Parallel test workers share one build (the first to take the lock builds it, the others
+    wait for it). What colcon printed is kept beside it, in ``colcon_output.txt``.
     """
-    base = tmp_path_factory.mktemp('colcon')
-    command = [sys.executable, '-m', 'colcon', '--log-base', str(base / 'log'), 'build',
-               '--base-paths', str(ROOT), '--build-base', str(base / 'build'),
-               '--install-base', str(base / 'install')]
-    done = subprocess.run(command, check=False, capture_output=True, text=True,
-                          timeout=BUILD_TIMEOUT_S, cwd=base)
-    assert done.returncode == 0, done.stdout + done.stderr
-    (base / 'colcon_output.txt').write_text(done.stdout + done.stderr, encoding='utf-8')
+    root = tmp_path_factory.getbasetemp()
+    if root.name.startswith('popen-gw'):
+        root = root.parent  # a parallel worker's: the run's directory is above every worker's
+    base = root / 'colcon'
+    done_marker = base / 'colcon_output.txt'
+    with open(root / 'colcon.lock', 'w') as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not done_marker.exists():
+            command = [sys.executable, '-m', 'colcon', '--log-base', str(base / 'log'), 'build',
+                       '--base-paths', str(ROOT), '--build-base', str(base / 'build'),
+                       '--install-base', str(base / 'install')]
+            base.mkdir(exist_ok=True)
+            done = subprocess.run(command, check=False, capture_output=True, text=True,
+                                  timeout=BUILD_TIMEOUT_S, cwd=base)
+            assert done.returncode == 0, done.stdout + done.stderr
+            done_marker.write_text(done.stdout + done.stderr, encoding='utf-8')
     return base / 'install' / PACKAGE
 
 

@@ -57,25 +57,47 @@ def wheel_centres(geometry, height, roll, pitch, front_roll, x):
     return points + geometry.wheel_radius * np.array(up)
 
 
-def pose_on(ground, x, guess, geometry=DUAXEL):
-    """``(height, roll, pitch, front_roll)`` with all four wheels on ``ground`` at body ``x``."""
+def _jacobian(misfit, unknowns, residual):
+    """Forward-difference Jacobian (4 x 4) of ``misfit`` at ``unknowns``."""
+    jacobian = np.empty((4, 4))
+    for j in range(4):
+        step = np.zeros(4)
+        step[j] = 1e-7
+        jacobian[:, j] = (misfit(unknowns + step) - residual) / 1e-7
+    return jacobian
+
+
+def pose_on(ground, x, guess, geometry=DUAXEL, jacobian=None):
+    """``(height, roll, pitch, front_roll)`` with all four wheels on ``ground`` at body ``x``.
+
+    Newton's method to 1e-11 m; ``jacobian`` (a list holding one 4 x 4 matrix, or empty) is
+    reused from the previous period while it still contracts the misfit (the chord method:
+    the pose changes little between periods), and refreshed where it does not.
+    """
     unknowns = np.array(guess, dtype=float)
     r = geometry.wheel_radius
+    jacobian = [] if jacobian is None else jacobian
 
     def misfit(u):
         centres = wheel_centres(geometry, *u, x)
         return np.array([c[2] - rolling_height(ground, c[0], c[1], r) for c in centres])
 
+    residual = misfit(unknowns)
     for _ in range(30):
-        residual = misfit(unknowns)
-        if np.max(np.abs(residual)) < 1e-11:
+        size = np.max(np.abs(residual))
+        if size < 1e-11:
             break
-        jacobian = np.empty((4, 4))
-        for j in range(4):
-            step = np.zeros(4)
-            step[j] = 1e-7
-            jacobian[:, j] = (misfit(unknowns + step) - residual) / 1e-7
-        unknowns = unknowns - np.linalg.solve(jacobian, residual)
+        fresh = not jacobian
+        if fresh:
+            jacobian.append(_jacobian(misfit, unknowns, residual))
+        trial = unknowns - np.linalg.solve(jacobian[0], residual)
+        trial_residual = misfit(trial)
+        trial_size = np.max(np.abs(trial_residual))
+        if trial_size > 0.5 * size:
+            jacobian.clear()  # stale: a fresh one at the next iteration
+            if trial_size >= size and not fresh:
+                continue      # the stale step is not taken
+        unknowns, residual = trial, trial_residual
     return unknowns
 
 
@@ -83,9 +105,10 @@ def drive(ground, x_end, *, speed=0.1, x_start=0.0, geometry=DUAXEL):
     """Yield a :class:`Sample` every control period from ``x_start`` to ``x_end`` (m)."""
     unknowns = np.array([geometry.contact_drop, 0.0, 0.0, 0.0])
     previous = None
+    jacobian = []
     x = x_start
     while x < x_end:
-        unknowns = pose_on(ground, x, unknowns, geometry)
+        unknowns = pose_on(ground, x, unknowns, geometry, jacobian)
         height, roll, pitch, front_roll = unknowns
         centres = wheel_centres(geometry, height, roll, pitch, front_roll, x)
         travel = (np.zeros(4) if previous is None

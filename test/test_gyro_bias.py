@@ -232,6 +232,7 @@ def turn_with_slip(slip, tracking, seconds=600.0, seed=0, checks=(60.0, 300.0, 6
     return errors, odometry.gyro_bias
 
 
+@pytest.mark.sim  # minutes of simulated driving
 @pytest.mark.parametrize('seed', [0, 1, 2])
 def test_a_creeping_offset_at_standstills_is_learnt_no_farther_than_the_datasheet_bound(seed):
     # A still gyro whose offset creeps by 3e-5 rad/s every second (x up, z down): each sample
@@ -256,6 +257,7 @@ def test_a_creeping_offset_at_standstills_is_learnt_no_farther_than_the_datashee
     assert bias.bias[2] == -config.gyro_turn_on_bias
 
 
+@pytest.mark.sim  # minutes of simulated driving
 @pytest.mark.parametrize('slip', [0.01, 0.05])
 def test_a_steady_slip_in_a_turn_never_makes_the_tracking_worse_than_none(slip):
     # The wheels spinning 1 % faster than they roll (loose ground, a side slope) tell a yaw
@@ -271,6 +273,7 @@ def test_a_steady_slip_in_a_turn_never_makes_the_tracking_worse_than_none(slip):
     assert bias.windows_accepted == 0 and bias.windows_refused == 58
 
 
+@pytest.mark.sim  # minutes of simulated driving
 def test_a_bias_that_wanders_after_the_calibration_is_still_tracked_from_the_wheels():
     # No slip, the gyro's own Gauss-Markov bias (4.8e-5 rad/s over 300 s) wandering for 10
     # minutes after the calibration: the wheels see it, and the tracking keeps most of it out

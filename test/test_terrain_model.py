@@ -5,6 +5,7 @@ function each control period, so the true slope under every wheel and the wheel 
 rigid rover needs are known without the model's formulas.
 """
 
+import functools
 import math
 
 import numpy as np
@@ -19,17 +20,35 @@ RAMP = ramp_profile(2.1, 0.6, 0.8, 0.6, 0.12)   # the paper's ramp: rises 0.12 m
 SLOPE = math.atan(0.12 / 0.6)
 
 
-def run_model(ground, x_end, **kwargs):
-    """The model's estimate at every sample of a straight drive over ``ground``."""
+def run_model(ground, x_end, *, samples=None, **kwargs):
+    """The model's estimate at every sample of a straight drive over ``ground``.
+
+    ``samples``: the drive's samples when they are already at hand (see :func:`full_width`).
+    """
     model = TerrainModel(DUAXEL, **kwargs)
     out = []
-    for sample in drive(ground, x_end):
+    for sample in samples if samples is not None else drive(ground, x_end):
         estimate = model.update((sample.x, 0.0, 0.0, sample.roll, sample.pitch), 0.0, 0.0,
                                 sample.front_roll, sample.wheel_speeds, 0.02)
         out.append((sample, estimate))
     return model, out
 
 
+@functools.cache
+def _full_width_drive():
+    return tuple(drive(lambda x, y: RAMP(x), 5.2))
+
+
+def full_width(x_end):
+    """The samples of the straight drive over the full-width ramp up to ``x_end`` (<= 5.2 m).
+
+    Two tests drive it: it is driven once (``drive`` is deterministic, so a shorter drive is a
+    prefix of the longer one).
+    """
+    return [sample for sample in _full_width_drive() if sample.x < x_end]
+
+
+@pytest.mark.sim  # metres of simulated driving over the rig
 def test_flat_ground_is_valid_after_start_up_and_scales_nothing():
     _, out = run_model(lambda x, y: 0.0, 3.0)
     starting = [e for s, e in out if s.x < DUAXEL.wheelbase - 0.02]
@@ -42,23 +61,32 @@ def test_flat_ground_is_valid_after_start_up_and_scales_nothing():
 
 
 def true_slopes(out, window=0.1):
-    """Each wheel centre's true rise over its travel, fitted over the last ``window`` (sin)."""
+    """Each wheel centre's true rise over its travel, fitted over the last ``window`` (sin).
+
+    The least-squares line through the samples whose travel lies within ``window`` of the
+    latest (more than 3 of them), from running sums: travel only grows along a drive, so each
+    sample's window is a contiguous run of samples ending at it.
+    """
     heights = np.array([s.centres[:, 2] for s, _ in out])
     travel = np.cumsum(np.array([s.travel for s, _ in out]), axis=0)
     slopes = np.zeros_like(heights)
-    for i in range(len(out)):
-        for k in range(4):
-            recent = travel[:i + 1, k] > travel[i, k] - window
-            if recent.sum() > 3:
-                slopes[i, k] = np.polyfit(travel[:i + 1, k][recent],
-                                          heights[:i + 1, k][recent], 1)[0]
+    index = np.arange(len(out))
+    for k in range(4):
+        t, h = travel[:, k], heights[:, k]
+        first = np.searchsorted(t, t - window, side='right')
+        sums = [np.concatenate(([0.0], np.cumsum(v))) for v in (np.ones_like(t), t, h, t * t,
+                                                                t * h)]
+        n, st, sh, stt, sth = (c[index + 1] - c[first] for c in sums)
+        fitted = n > 3
+        slopes[fitted, k] = ((n * sth - st * sh)[fitted] / (n * stt - st * st)[fitted])
     return slopes
 
 
+@pytest.mark.sim  # metres of simulated driving over the rig
 def test_each_wheel_gets_its_own_track_slope_under_a_full_width_ramp():
     # The tracks give each wheel's level rise from the joints, the tilt and the ground the
     # other wheels touched: no odometry height, no ground assumption.
-    _, out = run_model(lambda x, y: RAMP(x), 5.0)
+    _, out = run_model(None, 5.0, samples=full_width(5.0))
     truth = true_slopes(out)
     compared = 0
     for i, (sample, estimate) in enumerate(out):
@@ -92,13 +120,14 @@ def axel_ratio(scales):
     return (scales[2] + scales[3]) / (scales[0] + scales[1])
 
 
+@pytest.mark.sim  # metres of simulated driving over the rig
 def test_full_width_ramp_axel_speed_mismatch_is_below_unscaled_at_every_phase():
     # Both wheels of one Axel climb (or descend) while the other Axel is elsewhere on the
     # ramp or on flat ground. A rigid rover needs the Axels' wheel speeds in the ratio of
     # their wheel centres' true travel; the mismatch is the commanded ratio over that one, less 1.
     # Scaling off commands 1; the terrain model s_front / s_rear; the paper's Alg. 2 (heights
     # above the two lowest contacts) its own scales.
-    _, out = run_model(lambda x, y: RAMP(x), 5.2)
+    _, out = run_model(None, 5.2, samples=full_width(5.2))
     paper = paper_scales(out)
     phases, settled = {}, []
     for i, (sample, estimate) in enumerate(out[1:], 1):
@@ -124,6 +153,7 @@ def test_full_width_ramp_axel_speed_mismatch_is_below_unscaled_at_every_phase():
     assert settled[:, 1].max() < 5e-4 and settled[:, 0].max() > 0.01
 
 
+@pytest.mark.sim  # metres of simulated driving over the rig
 def test_one_sided_ramp_scales_the_climbing_wheel_by_its_level_slope():
     # Within an Axel the wheels' horizontal speeds along its heading must agree (else it
     # yaws): the climbing wheel's scale over its flat neighbour's is 1 / cos(slope).
@@ -132,6 +162,7 @@ def test_one_sided_ramp_scales_the_climbing_wheel_by_its_level_slope():
     assert ratios and max(abs(r - 1.0 / math.cos(SLOPE)) for r in ratios) < 2e-3
 
 
+@pytest.mark.sim  # metres of simulated driving over the rig
 def test_the_body_height_comes_from_the_tracks_when_three_wheels_are_raised():
     # The right track's ramp starts 0.4 m after the left one's: for a while the front Axel and
     # the rear left wheel are up and only the rear right wheel is on the flat. The paper's
@@ -192,6 +223,7 @@ def test_a_step_the_tracks_cannot_explain_falls_back():
     assert not rolled.valid and 'cannot explain' in rolled.reason
 
 
+@pytest.mark.sim  # metres of simulated driving over the rig
 def test_memory_stays_bounded_over_a_long_drive():
     model = TerrainModel(DUAXEL, track_length=2.0)
     for sample in drive(lambda x, y: 0.02 * np.sin(x), 12.0, speed=0.5):

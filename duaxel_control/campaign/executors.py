@@ -10,25 +10,16 @@ so the campaign's code path and the per-run results are the same whichever runs 
 The Ray executor (``--ray``) is :mod:`.ray_executor`, the only module that imports Ray.
 """
 
-import os
 import queue
 import threading
 
 from duaxel_control.campaign.worker import DEFAULT_FUNCTION, RunnerProcess
+from duaxel_control.sim.domains import worker_domains
 
 
-def domain_ids(count, base=None):
-    """``count`` ROS domain ids after the caller's ``ROS_DOMAIN_ID``: base + 1, + 2, ...
-
-    Ids wrap within 1..101, the range ROS 2 documents as safe on Linux.
-
-    >>> domain_ids(3, base=50)
-    [51, 52, 53]
-    >>> domain_ids(2, base=100)
-    [101, 1]
-    """
-    base = int(os.environ.get('ROS_DOMAIN_ID', '0')) if base is None else int(base)
-    return [(base + k) % 101 + 1 for k in range(count)]
+#: ``count`` ROS domain ids after the caller's ``ROS_DOMAIN_ID`` (base + 1, + 2, ..., wrapping
+#: within 1..101): the experiment's job pools and the campaigns' workers lease the same ones.
+domain_ids = worker_domains
 
 
 class LocalExecutor:

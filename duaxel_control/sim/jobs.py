@@ -17,6 +17,7 @@ import sys
 from tqdm import tqdm
 
 from duaxel_control.resources import share_path
+from duaxel_control.sim.domains import worker_domains
 from duaxel_control.sim.closed_loop import LoopStalled
 from duaxel_control.sim.metrics import ODOMETRY_COLUMNS, summarise
 from duaxel_control.sim.modes import control_rate_of, controller_values, FOLLOW_MODES
@@ -81,19 +82,6 @@ def run_job(job):
 def _init_worker(domains):
     """Give this worker process a ROS domain of its own (before its first rclpy context)."""
     os.environ['ROS_DOMAIN_ID'] = str(domains.get())
-
-
-def worker_domains(jobs, base=None):
-    """ROS domain ids for ``jobs`` worker processes: the caller's ``ROS_DOMAIN_ID`` + 1, + 2, ...
-
-    Each worker's closed loop must be alone in its domain (the topic names are the same in all
-    of them). Ids wrap within 1..101, the range ROS 2 documents as safe on Linux.
-
-    >>> worker_domains(3, base=30), worker_domains(2, base=100)
-    ([31, 32, 33], [101, 1])
-    """
-    base = int(os.environ.get('ROS_DOMAIN_ID', '0')) if base is None else int(base)
-    return [(base + k) % 101 + 1 for k in range(jobs)]
 
 
 def run_jobs(jobs, *, run=run_job, workers=1, domains=None, show_progress=True,
