@@ -249,6 +249,11 @@ class GyroBias:
         #: rad the odometry should take off its heading: what a bias error found from a clean
         #: window turned it by over that window (it zeroes this as it applies it).
         self.heading_correction = 0.0
+        #: The windows folded in since the odometry last read them, ``(gain, heading_time)``
+        #: each: the z bias error became ``(1 - gain)`` of itself plus ``gain`` times the
+        #: window's noise, and ``heading_time`` s of it were taken off the heading (the
+        #: odometry's covariance follows; it clears this as it applies them).
+        self.measurements = []
         #: True while a still window is open (:meth:`update` must see the next sample even
         #: if the wheels move: that ends the window).
         self.watching = False
@@ -375,7 +380,7 @@ class GyroBias:
             # Clean, and a bias on its own: at once; the heading the bias error turned over
             # the window is taken back too (the wheels measured it).
             before = self.bias[2]
-            self._accept(window, bound)
+            self._accept(window, bound, duration)
             self.heading_correction -= (self.bias[2] - before) * duration
         span = sum(w[1] for w in windows)
         while span >= TRACKING_HORIZON - 1e-9:
@@ -390,12 +395,13 @@ class GyroBias:
             else:
                 self._accept(head, bound)
 
-    def _accept(self, window, bound):
+    def _accept(self, window, bound, heading_time=0.0):
         """Fold one window in: a measurement of the bias left, of variance ``window[2]``.
 
         A window whose wheels wander (``None``) moves the bias by ``W / tau`` of its mean, a
         first-order average over ``tau``; a clean one by the Kalman gain against the bias
-        estimate's own variance, if that is more.
+        estimate's own variance, if that is more. ``heading_time``: the seconds of the bias
+        change the heading is corrected by (:attr:`measurements`).
         """
         self.windows_accepted += 1
         window[3] = True
@@ -406,6 +412,7 @@ class GyroBias:
         moved = min(self._reference + bound, max(self._reference - bound,
                                                   bz + gain * window[0])) - bz
         self._variance *= 1.0 - gain
+        self.measurements.append((gain, heading_time))
         self.bias = self._bounded((bx, by, bz + moved))
         # The windows still waiting measured their disagreement against the bias before.
         for other in self._windows:

@@ -159,8 +159,9 @@ class Odometry3D(_PoseKeeper):
             self._config.gyro_bias_tracking_time)
         self._scale_variance = self._config.wheel_scale_noise ** 2
         self._misfit_factor = 1.0            # chi^2 / redundancy, averaged (step 5)
-        # The least factor: the gyro's white noise for the rate rows' noise figure.
-        self._white_factor = (self._config.gyro_white_noise / self._config.gyro_noise) ** 2
+        # The gyro rows' own errors: the gyro's white noise (step 5), times w^2 (w M E M).
+        self._gyro_white = (gyro_w * self._config.gyro_white_noise) ** 2
+        self._gyro_share = np.empty((6, 6))      # M[:6, omega] M[omega, :6]
         self._bias = GyroBias(self._config)
         self._gyro_weight = gyro_w
         self._standstill_limit = self._config.standstill_wheel_rate
@@ -316,8 +317,15 @@ class Odometry3D(_PoseKeeper):
             self._track_yaw_bias(covariance, (wx, wy, wz), g, dt, residual)
         w = self._gyro_weight               # the fused rates' share of the gyro's z
         shares = (w * covariance.item(41), w * covariance.item(50))
+        # The twist's errors (step 5): the gyro rows' the gyro's white noise, every other
+        # row's its noise figure times the misfit factor. With M = Sigma_x and E the gyro
+        # rows' A'A: M A' W R W A M = factor M + (w^2 N_g^2 - factor w) M E M.
+        coupling = covariance[:6, 3:6]
+        gyro_share = np.dot(coupling, coupling.T, out=self._gyro_share)
         twist_covariance = covariance[:6, :6]
-        twist_covariance *= max(factor, self._white_factor)   # in place: this step's own
+        twist_covariance *= factor                # in place: this step's own
+        gyro_share *= self._gyro_white - factor * w
+        twist_covariance += gyro_share
         return self._integrate(dt, roll, pitch, tilt, (vx, vy, vz), (wx, wy, wz),
                                twist_covariance, residual, shares)
 
@@ -347,6 +355,27 @@ class Odometry3D(_PoseKeeper):
         excess_z = (m00 * (m11 * r2 + p12 * r1) + p01 * (p02 * r1 - p01 * r2)
                     + r0 * shared) / det
         self._bias.track(dt, -excess_z, residual, angular[2])
+
+    def _measured_bias(self):
+        """Step 5: the windows step 2b folded into the z bias, into the covariance ``P``.
+
+        A window of gain ``g`` leaves the bias error ``e_b' = (1 - g) e_b + g n``, its noise
+        ``n`` of the variance that gain implies, ``R = (1 - g) P_bb / g``; one that also took
+        ``D`` s of the bias change off the heading leaves ``e_psi' = e_psi + g D (e_b - n)``.
+        So ``P' = T P T' + g (1 - g) P_bb u u'``, ``T`` the identity but ``T_bb = 1 - g``,
+        ``T_psi,b = g D``, and ``u = e_b - D e_psi``.
+        """
+        covariance = self._state_covariance
+        for gain, heading_time in self._bias.measurements:
+            transform = np.eye(8)
+            transform[6, 6] = 1.0 - gain
+            transform[5, 6] = gain * heading_time
+            noise = np.zeros(8)
+            noise[6], noise[5] = 1.0, -heading_time
+            covariance = (transform @ covariance @ transform.T
+                          + gain * (1.0 - gain) * covariance[6, 6] * np.outer(noise, noise))
+        self._bias.measurements.clear()
+        self._state_covariance = covariance
 
     def _slope_cosines(self, trig, tilt, rates, dt):
         """``cos(slope)`` per wheel from Alg. 2 (``velocity_scaling.VelocityScaler``).
@@ -429,6 +458,8 @@ class Odometry3D(_PoseKeeper):
             dz, k * r20, k * r21, k * r22, k * (r22 * vy - r21 * vz), -k * bx,
             -dt * (e_y * shares[0] + e_z * shares[1]), dt * e_y, dt * e_z]
         blocks = self._pose_block
+        if self._bias.measurements:
+            self._measured_bias()
         blocks[...] = self._state_covariance
         if self._standing:
             # A zero-velocity update measured the bias afresh, apart from the pose's errors.

@@ -18,8 +18,9 @@ DT = 0.02
 
 def test_the_twist_covariance_grows_with_the_slip_residual():
     # Straight at 0.5 m/s, the four wheels agreeing; then the rear right one spinning 20 %
-    # fast (a wheel on loose ground): the rows no longer agree and the twist covariance grows
-    # by their misfit over its expectation, averaged over 1 s.
+    # fast (a wheel on loose ground): the contact rows no longer agree and the velocity's
+    # covariance grows by their misfit over its expectation, averaged over 1 s. The rates are
+    # the gyro's: their errors stay its white noise, slip or not.
     config = OdometryConfig(startup_calibration=False)
     odometry = Odometry3D(GEOMETRY, config)
     for _ in range(200):
@@ -29,29 +30,51 @@ def test_the_twist_covariance_grows_with_the_slip_residual():
                                    (0.0,) * 3)
     assert slipping.residual > 0.01 and agreeing.residual < 1e-9
     ratio = np.diag(slipping.twist_covariance) / np.diag(agreeing.twist_covariance)
-    assert np.all(ratio > 10.0), ratio
-    # Agreeing rows: no less than the gyro's own white noise on the yaw rate.
-    assert agreeing.twist_covariance[5, 5] >= 0.99 * config.gyro_white_noise ** 2 * (
-        1 - 1e-2)
+    assert np.all(ratio[:3] > 10.0), ratio
+    white = config.gyro_white_noise ** 2
+    for state in (agreeing, slipping):
+        rates = np.diag(state.twist_covariance)[3:]
+        assert np.all((rates > 0.9 * white) & (rates < 2.0 * white)), rates / white
 
 
-def test_the_yaw_variance_carries_the_gyro_bias_left_by_the_calibration():
-    # After the start-up calibration the z bias is known to N / sqrt(n): its error turns into
-    # heading error growing with time, not with its square root as white noise would.
-    odometry = Odometry3D(GEOMETRY)
+def calibrated_yaw_variances(config, seconds=(20, 60)):
+    """The yaw variance after ``seconds`` of straight level driving, calibrated at start-up."""
+    odometry = Odometry3D(GEOMETRY, config)
     rng = np.random.default_rng(0)
     for _ in range(501):
         odometry.update(DT, (0.0,) * 4, 0.0, 0.0, 0.0, 0.0, 0.0,
                         tuple(rng.normal(0.0, 3.1e-4, 3)), (0.0, 0.0, 9.80665))
     assert odometry.calibration.calibrated
     variances = []
-    for k in range(1, 3001):
+    for k in range(1, round(max(seconds) / DT) + 1):
         state = odometry.update(DT, (2.0,) * 4, 0.0, 0.0, 0.0, 0.0, 0.0, (0.0,) * 3)
-        if k in (1000, 3000):
+        if k * DT in seconds:
             variances.append(state.pose_covariance[5, 5])
+    return odometry, variances
+
+
+def test_the_yaw_variance_carries_the_gyro_bias_left_by_the_calibration():
+    # After the start-up calibration the z bias is known to N / sqrt(n): without the tracking
+    # its error turns into heading error growing with time, not with its square root as white
+    # noise would.
+    _, variances = calibrated_yaw_variances(OdometryConfig(gyro_bias_tracking_time=math.inf))
     bias_sigma = 3.1e-4 / math.sqrt(500)
     assert math.sqrt(variances[1]) >= bias_sigma * 60.0       # at least the bias's 60 s
     assert variances[1] / variances[0] > 6.0                  # ~t^2: 9 for 3x the time
+
+
+def test_the_bias_the_wheels_measure_reaches_the_covariance():
+    # The same drive with the tracking: the wheels agree, every 10 s window measures the bias
+    # (step 2b) and takes its heading back, and the covariance follows: the yaw variance no
+    # longer grows with t^2, the z bias variance is the tracking's own.
+    odometry, tracked = calibrated_yaw_variances(OdometryConfig())
+    _, untracked = calibrated_yaw_variances(OdometryConfig(gyro_bias_tracking_time=math.inf))
+    assert odometry.gyro_bias.windows_accepted >= 5
+    assert tracked[1] < 0.5 * untracked[1]
+    assert tracked[1] / tracked[0] < 3.0
+    assert odometry.state.pose_covariance[5, 5] > 0.0
+    assert odometry._state_covariance[6, 6] == pytest.approx(odometry.gyro_bias.z_variance,
+                                                             rel=0.05)
 
 
 def nees_series(seed, scenario='rough_course'):
