@@ -103,16 +103,23 @@ class NaiveOdometry:
             self.bias.track(dt, gyro[2] - alone[5],
                             math.sqrt(np.mean((rows[:12] @ solution - targets[:12]) ** 2)),
                             solution[5])
-        # The twist covariance scaled by the weighted misfit over the redundancy (18 rows less
-        # the duplicated lateral row of each Axel, 9 unknowns), averaged over 1 s, at least
-        # the gyro's white noise over its row's noise figure.
-        chi_square = float(np.sum((weighted @ solution - targets * weights) ** 2))
-        redundancy = len(targets) - 2 - 9 - (3 if first else 0)
+        # The misfit factor: the weighted misfit of every row but the gyro's over their
+        # redundancy (18 rows less the duplicated lateral row of each Axel, 9 unknowns, less
+        # the gyro rows' own: the trace of I - H over them), averaged over 1 s. The twist
+        # covariance M A' W R W A M with the rows' errors R: the gyro rows' the gyro's white
+        # noise, the others' their noise figures times the factor.
+        covariance = np.linalg.inv(weighted.T @ weighted)
+        kinematic = np.delete(np.arange(len(targets)), [12, 13, 14])
+        chi_square = float(np.sum((weighted @ solution - targets * weights)[kinematic] ** 2))
+        hat = weighted @ covariance @ weighted.T
+        redundancy = len(targets) - 2 - 9 - (3 if first else 0) - (3 - np.trace(hat[12:15, 12:15]))
         self.misfit_factor += min(1.0, dt / 1.0) * (chi_square / redundancy
                                                     - self.misfit_factor)
-        factor = max(self.misfit_factor, (self.c.gyro_white_noise / self.c.gyro_noise) ** 2)
-        covariance = np.linalg.inv(weighted.T @ weighted)
-        twist_covariance = factor * covariance[:6, :6]
+        errors = self.misfit_factor * self.sigmas ** 2
+        errors[12:15] = self.c.gyro_white_noise ** 2
+        weighted_rows = rows * (weights ** 2)[:, None]
+        twist_covariance = (covariance @ weighted_rows.T @ np.diag(errors) @ weighted_rows
+                            @ covariance)[:6, :6]
         shares = covariance[4:6, 5] / self.c.gyro_noise ** 2   # d omega_(y, z) / d g_z
         residual = math.sqrt(np.mean((rows[:12] @ solution - targets[:12]) ** 2))
         v, w = solution[:3], solution[3:6]
@@ -136,6 +143,16 @@ class NaiveOdometry:
         jacobian[:3, 15] = _chord_factor(dyaw) * dt * ((plus - mid) / h @ v)
         jacobian[3, 14] = jacobian[4, 15] = 1.0
         jacobian[5, 11:14] = dt * e
+        for gain, heading_time in self.bias.measurements:
+            # A window of the tracking: e_b' = (1 - g) e_b + g n, e_psi' = e_psi + g D (e_b -
+            # n), var(n) = (1 - g) P_bb / g.
+            transform = np.eye(8)
+            transform[6, 6], transform[5, 6] = 1.0 - gain, gain * heading_time
+            noise = np.zeros(8)
+            noise[5], noise[6] = -gain * heading_time, gain
+            self.covariance = (transform @ self.covariance @ transform.T + np.outer(noise, noise)
+                               * (1.0 - gain) * self.covariance[6, 6] / gain)
+        self.bias.measurements.clear()
         blocks = np.zeros((16, 16))
         blocks[:8, :8] = self.covariance
         blocks[8:14, 8:14] = twist_covariance

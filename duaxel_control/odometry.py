@@ -136,14 +136,16 @@ class Odometry3D(_PoseKeeper):
         self._system_t, self._system_first_t = self._system.T, self._system_first.T
         self._normal = np.empty((10, 10))                         # [A | y]' W [A | y]
         self._normal_matrix, self._normal_rhs = self._normal[:9, :9], self._normal[:9, 9]
-        # A x - y of every row, its squares, and the two sums of step 3: [per-wheel factor
-        # of the contact rows (0 for the others) | every row's weight].
+        # A x - y of every row, its squares, and the two sums of steps 3 and 5: [per-wheel
+        # factor of the contact rows (0 for the others) | the weight of every row but the
+        # gyro's (0 for them)].
         self._misfit, self._misfit_first = np.empty(16), np.empty(13)
         self._squares, self._squares_first = np.empty(16), np.empty(13)
-        self._sums = np.column_stack([np.concatenate([self._scales, np.zeros(6)]),
-                                      self._weights[:, 0]])
+        kinematic = self._weights[:, 0].copy()
+        kinematic[10:13] = 0.0
+        self._sums = np.column_stack([np.concatenate([self._scales, np.zeros(6)]), kinematic])
         self._sums_first = np.column_stack([np.concatenate([self._scales, np.zeros(3)]),
-                                            self._weights_first[:, 0]])
+                                            kinematic[:13]])
         base, half = geometry.wheelbase / 2, geometry.wheel_separation / 2
         self._slope_lengths = (half, h, base, -base)
         self._slopes = VelocityScaler(geometry.wheel_radius,
@@ -302,16 +304,19 @@ class Odometry3D(_PoseKeeper):
         np.dot(covariance, self._normal_rhs, out=self._solution)    # the solution x
         misfit = np.matmul(system, self._augmented, out=misfit_rows)   # A x - y, every row
         # Its squares summed twice: per wheel over the contact rows (the residual, m/s), and
-        # weighted over every row (chi^2). chi^2 over the redundancy, averaged over
-        # MISFIT_AVERAGING, is how far the rows' errors are from their noise figures (step
-        # 5): the twist covariance is scaled by it, never below the gyro's own white noise.
+        # weighted over every row but the gyro's (chi^2 of the kinematic rows). Over their
+        # share of the redundancy (the gyro rows' is 3 - w tr C, C the omega block of
+        # Sigma_x), averaged over MISFIT_AVERAGING, it is how far those rows' errors are from
+        # their noise figures (step 5); the gyro's are its white noise.
         wheel_sum, chi_square = np.dot(np.multiply(misfit, misfit, out=squares),
                                        sums).tolist()
         residual = math.sqrt(wheel_sum / 12.0)
         factor = self._misfit_factor
         if dt > 0.0:
+            kinematic_redundancy = redundancy - 3.0 + self._gyro_weight * (
+                covariance.item(30) + covariance.item(40) + covariance.item(50))
             factor = self._misfit_factor = factor + min(1.0, dt / MISFIT_AVERAGING) * (
-                chi_square / redundancy - factor)
+                chi_square / kinematic_redundancy - factor)
         vx, vy, vz, wx, wy, wz = self._twist.tolist()
         if joint_rows and not kinematic_still and bias_estimate.calibrated:
             self._track_yaw_bias(covariance, (wx, wy, wz), g, dt, residual)
