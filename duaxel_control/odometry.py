@@ -41,12 +41,15 @@ Kelly's wmrde, on DuAxel's two chains). The derivation and the symbol table are 
    ``dpsi/dt = (omega_y sin(phi) + omega_z cos(phi)) / cos(theta)`` (ZYX Euler rates).
    Position: ``p += sinc(dpsi/2) R(phi_m, theta_m, psi_m) v dt`` at the step's mid angles (exact
    arc integration of ros2_controllers' odometry on flat ground, second order in 3D).
-5. **Covariance.** The twist covariance is ``Sigma_x`` scaled by the rows' misfit over its
-   expectation (``chi^2 / redundancy``, averaged over :data:`MISFIT_AVERAGING`, at least the
-   gyro's white noise over its row's figure): it grows with slip. The covariance of ``(pose,
-   b_z, s)``, the pose with the z gyro bias error and the wheels' scale error, propagates as
+5. **Covariance.** The twist covariance is the least squares' under the rows' own errors,
+   ``M A'W R W A M`` (``M = Sigma_x``): the gyro rows' its white noise ``N_g``, every other
+   row its figure times their misfit over its expectation (``chi^2 / redundancy`` of those
+   rows, averaged over :data:`MISFIT_AVERAGING`): the velocity's grows with slip, the rates'
+   stay the gyro's. The covariance of ``(pose, b_z, s)``, the pose with the z gyro bias error
+   and the wheels' scale error, propagates as
    ``P = J blockdiag(P, Sigma_(v,omega), sigma_tilt^2 I2) J^T`` (+ the bias's wander) with
-   ``J`` the Jacobian of step 4 in the previous state, the twist and the IMU tilt; the
+   ``J`` the Jacobian of step 4 in the previous state, the twist and the IMU tilt; each window
+   step 2b folds into the bias measures ``b_z`` in ``P`` too; the
    roll/pitch block is the IMU's ``tilt_noise^2``.
 
 :class:`PlanarOdometry` is the baseline: ros2_controllers' diff_drive formulas on the averages of
