@@ -148,10 +148,10 @@ class NaiveOdometry:
             # n), var(n) = (1 - g) P_bb / g.
             transform = np.eye(8)
             transform[6, 6], transform[5, 6] = 1.0 - gain, gain * heading_time
-            noise = np.zeros(8)
-            noise[5], noise[6] = -gain * heading_time, gain
+            noise = np.zeros(8)                         # g n, per unit of g n
+            noise[5], noise[6] = -heading_time, 1.0
             self.covariance = (transform @ self.covariance @ transform.T + np.outer(noise, noise)
-                               * (1.0 - gain) * self.covariance[6, 6] / gain)
+                               * gain * (1.0 - gain) * self.covariance[6, 6])
         self.bias.measurements.clear()
         blocks = np.zeros((16, 16))
         blocks[:8, :8] = self.covariance

@@ -383,7 +383,7 @@ class Odometry3D(_PoseKeeper):
         ``n`` of the variance that gain implies, ``R = (1 - g) P_bb / g``; one that also took
         ``D`` s of the bias change off the heading leaves ``e_psi' = e_psi + g D (e_b - n)``.
         So ``P' = T P T' + g (1 - g) P_bb u u'``, ``T`` the identity but ``T_bb = 1 - g``,
-        ``T_psi,b = g D``, and ``u = e_b - D e_psi``.
+        ``T_psi,b = g D``, and ``u`` zero but ``u_b = 1``, ``u_psi = -D``.
         """
         covariance = self._state_covariance
         for gain, heading_time in self._bias.measurements:
