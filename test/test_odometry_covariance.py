@@ -162,7 +162,10 @@ def test_the_pose_covariance_is_consistent_with_the_ground_truth_error_over_seed
     # along-track variance of the wheels' scale error, which the simulated rover, its wheel
     # radius exact, has less of), mean NEES 1.4 against 3 (bounds 1.25-5.5), never above
     # the band by more than 12 %. Before the gyro rows' errors were its white noise and the
-    # tracking's windows measured the bias in the covariance: 41 %, mean 1.17.
+    # tracking's windows measured the bias in the covariance: 41 %, mean 1.17. The seeds vary
+    # the sensors on one ground: on the same course's ground drawn with other seeds the wheels
+    # over-count the distance by up to 0.16 % and the NEES lies above the band
+    # (docs/odometry.md, "Consistency").
     means, low, high = mean_nees(rough_course_runs, [0, 1, 3])
     inside = np.mean((means >= low) & (means <= high))
     assert len(means) > 150
