@@ -41,12 +41,15 @@ Kelly's wmrde, on DuAxel's two chains). The derivation and the symbol table are 
    ``dpsi/dt = (omega_y sin(phi) + omega_z cos(phi)) / cos(theta)`` (ZYX Euler rates).
    Position: ``p += sinc(dpsi/2) R(phi_m, theta_m, psi_m) v dt`` at the step's mid angles (exact
    arc integration of ros2_controllers' odometry on flat ground, second order in 3D).
-5. **Covariance.** The twist covariance is ``Sigma_x`` scaled by the rows' misfit over its
-   expectation (``chi^2 / redundancy``, averaged over :data:`MISFIT_AVERAGING`, at least the
-   gyro's white noise over its row's figure): it grows with slip. The covariance of ``(pose,
-   b_z, s)``, the pose with the z gyro bias error and the wheels' scale error, propagates as
+5. **Covariance.** The twist covariance is the least squares' under the rows' own errors,
+   ``M A'W R W A M`` (``M = Sigma_x``): the gyro rows' its white noise ``N_g``, every other
+   row its figure times their misfit over its expectation (``chi^2 / redundancy`` of those
+   rows, averaged over :data:`MISFIT_AVERAGING`): the velocity's grows with slip, the rates'
+   stay the gyro's. The covariance of ``(pose, b_z, s)``, the pose with the z gyro bias error
+   and the wheels' scale error, propagates as
    ``P = J blockdiag(P, Sigma_(v,omega), sigma_tilt^2 I2) J^T`` (+ the bias's wander) with
-   ``J`` the Jacobian of step 4 in the previous state, the twist and the IMU tilt; the
+   ``J`` the Jacobian of step 4 in the previous state, the twist and the IMU tilt; each window
+   step 2b folds into the bias measures ``b_z`` in ``P`` too; the
    roll/pitch block is the IMU's ``tilt_noise^2``.
 
 :class:`PlanarOdometry` is the baseline: ros2_controllers' diff_drive formulas on the averages of
@@ -82,6 +85,16 @@ _JACOBIAN_INDEX = np.array([5, 7, 8, 9, 10, 14, 15,
                             16 + 5, 16 + 7, 16 + 8, 16 + 9, 16 + 10, 16 + 14, 16 + 15,
                             32 + 7, 32 + 8, 32 + 9, 32 + 10, 32 + 14, 32 + 15,
                             80 + 6, 80 + 12, 80 + 13])
+try:
+    # np.linalg.inv's own gufunc, the same LAPACK call without the wrapper's type checks and
+    # error-state context, which at 9 x 9 cost as much as the inverse; a singular matrix gives
+    # NaNs, which update() turns into inv's LinAlgError.
+    from numpy.linalg import _umath_linalg
+
+    def _inverse(matrix):
+        return _umath_linalg.inv(matrix, signature='d->d')
+except ImportError:                          # pragma: no cover - a numpy without it
+    _inverse = np.linalg.inv
 #: det(I - w C) below this: the wheels and joints alone do not fix the body rate (step 2b).
 _SINGULAR_KINEMATICS = 1e-12
 #: Time over which the rows' misfit is averaged to scale the twist covariance, s.
@@ -136,14 +149,16 @@ class Odometry3D(_PoseKeeper):
         self._system_t, self._system_first_t = self._system.T, self._system_first.T
         self._normal = np.empty((10, 10))                         # [A | y]' W [A | y]
         self._normal_matrix, self._normal_rhs = self._normal[:9, :9], self._normal[:9, 9]
-        # A x - y of every row, its squares, and the two sums of step 3: [per-wheel factor
-        # of the contact rows (0 for the others) | every row's weight].
+        # A x - y of every row, its squares, and the two sums of steps 3 and 5: [per-wheel
+        # factor of the contact rows (0 for the others) | the weight of every row but the
+        # gyro's (0 for them)].
         self._misfit, self._misfit_first = np.empty(16), np.empty(13)
         self._squares, self._squares_first = np.empty(16), np.empty(13)
-        self._sums = np.column_stack([np.concatenate([self._scales, np.zeros(6)]),
-                                      self._weights[:, 0]])
+        kinematic = self._weights[:, 0].copy()
+        kinematic[10:13] = 0.0
+        self._sums = np.column_stack([np.concatenate([self._scales, np.zeros(6)]), kinematic])
         self._sums_first = np.column_stack([np.concatenate([self._scales, np.zeros(3)]),
-                                            self._weights_first[:, 0]])
+                                            kinematic[:13]])
         base, half = geometry.wheelbase / 2, geometry.wheel_separation / 2
         self._slope_lengths = (half, h, base, -base)
         self._slopes = VelocityScaler(geometry.wheel_radius,
@@ -159,8 +174,9 @@ class Odometry3D(_PoseKeeper):
             self._config.gyro_bias_tracking_time)
         self._scale_variance = self._config.wheel_scale_noise ** 2
         self._misfit_factor = 1.0            # chi^2 / redundancy, averaged (step 5)
-        # The least factor: the gyro's white noise for the rate rows' noise figure.
-        self._white_factor = (self._config.gyro_white_noise / self._config.gyro_noise) ** 2
+        # The gyro rows' own errors: the gyro's white noise (step 5), times w^2 (w M E M).
+        self._gyro_white = (gyro_w * self._config.gyro_white_noise) ** 2
+        self._gyro_share = np.empty((6, 6))      # M[:6, omega] M[omega, :6]
         self._bias = GyroBias(self._config)
         self._gyro_weight = gyro_w
         self._standstill_limit = self._config.standstill_wheel_rate
@@ -297,27 +313,39 @@ class Odometry3D(_PoseKeeper):
             redundancy = 4
         # system: [A | y], prior rows included; normal = [[A'WA, A'Wy], [y'WA, y'Wy]].
         np.matmul(system_t, np.multiply(system, weights, out=weighted), out=self._normal)
-        covariance = np.linalg.inv(self._normal_matrix)            # Sigma_x = (A'WA)^-1
+        covariance = _inverse(self._normal_matrix)                 # Sigma_x = (A'WA)^-1
         np.dot(covariance, self._normal_rhs, out=self._solution)    # the solution x
         misfit = np.matmul(system, self._augmented, out=misfit_rows)   # A x - y, every row
         # Its squares summed twice: per wheel over the contact rows (the residual, m/s), and
-        # weighted over every row (chi^2). chi^2 over the redundancy, averaged over
-        # MISFIT_AVERAGING, is how far the rows' errors are from their noise figures (step
-        # 5): the twist covariance is scaled by it, never below the gyro's own white noise.
+        # weighted over every row but the gyro's (chi^2 of the kinematic rows). Over their
+        # share of the redundancy (the gyro rows' is 3 - w tr C, C the omega block of
+        # Sigma_x), averaged over MISFIT_AVERAGING, it is how far those rows' errors are from
+        # their noise figures (step 5); the gyro's are its white noise.
         wheel_sum, chi_square = np.dot(np.multiply(misfit, misfit, out=squares),
                                        sums).tolist()
+        if not math.isfinite(chi_square):      # inv's error, which _inverse does not raise
+            raise np.linalg.LinAlgError('Singular matrix')
         residual = math.sqrt(wheel_sum / 12.0)
         factor = self._misfit_factor
         if dt > 0.0:
+            kinematic_redundancy = redundancy - 3.0 + self._gyro_weight * (
+                covariance.item(30) + covariance.item(40) + covariance.item(50))
             factor = self._misfit_factor = factor + min(1.0, dt / MISFIT_AVERAGING) * (
-                chi_square / redundancy - factor)
+                chi_square / kinematic_redundancy - factor)
         vx, vy, vz, wx, wy, wz = self._twist.tolist()
         if joint_rows and not kinematic_still and bias_estimate.calibrated:
             self._track_yaw_bias(covariance, (wx, wy, wz), g, dt, residual)
         w = self._gyro_weight               # the fused rates' share of the gyro's z
         shares = (w * covariance.item(41), w * covariance.item(50))
+        # The twist's errors (step 5): the gyro rows' the gyro's white noise, every other
+        # row's its noise figure times the misfit factor. With M = Sigma_x and E the gyro
+        # rows' A'A: M A' W R W A M = factor M + (w^2 N_g^2 - factor w) M E M.
+        coupling = covariance[:6, 3:6]
+        gyro_share = np.dot(coupling, coupling.T, out=self._gyro_share)
         twist_covariance = covariance[:6, :6]
-        twist_covariance *= max(factor, self._white_factor)   # in place: this step's own
+        twist_covariance *= factor                # in place: this step's own
+        gyro_share *= self._gyro_white - factor * w
+        twist_covariance += gyro_share
         return self._integrate(dt, roll, pitch, tilt, (vx, vy, vz), (wx, wy, wz),
                                twist_covariance, residual, shares)
 
@@ -347,6 +375,27 @@ class Odometry3D(_PoseKeeper):
         excess_z = (m00 * (m11 * r2 + p12 * r1) + p01 * (p02 * r1 - p01 * r2)
                     + r0 * shared) / det
         self._bias.track(dt, -excess_z, residual, angular[2])
+
+    def _measured_bias(self):
+        """Step 5: the windows step 2b folded into the z bias, into the covariance ``P``.
+
+        A window of gain ``g`` leaves the bias error ``e_b' = (1 - g) e_b + g n``, its noise
+        ``n`` of the variance that gain implies, ``R = (1 - g) P_bb / g``; one that also took
+        ``D`` s of the bias change off the heading leaves ``e_psi' = e_psi + g D (e_b - n)``.
+        So ``P' = T P T' + g (1 - g) P_bb u u'``, ``T`` the identity but ``T_bb = 1 - g``,
+        ``T_psi,b = g D``, and ``u`` zero but ``u_b = 1``, ``u_psi = -D``.
+        """
+        covariance = self._state_covariance
+        for gain, heading_time in self._bias.measurements:
+            transform = np.eye(8)
+            transform[6, 6] = 1.0 - gain
+            transform[5, 6] = gain * heading_time
+            noise = np.zeros(8)
+            noise[6], noise[5] = 1.0, -heading_time
+            covariance = (transform @ covariance @ transform.T
+                          + gain * (1.0 - gain) * covariance[6, 6] * np.outer(noise, noise))
+        self._bias.measurements.clear()
+        self._state_covariance = covariance
 
     def _slope_cosines(self, trig, tilt, rates, dt):
         """``cos(slope)`` per wheel from Alg. 2 (``velocity_scaling.VelocityScaler``).
@@ -429,6 +478,8 @@ class Odometry3D(_PoseKeeper):
             dz, k * r20, k * r21, k * r22, k * (r22 * vy - r21 * vz), -k * bx,
             -dt * (e_y * shares[0] + e_z * shares[1]), dt * e_y, dt * e_z]
         blocks = self._pose_block
+        if self._bias.measurements:
+            self._measured_bias()
         blocks[...] = self._state_covariance
         if self._standing:
             # A zero-velocity update measured the bias afresh, apart from the pose's errors.
