@@ -85,16 +85,6 @@ _JACOBIAN_INDEX = np.array([5, 7, 8, 9, 10, 14, 15,
                             16 + 5, 16 + 7, 16 + 8, 16 + 9, 16 + 10, 16 + 14, 16 + 15,
                             32 + 7, 32 + 8, 32 + 9, 32 + 10, 32 + 14, 32 + 15,
                             80 + 6, 80 + 12, 80 + 13])
-try:
-    # np.linalg.inv's own gufunc, the same LAPACK call without the wrapper's type checks and
-    # error-state context, which at 9 x 9 cost as much as the inverse; a singular matrix gives
-    # NaNs, which update() turns into inv's LinAlgError.
-    from numpy.linalg import _umath_linalg
-
-    def _inverse(matrix):
-        return _umath_linalg.inv(matrix, signature='d->d')
-except ImportError:                          # pragma: no cover - a numpy without it
-    _inverse = np.linalg.inv
 #: det(I - w C) below this: the wheels and joints alone do not fix the body rate (step 2b).
 _SINGULAR_KINEMATICS = 1e-12
 #: Time over which the rows' misfit is averaged to scale the twist covariance, s.
@@ -313,7 +303,7 @@ class Odometry3D(_PoseKeeper):
             redundancy = 4
         # system: [A | y], prior rows included; normal = [[A'WA, A'Wy], [y'WA, y'Wy]].
         np.matmul(system_t, np.multiply(system, weights, out=weighted), out=self._normal)
-        covariance = _inverse(self._normal_matrix)                 # Sigma_x = (A'WA)^-1
+        covariance = np.linalg.inv(self._normal_matrix)            # Sigma_x = (A'WA)^-1
         np.dot(covariance, self._normal_rhs, out=self._solution)    # the solution x
         misfit = np.matmul(system, self._augmented, out=misfit_rows)   # A x - y, every row
         # Its squares summed twice: per wheel over the contact rows (the residual, m/s), and
@@ -323,8 +313,6 @@ class Odometry3D(_PoseKeeper):
         # their noise figures (step 5); the gyro's are its white noise.
         wheel_sum, chi_square = np.dot(np.multiply(misfit, misfit, out=squares),
                                        sums).tolist()
-        if not math.isfinite(chi_square):      # inv's error, which _inverse does not raise
-            raise np.linalg.LinAlgError('Singular matrix')
         residual = math.sqrt(wheel_sum / 12.0)
         factor = self._misfit_factor
         if dt > 0.0:

@@ -120,25 +120,6 @@ def test_the_entries_written_in_place_equal_the_reference_system(rates, steer_re
         rtol=1e-13, atol=1e-12)
 
 
-@settings(max_examples=200, deadline=None, derandomize=True)
-@given(st.integers(0, 2 ** 32 - 1), st.floats(-8.0, 4.0))
-def test_the_inverse_is_numpys_to_the_bit(seed, log_scale):
-    # Odometry3D inverts its normal matrix with np.linalg.inv's own gufunc (without the
-    # wrapper): the same bits on any symmetric positive definite 9 x 9, strided as the
-    # odometry's view of it is; a singular one gives NaNs, which update() raises on.
-    from duaxel_control.odometry import _inverse
-    rng = np.random.default_rng(seed)
-    rows = rng.normal(size=(16, 9)) * 10.0 ** rng.uniform(-3, 3, size=(16, 1))
-    normal = np.zeros((10, 10))
-    normal[:9, :9] = 10.0 ** log_scale * rows.T @ rows
-    matrix = normal[:9, :9]
-    assert np.array_equal(_inverse(matrix), np.linalg.inv(matrix))
-    with np.errstate(invalid='ignore'):
-        assert not np.all(np.isfinite(_inverse(np.zeros((9, 9)))))
-    with pytest.raises(np.linalg.LinAlgError):
-        np.linalg.inv(np.zeros((9, 9)))
-
-
 def per_wheel_least_squares(joints, wheel_rates, gyro, joint_rates, config, h=1e-6):
     """The wmrde formulation written out naively: 12 per-wheel rows + gyro + joint rows."""
     body = contact_points(GEOMETRY, 0.0, 0.0, 0.0, *joints)
