@@ -62,11 +62,15 @@ STATUS_NAME = 'duaxel_controller: control'
 CLOCK_WARN_AFTER = 3.0
 #: Wall period of the clock and graph checks, s.
 WALL_CHECK_PERIOD = 1.0
-#: Wall period at which the newest cmd_vel is taken, s (and at each step); its receipt time
-#: is the take's. Short, because a lockstep runner waits for the take before each step.
-CMD_VEL_POLL_PERIOD = 0.002
-#: Messages taken per poll at most (the middleware holds one: depth 1).
+#: Wall period at which the inputs are taken, s (and at each step); a message's receipt time
+#: is its take's. Short, because a lockstep runner waits for the take before each step, and
+#: shorter than a sensor's period, so that at normal rates every sample is read.
+INPUT_POLL_PERIOD = 0.002
+#: cmd_vel messages taken per poll at most, the newest used (the middleware holds one: depth 1).
 CMD_VEL_TAKES = 4
+#: joint_states / imu messages taken per poll at most, each read in order: whatever the
+#: publishers' rate, at most this many per input and poll (the middleware holds one: depth 1).
+SENSOR_TAKES = 2
 #: Supervisor level -> DiagnosticStatus level (a byte).
 _LEVELS = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}
 _TYPE_NAMES = {Twist: 'geometry_msgs/msg/Twist', TwistStamped: 'geometry_msgs/msg/TwistStamped'}
@@ -76,7 +80,13 @@ class PolledSubscription:
     """A raw subscription no executor dispatches: :meth:`take` takes its messages.
 
     The middleware keeps the newest ``depth`` messages, whatever the rate they arrive at; an
-    executor would queue a callback per arrival, ahead of the timers.
+    executor would queue a callback per arrival, ahead of the timers, so a flood of one input
+    could starve the control timer.
+
+    rclpy (Jazzy) has no documented API to take a message outside an executor: its
+    ``Subscription`` offers no ``take``, and its own ``wait_for_message`` and executors take
+    through the implementation object (``Subscription.handle.take_message``), which is what
+    this class creates and calls.
     """
 
     def __init__(self, node, msg_type, topic, qos):
@@ -85,6 +95,7 @@ class PolledSubscription:
         with node.handle:
             self.handle = _rclpy.Subscription(node.handle, msg_type, topic,
                                               qos.get_c_qos_profile())
+        self.qos_profile = qos
 
     @property
     def topic_name(self):
@@ -160,19 +171,27 @@ class DuAxelControllerNode(Node):
         # Depth 1 (keep the latest): only the newest sample of an input matters, and the
         # middleware keeps a buffer per queued sample the size of the largest message seen,
         # so a deeper queue lets a burst of huge messages hold depth x their size.
-        # cmd_vel is taken, not dispatched: a flood of it cannot queue up in front of the
-        # control timer (the middleware keeps the newest message, the node takes it at
-        # CMD_VEL_POLL_PERIOD wall seconds and at each step).
-        self._cmd_vel = PolledSubscription(self, self._twist_type, 'cmd_vel',
-                                           QoSProfile(depth=1))
-        self._on_cmd_vel_bytes = self._raw_handler(self._twist_type, 'cmd_vel', self._on_twist)
-        self._cmd_vel_timer = self.create_timer(CMD_VEL_POLL_PERIOD, self.poll_cmd_vel,
-                                                clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # The inputs are taken, not dispatched: a flood of one cannot queue up in front of the
+        # control timer (the middleware keeps the newest message, the node takes it every
+        # INPUT_POLL_PERIOD wall seconds and at each step, a bounded number per poll).
         sensors = QoSProfile(depth=1, reliability=(
             ReliabilityPolicy.BEST_EFFORT if node.sensor_qos == 'best_effort'
             else ReliabilityPolicy.RELIABLE))
-        self._subscribe(JointState, 'joint_states', self._on_joint_states, sensors)
-        self._subscribe(Imu, 'imu', self._on_imu, sensors)
+        # (subscription, on_bytes, takes, newest only), in the order of a poll: the sensors
+        # before joint_states, which may trigger the step (control_trigger: joint_states).
+        self._inputs = [
+            (PolledSubscription(self, self._twist_type, 'cmd_vel', QoSProfile(depth=1)),
+             self._raw_handler(self._twist_type, 'cmd_vel', self._on_twist),
+             CMD_VEL_TAKES, True),
+            (PolledSubscription(self, Imu, 'imu', sensors),
+             self._raw_handler(Imu, 'imu', self._on_imu), SENSOR_TAKES, False),
+            (PolledSubscription(self, JointState, 'joint_states', sensors),
+             self._raw_handler(JointState, 'joint_states', self._on_joint_states),
+             SENSOR_TAKES, False),
+        ]
+        self._polling = False
+        self._poll_timer = self.create_timer(INPUT_POLL_PERIOD, self.poll_inputs,
+                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
         rate = settings.control.control_rate
         if node.control_trigger == 'timer':
             self._control_timer = self.create_timer(1.0 / rate, self.step)
@@ -250,47 +269,51 @@ class DuAxelControllerNode(Node):
     def _now_ns(self):
         return self.get_clock().now().nanoseconds
 
-    def _subscribe(self, msg_type, topic, handler, qos):
-        """A raw subscription: a message above ``max_message_size`` bytes is dropped unread.
+    def poll_inputs(self):
+        """Take the inputs waiting (the poll timer and each step call this).
 
-        Nothing escapes the callback: a message that cannot even be deserialised is refused
-        like any other unusable message.
+        ``cmd_vel``: at most :data:`CMD_VEL_TAKES` messages, the newest one used; ``imu`` and
+        ``joint_states``: at most :data:`SENSOR_TAKES` each, every one read in order. The
+        work per call is bounded whatever the publishers' rate; at normal rates each message
+        is taken within :data:`INPUT_POLL_PERIOD` of its arrival and read as it came. A step
+        triggered by a ``joint_states`` taken here does not poll again.
         """
-        on_bytes = self._raw_handler(msg_type, topic, handler)
-        return self.create_subscription(msg_type, topic, on_bytes, qos, raw=True)
-
-    def poll_cmd_vel(self):
-        """Take the newest ``cmd_vel`` waiting, if any (the poll timer and each step call this).
-
-        At most :data:`CMD_VEL_TAKES` messages per call, the last one used: the work per call
-        is bounded whatever the publishers' rate.
-        """
-        if self._cmd_vel is None:         # destroyed
+        if self._polling or not getattr(self, '_inputs', None):      # nested or destroyed
             return
-        data = None
-        for _ in range(CMD_VEL_TAKES):
-            taken = self._cmd_vel.take()
-            if taken is None:
-                break
-            data = taken
-        if data is not None:
-            self._on_cmd_vel_bytes(data)
+        self._polling = True
+        try:
+            for subscription, on_bytes, takes, newest_only in self._inputs:
+                data = None
+                for _ in range(takes):
+                    taken = subscription.take()
+                    if taken is None:
+                        break
+                    if not newest_only:
+                        on_bytes(taken)
+                    data = taken
+                if newest_only and data is not None:
+                    on_bytes(data)
+        finally:
+            self._polling = False
 
     @property
     def polled_subscriptions(self):
         """The subscriptions the node takes from itself (not in ``subscriptions``)."""
-        return () if getattr(self, '_cmd_vel', None) is None else (self._cmd_vel,)
+        return tuple(entry[0] for entry in getattr(self, '_inputs', None) or ())
 
     def destroy_node(self):
-        """Destroy the node, the polled ``cmd_vel`` subscription first (if made)."""
-        polled = getattr(self, '_cmd_vel', None)
-        if polled is not None:
-            polled.destroy()
-            self._cmd_vel = None
+        """Destroy the node, the polled subscriptions first (if made)."""
+        for subscription in self.polled_subscriptions:
+            subscription.destroy()
+        self._inputs = None
         return super().destroy_node()
 
     def _raw_handler(self, msg_type, topic, handler):
-        """``on_bytes(data)``: the size limit, deserialisation and ``handler(now_ns, msg)``."""
+        """``on_bytes(data)``: the size limit, deserialisation and ``handler(now_ns, msg)``.
+
+        A message above ``max_message_size`` bytes is dropped unread; nothing escapes: a
+        message that cannot even be deserialised is refused like any other unusable message.
+        """
         limit = self.runtime.settings.node.max_message_size
 
         def on_bytes(data):
@@ -441,7 +464,7 @@ class DuAxelControllerNode(Node):
         start = time.perf_counter()
         try:
             now_ns = self._now_ns() if now is None else _to_ns(now)
-            self.poll_cmd_vel()
+            self.poll_inputs()
             try:
                 output = self.runtime.step(now_ns)
             except Exception as error:  # noqa: BLE001 - a crash here would stop the rover

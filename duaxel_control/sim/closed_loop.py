@@ -253,8 +253,9 @@ class ClosedLoop:
             # The recorder on every recorded topic, on top of the nodes' own readers.
             for publisher in self._recorded_publishers:
                 topic = publisher.topic_name
-                readers = 1 + sum(any(sub.topic_name == topic for sub in node.subscriptions)
-                                  for node in self._nodes if node is not self.teleop)
+                readers = 1 + sum(any(sub.topic_name == topic for sub in (
+                    *node.subscriptions, *getattr(node, 'polled_subscriptions', ())))
+                    for node in self._nodes if node is not self.teleop)
                 checks.append((lambda pub=publisher, n=readers: pub.get_subscription_count() >= n,
                                f'the recorder on {publisher.topic_name}'))
         for done, what in checks:
