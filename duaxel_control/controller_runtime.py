@@ -99,6 +99,7 @@ class ControllerRuntime:
         self._specific_force = None       # its accelerometer, m/s^2 (None: not reported)
         self._skipped_stamps = 0          # imu samples skipped for their stamp, logged so far
         self.tilt_source = None           # what the latest tilt came from (TiltEstimate)
+        self._fused = None                # the tilt filter's latest TiltEstimate
         #: The latest odometry estimate published (None until the first).
         self.odometry_state = None
         self.last_result = None
@@ -181,31 +182,32 @@ class ControllerRuntime:
                     _largest_variance(msg.angular_velocity_covariance),
                     _largest_variance(msg.linear_acceleration_covariance))
                 value = self._body_tilt(stamp_ns or now_ns, sample)
-                error = self._cross_check(stamp_ns or now_ns, sample, value)
+                error = self._cross_check(stamp_ns or now_ns, sample)
                 if error:
                     value = None
         except Exception as failure:  # noqa: BLE001 - no message may kill the controller
             self._gyro, self._specific_force, self.tilt_source = None, None, None
+            self._fused = None
             self.tilt.reset()
             value, error, stamp_ns = None, _unexpected('imu', failure), None
         return self.supervisor.receive_sensor('imu', now_ns, stamp_ns, value, error)
 
-    def _cross_check(self, stamp_ns, sample, tilt):
+    def _cross_check(self, stamp_ns, sample):
         """The tilt sources of one imu judged together (:mod:`~duaxel_control.tilt_check`).
 
-        Returns the reason to refuse the imu, or None; the WARN goes to the supervisor. Only
-        with ``tilt_source: fused`` (the other two sources come with the filter).
+        Returns the reason to refuse the imu, or None; the WARN goes to the supervisor. The
+        same with either ``tilt_source``: the AHRS's orientation, the filter's fused tilt
+        (run beside the AHRS with ``tilt_source: orientation``) and the accelerometer's.
         """
-        if self.settings.tilt.tilt_source != 'fused':
-            self.supervisor.tilt_warning = None
-            return None
         previous, self._check_stamp_ns = self._check_stamp_ns, stamp_ns
         if previous is not None and stamp_ns <= previous:
             return None                          # a skipped sample: nothing new to judge
         dt = 0.0 if previous is None else min((stamp_ns - previous) / 1e9, 1.0)
         estimator = self.tilt.estimator
         orientation = sample.orientation
-        fused = (tilt.roll, tilt.pitch) if self.tilt_source in ('fused', 'gyro') else None
+        estimate = self._fused
+        fused = ((estimate.roll, estimate.pitch)
+                 if estimate is not None and estimate.source in ('fused', 'gyro') else None)
         verdict = self.tilt_check.update(dt, {
             'ahrs': (orientation.roll, orientation.pitch), 'fused': fused,
             'accelerometer': estimator.accelerometer_tilt}, gated=estimator.gated)
@@ -218,19 +220,21 @@ class ControllerRuntime:
 
         ``tilt_source`` 'orientation': the IMU's own. 'fused': the gyro (less the odometry's
         standstill bias) and the accelerometer (less the odometry's acceleration) through
-        :class:`~duaxel_control.tilt_estimator.ImuOdometryPairing`. The yaw stays the IMU's
-        (nothing uses it).
+        :class:`~duaxel_control.tilt_estimator.ImuOdometryPairing`. The filter runs with
+        either source (its estimate is :attr:`_fused`, a source of the cross-check). The yaw
+        stays the IMU's (nothing uses it).
         """
         orientation, gyro = sample.orientation, sample.angular_velocity
-        if self.settings.tilt.tilt_source != 'fused':
-            self.tilt_source = 'imu'
-            return orientation
         bias = None
         if gyro is not None and self.odometry_state is not None:
             bias = self.odometry_state.gyro_bias
             gyro = (gyro[0] - bias[0], gyro[1] - bias[1], gyro[2] - bias[2])
         estimate = self.tilt.update(stamp_ns, (orientation.roll, orientation.pitch), gyro,
                                     sample.specific_force, gyro_bias=bias)
+        self._fused = estimate
+        if self.settings.tilt.tilt_source != 'fused':
+            self.tilt_source = 'imu'
+            return orientation
         self.tilt_source = estimate.source
         return Tilt(estimate.roll, estimate.pitch, orientation.yaw)
 

@@ -165,3 +165,61 @@ def test_a_saturated_accelerometer_with_gyro_drift_is_reported_then_stopped(seed
     assert stop is not None and stop <= 3.6
     assert 'tilt sources disagree: ahrs' in outputs[round(stop / DT) - 1].message
     assert not any('tipping' in out.message for out in outputs)
+
+
+# --- tilt_source: orientation (the AHRS primary, the fused tilt and the accelerometer beside)
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_with_the_ahrs_primary_a_healthy_imu_on_a_fast_roll_raises_nothing(seed):
+    rover = Rover(seed, tilt_source='orientation')
+    rover.drive(3.0)
+    outputs = rover.drive(1.0, roll_rate=0.6) + rover.drive(3.0)
+    assert all(out.level == OK for out in outputs), {out.message for out in outputs}
+    assert rover.runtime.tilt_source == 'imu'
+    assert 0.0 < rover.runtime.tilt_disagreement < 0.05         # the check runs
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_with_the_ahrs_primary_a_gyro_that_dies_during_a_roll_stops_before_max_tilt(seed):
+    # The body rolls at 0.6 rad/s towards 1.2 rad, the gyro reads 0: the AHRS (driven on)
+    # and the accelerometer agree, the fused tilt lags. The disagreement stops the rover
+    # before the AHRS's own tilt reaches max_tilt (1.33 s), as with tilt_source: fused.
+    rover = Rover(seed, tilt_source='orientation')
+    rover.drive(3.0)
+    outputs = rover.drive(2.0, roll_rate=0.6, gyro=(0.0, 0.0, 0.0))
+    stop = first(outputs, lambda out: out.level == ERROR)
+    assert stop is not None and stop <= 1.1
+    assert 'tilt sources disagree: fused' in outputs[round(stop / DT) - 1].message
+    assert all(out.command == STOPPED for out in outputs[round(stop / DT) - 1:])
+    assert 'tipping: ahrs tilt' in outputs[-1].message
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_with_the_ahrs_primary_an_ahrs_claiming_a_roll_the_others_deny_is_refused(seed):
+    # The AHRS, the tilt the controller drives on, says 1.2 rad while the gyro and the
+    # accelerometer say level: the wheels stop at once and stay stopped; once the filtered
+    # difference says who is wrong, the AHRS is outvoted (not tipping) and refused by name.
+    rover = Rover(seed, tilt_source='orientation')
+    rover.drive(3.0)
+    outputs = rover.drive(1.0, ahrs_roll=1.2)
+    assert all(out.command == STOPPED and out.level == ERROR for out in outputs)
+    message = outputs[-1].message
+    assert 'tilt sources disagree: ahrs roll 1.' in message and 'tipping' not in message
+    assert 'against fused' in message and 'and accelerometer' in message
+    recovered = rover.drive(2.0)
+    assert recovered[-1].level == OK and recovered[-1].command != STOPPED
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_with_the_ahrs_primary_a_gyro_offset_warns_then_stops(seed):
+    # A 0.14 rad/s offset on the gyro while standing: the controller drives on the AHRS
+    # (which stays right), the fused tilt runs ahead of it and of the accelerometer: a WARN,
+    # then the stop, as with tilt_source: fused (a gyro that wrong also corrupts the odometry).
+    rover = Rover(seed, tilt_source='orientation')
+    rover.drive(3.0, twist=(0.0, 0.0))
+    outputs = [rover.period(twist=(0.0, 0.0), gyro=tuple(
+        (rover.sensor.gyro_bias + (0.14, 0.0, 0.0)).tolist())) for _ in range(round(10 / DT))]
+    warn = first(outputs, lambda out: out.level == WARN and 'tilt sources disagree' in
+                 out.message)
+    stop = first(outputs, lambda out: out.level == ERROR)
+    assert warn is not None and stop is not None and warn < stop <= 3.5
+    assert 'tilt sources disagree: fused' in outputs[round(stop / DT) - 1].message
