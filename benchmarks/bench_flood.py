@@ -17,14 +17,16 @@ baseline of the same run), then while the attack runs:
   out-of-range values, wrong types, read-only parameters, undeclared names and atomic sets
   mixing a valid and an invalid value, each answer counted (accepted, refused with a reason).
 
-Printed per attack: the command rate and the largest gap between two commands, alone and under
-the attack, their ratio, the attack's rate, and the time the controller took to exit after a
-SIGINT sent while the attack still runs; the last line on stdout is one JSON object. Run it
-through ``scripts/run.sh`` (a private DDS domain).
+Printed per attack: the command rate, the largest gap between two commands and the controller's
+CPU time (share of one core), alone and under the attack, the ratio of the rates, the attack's
+rate, and the time the controller took to exit after a SIGINT sent while the attack still
+runs; the last line on stdout is one JSON object. Run it through ``scripts/run.sh`` (a private
+DDS domain).
 """
 
 import argparse
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -153,14 +155,25 @@ def attacker(kind, seconds, rate=None):
     return process
 
 
-def record(node, arrivals, seconds):
-    """Spin ``seconds`` wall seconds; the command rate (Hz) and the largest gap (s)."""
+def cpu_seconds(pid):
+    """User + system CPU seconds of a process so far (``/proc/<pid>/stat``)."""
+    with open(f'/proc/{pid}/stat', encoding='ascii') as stat:
+        fields = stat.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def record(node, arrivals, seconds, pid=None):
+    """Spin ``seconds`` wall seconds: ``(command rate Hz, largest gap s, CPU share)``.
+
+    The CPU share is of one core, used by process ``pid`` meanwhile (None without a pid).
+    """
     arrivals.clear()
-    start = time.monotonic()
+    start, cpu = time.monotonic(), None if pid is None else cpu_seconds(pid)
     while time.monotonic() - start < seconds:
         rclpy.spin_once(node, timeout_sec=0.01)
     gaps = [b - a for a, b in zip(arrivals, arrivals[1:])]
-    return len(arrivals) / seconds, max(gaps, default=float('inf'))
+    share = None if pid is None else (cpu_seconds(pid) - cpu) / (time.monotonic() - start)
+    return len(arrivals) / seconds, max(gaps, default=float('inf')), share
 
 
 def run_attack(node, arrivals, kind, args):
@@ -169,13 +182,14 @@ def run_attack(node, arrivals, kind, args):
     attackers = []
     try:
         record(node, arrivals, 3.0)                                   # start-up
-        alone_rate, alone_gap = record(node, arrivals, args.seconds)
+        alone_rate, alone_gap, alone_cpu = record(node, arrivals, args.seconds, controller.pid)
         lasting = args.seconds + OVERLAP_S
         if kind == 'parameters':
             attackers = [attacker(kind, lasting, args.set_rate)]
         else:
             attackers = [attacker(kind, lasting) for _ in range(args.publishers)]
-        attack_rate, attack_gap = record(node, arrivals, args.seconds)
+        attack_rate, attack_gap, attack_cpu = record(node, arrivals, args.seconds,
+                                                     controller.pid)
     finally:
         start = time.monotonic()
         controller.send_signal(signal.SIGINT)
@@ -186,9 +200,10 @@ def run_attack(node, arrivals, kind, args):
             process.send_signal(signal.SIGINT)
             outputs.append(process.communicate(timeout=30)[0].strip())
     result = {'alone': {'command_rate_hz': round(alone_rate, 2),
-                        'max_gap_s': round(alone_gap, 4)},
+                        'max_gap_s': round(alone_gap, 4), 'controller_cpu': round(alone_cpu, 3)},
               'attack': {'command_rate_hz': round(attack_rate, 2),
-                         'max_gap_s': round(attack_gap, 4)},
+                         'max_gap_s': round(attack_gap, 4),
+                         'controller_cpu': round(attack_cpu, 3)},
               'rate_ratio': round(attack_rate / alone_rate, 3) if alone_rate else None,
               'exit_s': round(exit_s, 3), 'exit_code': code}
     # The attack's rate over its whole life (the recording plus the overlap, roughly).
@@ -238,10 +253,12 @@ def main():
             r = results[kind]
             what = (f"{r['attack'].get('sets_per_s')} sets/s" if kind == 'parameters'
                     else f"{r['attack']['messages_per_s']} msg/s")
-            print(f"{kind}: alone {r['alone']['command_rate_hz']:.1f} Hz, max gap "
-                  f"{r['alone']['max_gap_s'] * 1e3:.0f} ms; under {what}: "
-                  f"{r['attack']['command_rate_hz']:.1f} Hz, max gap "
-                  f"{r['attack']['max_gap_s'] * 1e3:.0f} ms; exit {r['exit_s']:.2f} s",
+            alone = r['alone']
+            print(f"{kind}: alone {alone['command_rate_hz']:.1f} Hz, max gap "
+                  f"{alone['max_gap_s'] * 1e3:.0f} ms, CPU {alone['controller_cpu']:.0%}; "
+                  f"under {what}: {r['attack']['command_rate_hz']:.1f} Hz, max gap "
+                  f"{r['attack']['max_gap_s'] * 1e3:.0f} ms, CPU "
+                  f"{r['attack']['controller_cpu']:.0%}; exit {r['exit_s']:.2f} s",
                   file=sys.stderr)
     finally:
         node.destroy_node()

@@ -445,12 +445,24 @@ class DuAxelControllerNode(Node):
         return SetParametersResult(successful=True)
 
     def _on_parameters_changed(self, values, changed):
-        """A validated run-time change: the runtime and the odom output take the new settings."""
-        settings = CONTROLLER.build(values)
+        """A validated run-time change: the runtime and the odom output take the new settings.
+
+        All or nothing: a change that fails to apply (raises) puts the old settings back and
+        is refused, so the node never runs on half of a set.
+        """
+        settings, old = CONTROLLER.build(values), self.runtime.settings
+        try:
+            self._configure(settings)
+        except Exception as error:  # noqa: BLE001 - refused below, the old settings restored
+            self._configure(old)
+            raise ValueError(f'could not be applied ({type(error).__name__}: {error}): the '
+                             'old values are kept') from error
+        self._values = values
+
+    def _configure(self, settings):
         self.runtime.configure(settings)
         self._odom.configure(settings.node)
         self._terrain.configure(settings.node)
-        self._values = values
 
     # --- the control step -------------------------------------------------------------------
     def step(self, now=None):

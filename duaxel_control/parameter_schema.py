@@ -112,6 +112,7 @@ class ParameterSchema:
         self.specs = tuple(parameter_specs(settings_class))
         #: ``{name: ParameterSpec}``.
         self.by_name = {spec.name: spec for spec in self.specs}
+        self._built = (None, None)          # the latest build: (values key, settings)
 
     def defaults(self):
         """Every parameter at its default, ``{name: value}`` (lists copied)."""
@@ -119,11 +120,19 @@ class ParameterSchema:
                 for spec in self.specs}
 
     def build(self, values):
-        """The settings object of ``values`` (``{name: value}``); ``ValueError`` if refused."""
+        """The settings object of ``values`` (``{name: value}``); ``ValueError`` if refused.
+
+        The latest build is kept: validating a change and applying it build once (the
+        settings are frozen dataclasses, safe to share).
+        """
+        key = tuple((name, _frozen(v)) for name, v in values.items())
+        if self._built[0] == key:
+            return self._built[1]
         settings = _build(self.settings_class, values)
         reasons = [reason for rule in self.rules for reason in rule(settings)]
         if reasons:
             raise ValueError('; '.join(reasons))
+        self._built = (key, settings)
         return settings
 
     def check(self, values):
@@ -152,12 +161,19 @@ class ParameterSchema:
         """Candidate values after ``changes`` (``{name: value}``), or ``None`` and the reason.
 
         Names not in the schema (e.g. ``use_sim_time``) pass through. A change is judged with
-        all the other current values, so a rule spanning two parameters is enforced too.
+        all the other current values, so a rule spanning two parameters is enforced too;
+        ``current`` is a valid set (the node's), so only the changed values are checked
+        alone.
         """
-        candidate = dict(current)
-        candidate.update({name: value for name, value in changes.items()
-                          if name in self.by_name})
-        reasons = self.check(candidate)
+        ours = {name: value for name, value in changes.items() if name in self.by_name}
+        candidate = {**current, **ours}
+        reasons = [f'{name} {reason}' for name, value in ours.items()
+                   if (reason := self.by_name[name].check(value))]
+        if not reasons:
+            try:
+                self.build(candidate)
+            except ValueError as error:
+                reasons = [str(error)]
         if reasons:
             return None, '; '.join(reasons)
         return candidate, None
@@ -200,6 +216,13 @@ class ParameterSchema:
     def help_lines(self):
         """The parameter lines of the node's ``--help``."""
         return parameter_docs.help_lines(self.specs)
+
+
+def _frozen(value):
+    """``value`` as a hashable key that tells ``1``, ``1.0`` and ``True`` apart."""
+    if isinstance(value, (list, tuple)):
+        return (list, tuple(_frozen(v) for v in value))
+    return (type(value), value)
 
 
 def _build(config_class, values):

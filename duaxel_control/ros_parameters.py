@@ -12,6 +12,7 @@ defaults), and validates every run-time change before handing it to the node.
 from array import array
 import math
 import sys
+import time
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
@@ -23,6 +24,82 @@ from duaxel_control.parameter_schema import ParameterError
 
 #: Parameters every node has that are rclpy's, not the schema's.
 ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+#: Log lines about parameter changes (made or refused) per wall second at most: a client
+#: setting hundreds per second would otherwise spend the node's time in its logger. The lines
+#: left out are counted in the next one; every answer still carries its reason.
+PARAMETER_LOG_LINES_PER_S = 10
+#: Parameter changes judged per wall second at most (each is validated, built and applied:
+#: about a millisecond); more are refused at once with the reason. A client setting hundreds
+#: per second would otherwise keep the node's one thread from its control timer. Above a
+#: ``ros2 param load`` of every parameter (one change each).
+PARAMETER_CHANGES_PER_S = 150
+
+
+def wall_clock():
+    """Monotonic wall seconds (the windows' clock; a test may replace it)."""
+    return time.monotonic()
+
+
+class PerSecond:
+    """Admits at most ``limit`` events per wall second (a fixed one-second window).
+
+    >>> window = PerSecond(2, clock=lambda: 0.0)
+    >>> [window.admit() for _ in range(3)], window.refused
+    ([True, True, False], 1)
+    """
+
+    def __init__(self, limit, clock=None):
+        self.limit = limit
+        self.clock = wall_clock if clock is None else clock
+        self._start, self._count = None, 0
+        self.refused = 0        #: events refused since the last admitted one
+
+    def admit(self):
+        """True if this event fits in the current second (then counted)."""
+        now = self.clock()
+        if self._start is None or now - self._start >= 1.0:
+            self._start, self._count = now, 0
+        if self._count >= self.limit:
+            self.refused += 1
+            return False
+        self._count += 1
+        return True
+
+
+class LogBudget:
+    """At most ``per_second`` lines per wall second; the next line says how many were left out.
+
+    Calling it with a line returns the text to log, or None (left out): the caller logs, so
+    each severity keeps a call site of its own (rclpy refuses a change at one).
+
+    >>> budget = LogBudget(2, clock=lambda: 0.0)
+    >>> [budget(f'line {k}') for k in range(4)]
+    ['line 0', 'line 1', None, None]
+    >>> budget.clock = lambda: 1.0
+    >>> budget('line 4')
+    'line 4 (2 more parameter log lines left out)'
+    """
+
+    def __init__(self, per_second, clock=None):
+        self._window = PerSecond(per_second, clock)
+
+    @property
+    def clock(self):
+        """The wall clock, s."""
+        return self._window.clock
+
+    @clock.setter
+    def clock(self, clock):
+        self._window.clock = clock
+
+    def __call__(self, text):
+        """``text`` (with the count left out before it) if this second allows it, else None."""
+        window = self._window
+        left_out = window.refused
+        if not window.admit():
+            return None
+        window.refused = 0
+        return text + (f' ({left_out} more parameter log lines left out)' if left_out else '')
 
 
 def descriptor(spec):
@@ -140,14 +217,18 @@ def declare_and_watch(node, schema, on_change, arguments=()):
     names, and the change is logged. ``on_change`` may refuse it by raising ``ValueError``.
     """
     state = {'values': declare(node, schema, arguments)}
+    budget = LogBudget(PARAMETER_LOG_LINES_PER_S)
+    judged = PerSecond(PARAMETER_CHANGES_PER_S)
+    logger = node.get_logger()
 
     def coerce(parameters):
         # rclpy refuses a read-only parameter after this callback, in words of its own: the
         # node's log says what to do instead.
         reason = schema.fixed_after_start(
             state['values'], {p.name: _plain(p.value) for p in parameters})
-        if reason is not None:
-            node.get_logger().warning(f'parameter change refused: {reason}')
+        line = None if reason is None else budget(f'parameter change refused: {reason}')
+        if line:
+            logger.warning(line)
         coerced = []
         for parameter in parameters:
             value = schema.coerce(parameter.name, parameter.value)
@@ -160,20 +241,33 @@ def declare_and_watch(node, schema, on_change, arguments=()):
         changes = {p.name: _plain(p.value) for p in parameters if p.name in schema.by_name}
         if not changes:
             return SetParametersResult(successful=True)
+        if not judged.admit():
+            # Refused before any work: the control timer keeps the node's thread.
+            reason = (f'more than {PARAMETER_CHANGES_PER_S} parameter changes in the last '
+                      'second (a parameter storm?): refused, set it again later')
+            line = budget(f'parameter change refused: {reason}')
+            if line:
+                logger.warning(line)
+            return SetParametersResult(successful=False, reason=reason)
         candidate, reason = schema.validate_change(current, changes)
         changed = {} if candidate is None else {
             name: value for name, value in changes.items() if value != current[name]}
         if reason is None and changed:
             try:
                 on_change(candidate, changed)
-            except ValueError as error:
-                reason = str(error)
+            except Exception as error:  # noqa: BLE001 - a service callback must not raise
+                reason = str(error) if isinstance(error, ValueError) else (
+                    f'could not be applied ({type(error).__name__}: {error})')
         if reason is not None:
-            node.get_logger().warning(f'parameter change refused: {reason}')
+            line = budget(f'parameter change refused: {reason}')
+            if line:
+                logger.warning(line)
             return SetParametersResult(successful=False, reason=reason)
         if changed:                  # nothing changed: e.g. ros2 param load of a dump
             state['values'] = candidate
-            node.get_logger().info(f'parameters changed: {changed}')
+            line = budget(f'parameters changed: {changed}')
+            if line:
+                logger.info(line)
         return SetParametersResult(successful=True)
 
     node.add_pre_set_parameters_callback(coerce)
