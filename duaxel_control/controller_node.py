@@ -177,18 +177,22 @@ class DuAxelControllerNode(Node):
         sensors = QoSProfile(depth=1, reliability=(
             ReliabilityPolicy.BEST_EFFORT if node.sensor_qos == 'best_effort'
             else ReliabilityPolicy.RELIABLE))
-        # (subscription, on_bytes, takes, newest only), in the order of a poll: the sensors
-        # before joint_states, which may trigger the step (control_trigger: joint_states).
+        # (subscription, on_bytes, takes, newest only), in the order of a poll.
         self._inputs = [
             (PolledSubscription(self, self._twist_type, 'cmd_vel', QoSProfile(depth=1)),
              self._raw_handler(self._twist_type, 'cmd_vel', self._on_twist),
              CMD_VEL_TAKES, True),
             (PolledSubscription(self, Imu, 'imu', sensors),
-             self._raw_handler(Imu, 'imu', self._on_imu), SENSOR_TAKES, False),
-            (PolledSubscription(self, JointState, 'joint_states', sensors),
-             self._raw_handler(JointState, 'joint_states', self._on_joint_states),
-             SENSOR_TAKES, False),
-        ]
+             self._raw_handler(Imu, 'imu', self._on_imu), SENSOR_TAKES, False)]
+        on_joint_states = self._raw_handler(JointState, 'joint_states', self._on_joint_states)
+        if node.control_trigger == 'joint_states':
+            # Each joint_states runs a step as it arrives (the lowest latency): dispatched,
+            # the step being the work per message by design of this trigger.
+            self.create_subscription(JointState, 'joint_states', on_joint_states, sensors,
+                                     raw=True)
+        else:
+            self._inputs.append((PolledSubscription(self, JointState, 'joint_states', sensors),
+                                 on_joint_states, SENSOR_TAKES, False))
         self._polling = False
         self._poll_timer = self.create_timer(INPUT_POLL_PERIOD, self.poll_inputs,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -275,8 +279,9 @@ class DuAxelControllerNode(Node):
         ``cmd_vel``: at most :data:`CMD_VEL_TAKES` messages, the newest one used; ``imu`` and
         ``joint_states``: at most :data:`SENSOR_TAKES` each, every one read in order. The
         work per call is bounded whatever the publishers' rate; at normal rates each message
-        is taken within :data:`INPUT_POLL_PERIOD` of its arrival and read as it came. A step
-        triggered by a ``joint_states`` taken here does not poll again.
+        is taken within :data:`INPUT_POLL_PERIOD` of its arrival and read as it came. With
+        ``control_trigger: joint_states`` the executor dispatches ``joint_states`` (each runs
+        a step); a call within a call does nothing.
         """
         if self._polling or not getattr(self, '_inputs', None):      # nested or destroyed
             return
