@@ -32,7 +32,6 @@ import os
 from pathlib import Path
 import queue
 import random
-import signal
 import subprocess
 import sys
 import tempfile
@@ -237,6 +236,7 @@ def main():
     if os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') != 'LOCALHOST':
         parser.error('run through scripts/run.sh (loopback DDS, private domain id)')
     sys.path.insert(0, str(ROOT))
+    from bench_soak import stop_processes
     from duaxel_control.sim.scenario import load_scenario
     scenario = load_scenario(str(SCENARIO))
     scratch = tempfile.TemporaryDirectory(prefix='duaxel_garbage_')
@@ -284,15 +284,7 @@ def main():
         alive = controller.poll() is None
         final_rss = rss_kb(controller.pid) if alive else None
     finally:
-        for process in (garbage, controller, sim):
-            if process is not None and process.poll() is None:
-                process.send_signal(signal.SIGINT)
-        for process in (garbage, controller, sim):
-            if process is not None:
-                try:
-                    process.wait(timeout=20)
-                except subprocess.TimeoutExpired:
-                    process.kill()
+        stop_processes((garbage, controller, sim))
         executor.shutdown()
         recorder.node.destroy_node()
         rclpy.try_shutdown(context=context)

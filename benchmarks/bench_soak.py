@@ -144,6 +144,19 @@ class Recorder:
                 pass
 
 
+def stop_processes(processes):
+    """SIGINT every process still running, wait up to 20 s for each, kill what is left."""
+    processes = [p for p in processes if p is not None]
+    for process in processes:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+    for process in processes:
+        try:
+            process.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            process.kill()
+
+
 def start(module, *ros_args):
     return subprocess.Popen([sys.executable, '-m', module, '--ros-args', *ros_args],
                             env=dict(os.environ), stdout=subprocess.DEVNULL,
@@ -236,14 +249,7 @@ def main(argv=None):
         while recorder._odom_sub is not None and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
     finally:
-        for process in children.values():
-            if process.poll() is None:
-                process.send_signal(signal.SIGINT)
-        for process in children.values():
-            try:
-                process.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                process.kill()
+        stop_processes(children.values())
         executor.shutdown()
         recorder.node.destroy_node()
         rclpy.try_shutdown(context=context)
