@@ -13,13 +13,14 @@ Topics (relative names, so a namespace or remapping moves them):
   ``terrain/surface`` (:mod:`~duaxel_control.terrain_publisher`, ``terrain_publish_rate``).
 
 Every decision is the ROS-free
-:class:`~duaxel_control.controller_runtime.ControllerRuntime`'s: the callbacks hand it the
-messages (a message too large or not deserialisable is dropped unread), the control timer asks
-it for one step and publishes what it returns; this node declares the parameters, logs and
-publishes. Nothing escapes a step: any exception gives a zero command, an ERROR naming it and a
-logged traceback. Time is the node's clock throughout, so ``use_sim_time`` runs it on
-``/clock``; a wall-clock timer notices a ``/clock`` that does not move and a ``cmd_vel``
-publisher of the other type.
+:class:`~duaxel_control.controller_runtime.ControllerRuntime`'s: the input poll (a wall timer
+and each step, a bounded number of takes per input, so no flood can starve the control timer)
+hands it the messages (a message too large or not deserialisable is dropped unread), the
+control timer asks it for one step and publishes what it returns; this node declares the
+parameters, logs and publishes. Nothing escapes a step: any exception gives a zero command, an
+ERROR naming it and a logged traceback. Time is the node's clock throughout, so
+``use_sim_time`` runs it on ``/clock``; a wall-clock timer notices a ``/clock`` that does not
+move and a ``cmd_vel`` publisher of the other type.
 
 Safety behaviour, diagnostics and the parameters are documented in ``docs/controller.md``.
 """
