@@ -39,7 +39,7 @@ import threading
 import time
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -144,8 +144,8 @@ def publish_garbage(seconds, interval, burst, seed):
             print(json.dumps({'start': start, 'end': time.monotonic(), 'topics': topics,
                               'messages': sent}), flush=True)
             next_burst = start + interval
-    except KeyboardInterrupt:
-        pass
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass                      # SIGINT: the soak is over
 
 
 # --- the soak ---------------------------------------------------------------------------------
@@ -293,6 +293,10 @@ def main():
     stops = [first_after(commands, b['start'], False) for b in bursts]
     drives = [first_after(commands, b['end'], True) for b in bursts]
     gaps = [b[0] - a[0] for a, b in zip(commands, commands[1:])]
+    worst = max(range(len(gaps)), key=gaps.__getitem__, default=None)
+    worst_at = None if worst is None else commands[worst][0]
+    in_burst = worst_at is not None and any(b['start'] - 0.1 <= worst_at <= b['end'] + 1.0
+                                            for b in bursts)
     result = {
         'duration_s': args.duration, 'controller_alive': alive,
         'bursts': len(bursts), 'bursts_survived': len(bursts) if alive else None,
@@ -303,6 +307,8 @@ def main():
         'per_burst': [{'topics': b['topics'], 'stop_s': s, 'drive_again_s': d}
                       for b, s, d in zip(bursts, stops, drives)],
         'commands': len(commands), 'max_gap_s': round(max(gaps, default=math.inf), 3),
+        'max_gap_at_s': None if worst_at is None else round(worst_at - start, 1),
+        'max_gap_in_burst': in_burst,
         'non_finite_commands': sum(not finite for _, _, finite in commands),
         'refusals_logged': recorder.refusals,
         'controller_rss_kb': {'first_burst': rss[0] if rss else None, 'final': final_rss},
