@@ -12,10 +12,11 @@ baseline of the same run), then while the attack runs:
 - ``cmd_vel``, ``joint_states``, ``imu``: ``--publishers`` processes each publish valid
   messages of that topic as fast as they can (sensor messages stamped now, so the controller
   reads and judges every one it takes);
-- ``parameters``: one process sends ``--set-rate`` parameter sets per second through the
-  parameter services (what ``ros2 param set`` uses), in a fixed cycle of valid values,
-  out-of-range values, wrong types, read-only parameters, undeclared names and atomic sets
-  mixing a valid and an invalid value, each answer counted (accepted, refused with a reason).
+- ``parameters``: processes of 200 sets per second each send ``--set-rate`` parameter sets
+  per second in all through the parameter services (what ``ros2 param set`` uses), in a
+  fixed cycle of valid values, out-of-range values, wrong types, read-only parameters,
+  undeclared names and atomic sets mixing a valid and an invalid value, each answer counted
+  (accepted, refused with a reason).
 
 Printed per attack: the command rate, the largest gap between two commands and the controller's
 CPU time (share of one core), alone and under the attack, the ratio of the rates, the attack's
@@ -41,6 +42,8 @@ JOINTS = ('rear_steer_joint', 'front_steer_joint', 'front_roll_joint', 'rear_lef
           'rear_right_wheel_joint', 'front_left_wheel_joint', 'front_right_wheel_joint')
 #: Seconds the flooders keep going after the recording, so the SIGINT meets the attack.
 OVERLAP_S = 5.0
+#: Parameter sets per second one storm process sends (the storm is split among processes).
+STORM_CLIENT_RATE = 200.0
 
 
 def _message(kind):
@@ -185,7 +188,10 @@ def run_attack(node, arrivals, kind, args):
         alone_rate, alone_gap, alone_cpu = record(node, arrivals, args.seconds, controller.pid)
         lasting = args.seconds + OVERLAP_S
         if kind == 'parameters':
-            attackers = [attacker(kind, lasting, args.set_rate)]
+            # One Python client sends some 250 sets per second at most.
+            clients = max(1, round(args.set_rate / STORM_CLIENT_RATE))
+            attackers = [attacker(kind, lasting, args.set_rate / clients)
+                         for _ in range(clients)]
         else:
             attackers = [attacker(kind, lasting) for _ in range(args.publishers)]
         attack_rate, attack_gap, attack_cpu = record(node, arrivals, args.seconds,
@@ -208,7 +214,10 @@ def run_attack(node, arrivals, kind, args):
               'exit_s': round(exit_s, 3), 'exit_code': code}
     # The attack's rate over its whole life (the recording plus the overlap, roughly).
     if kind == 'parameters':
-        counts = json.loads(outputs[0]) if outputs and outputs[0] else {}
+        counts = {}
+        for text in outputs:
+            for key, value in (json.loads(text) if text else {}).items():
+                counts[key] = counts.get(key, 0) + value
         result['parameters'] = counts
         result['attack']['sets_per_s'] = round(counts.get('sent', 0) / lasting)
     else:
