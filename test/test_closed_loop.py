@@ -134,6 +134,9 @@ def test_a_missing_node_raises_loop_stalled_naming_the_wait():
         drive(closed_loop, 2)
         # The controller leaves the executor: its callbacks no longer run.
         closed_loop.executor.remove_node(closed_loop.controller)
+        # The events executor may still run a timer callback of the removed node queued
+        # before the removal (the controller's input poll, every 2 ms): let it run now.
+        closed_loop.flush()
         with pytest.raises(LoopStalled, match='controller to receive'):
             closed_loop.run_period(0.1, 0.0)
 
