@@ -181,7 +181,7 @@ def test_a_joint_reading_beyond_ninety_degrees_is_refused(field):
 
 @pytest.mark.parametrize('pitch', [math.pi / 2, -math.pi / 2, 1.5707963267948966, 3.0])
 def test_a_tipped_over_rover_gets_finite_commands_not_an_exception(pitch):
-    # Issue 13, case 1: pitch 90 deg with a little steer and roll divided by det J = 0.
+    # Chaos run, case 1: pitch 90 deg with a little steer and roll divided by det J = 0.
     controller = DuAxelController(ControllerConfig(GEOMETRY))
     for _ in range(3):
         result = controller.step(0.2, 0.05, RoverState(0.02, -0.03, 0.1, 0.05, pitch,
@@ -208,7 +208,7 @@ def test_kp_limit_follows_from_the_discretised_steer_loop():
         ControllerConfig(GEOMETRY, kp=6.3, control_rate=50.0)
     ControllerConfig(GEOMETRY, kp=10.0, control_rate=100.0)     # below d f / 8 = 12.5
     with pytest.raises(ValueError, match='kp'):
-        ControllerConfig(GEOMETRY, kp=100.0)                     # issue 13's unsafe value
+        ControllerConfig(GEOMETRY, kp=100.0)                     # the chaos run's unsafe value
     # The loop itself: e[k+1] = e[k] - a e[k-1], a = 2 Kp T / d, decays at the limit and
     # grows at 4x (a = 1 is the edge).
     for factor, decays in ((1.0, True), (4.5, False)):
@@ -223,9 +223,9 @@ def test_invalid_configuration_is_rejected_with_the_reason():
     with pytest.raises(ValueError, match=r'max_steer_angle must be in \(0, 1.571\) rad'):
         ControllerConfig(GEOMETRY, max_steer_angle=1.6)
     with pytest.raises(ValueError, match='wheel_separation must be in'):
-        Geometry(1.2, 1e-300, 0.25, 0.15)                      # issue 13, case 2
+        Geometry(1.2, 1e-300, 0.25, 0.15)                      # chaos run, case 2
     with pytest.raises(ValueError, match='wheel_radius must be in'):
-        Geometry(1.2, 1.0, 0.02, 0.15)                         # issue 13, case 5
+        Geometry(1.2, 1.0, 0.02, 0.15)                         # chaos run, case 5
     for name, value in (('max_wheel_speed', 1e6), ('newton_max_iterations', 0),
                         ('slope_window', 0.0), ('control_rate', 0.0), ('newton_tolerance', 1.0)):
         with pytest.raises(ValueError, match=name):
@@ -246,7 +246,7 @@ def test_a_setting_that_is_not_a_finite_number_is_refused_by_name(name, value):
 def test_a_saturated_turn_from_straight_asks_no_more_turn_than_the_steers_make():
     # At the start of a tight turn both steers are 0: the full differential (omega_eff d / 2
     # on every Axel) would yaw both Axels CCW, the rear away from its -0.785 target (the crab
-    # mode, issue 10: both steers end at +1.0). Here the differential follows the turn the
+    # mode, found in review: both steers end at +1.0). Here the differential follows the turn the
     # present steers make, and the feedback alone swings the Axels apart.
     controller = DuAxelController(ControllerConfig(GEOMETRY, kp=0.5, roll_compensation=False))
     v = controller.step(0.5, 1.0, RoverState(0.0, 0.0, 0.0, 0.0, 0.0), 0.02).wheel_speeds

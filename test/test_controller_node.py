@@ -293,13 +293,13 @@ def test_non_finite_law_output_is_never_published(rig_factory, monkeypatch):
 @pytest.mark.parametrize('name, value, words', [
     ('wheelbase', -1.2, 'out of range'),
     ('wheel_radius', math.nan, 'out of range'),
-    ('wheel_radius', 0.02, 'out of range'),                 # issue 13 case 5
-    ('wheel_separation', 1e-300, 'out of range'),           # issue 13 case 2
+    ('wheel_radius', 0.02, 'out of range'),                 # chaos run case 5
+    ('wheel_separation', 1e-300, 'out of range'),           # chaos run case 2
     ('cmd_vel_timeout', -0.5, 'out of range'),
-    ('cmd_vel_timeout', 1.8e308, 'out of range'),           # issue 13 case 5
+    ('cmd_vel_timeout', 1.8e308, 'out of range'),           # chaos run case 5
     ('sensor_timeout', 1.8e308, 'out of range'),
     ('sensor_timeout', 0.001, 'must exceed one control period'),
-    ('kp', 100.0, 'out of range'),                          # issue 13 case 5
+    ('kp', 100.0, 'out of range'),                          # chaos run case 5
     ('kp', 10.000001, 'kp must be in [0, 10]'),             # within rclpy's tolerance
     ('max_steer_angle', 2.0, 'out of range'),
     ('front_roll_joint', 'x', 'Trying to set a read-only parameter: front_roll_joint'),
@@ -530,7 +530,7 @@ def test_a_best_effort_imu_publisher_is_named_with_the_parameter_to_set(rig_fact
     assert rig.controller.check_clock_and_graph() == []
 
 
-# --- a ROS user's first hour (issue 12) ---------------------------------------------------
+# --- a ROS user's first hour -----------------------------------------------------------------
 def test_use_sim_time_without_clock_warns_after_a_few_wall_seconds(rig_factory):
     rig = rig_factory()
     node = rig.controller

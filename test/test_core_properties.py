@@ -91,10 +91,10 @@ def assert_finite_result(result, config):
 
 @CI
 @given(configs(), steps)
-@example(  # issue 13, case 1: pitch exactly 90 deg with a little steer and roll
+@example(  # chaos run, case 1: pitch exactly 90 deg with a little steer and roll
     ControllerConfig(NOMINAL), [(0.2, 0.05, RoverState(0.02, -0.03, 0.1, 0.0, HALF_PI,
                                                        (0.8,) * 4), 0.02)])
-@example(  # issue 10: the state where Newton stalled on the kink of Eq. 9's weights
+@example(  # a regression: the state where Newton stalled on the kink of Eq. 9's weights
     ControllerConfig(NOMINAL), [(0.3, 0.5, RoverState(-0.688, 0.688, -0.4804, -0.3545, 0.1318),
                                  0.02)])
 @example(  # V/cos(Psi) / r overflows for a finite V of 1e308 unless the twist is bounded

@@ -75,7 +75,7 @@ def bump(t, start, length, area):
 
 
 def hand_on_the_rover(t, start=4.0):
-    """Euler rates of the issue's nudge: yawed 7.5 deg, pitched 3 deg and set down, 1.5 s."""
+    """Euler rates of a nudge by hand: yawed 7.5 deg, pitched 3 deg and set down, 1.5 s."""
     pitch_rate = (bump(t, start, 0.75, math.radians(3.0))
                   - bump(t, start + 0.75, 0.75, math.radians(3.0)))
     return 0.0, pitch_rate, bump(t, start, 1.5, math.radians(7.5))
@@ -143,7 +143,7 @@ def test_a_hand_on_the_rover_restarts_the_calibration_and_says_so(seed):
 
 @pytest.mark.parametrize('seed', range(5))
 def test_after_a_nudged_calibration_the_heading_holds_within_half_a_degree(seed):
-    # The issue's case: during the 10 s start-up calibration someone turns the rover by 7.5
+    # A field case: during the 10 s start-up calibration someone turns the rover by 7.5
     # deg and pitches it by 3 deg by hand; the wheels stay still. Judged from the wheels
     # alone, the nudge was averaged into the bias (z 1.2e-2 rad/s): -46 deg of heading after a
     # minute of straight driving. Now the window restarts once the hand lets go, and the

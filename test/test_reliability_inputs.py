@@ -289,11 +289,11 @@ IMU_FAULTS = {
     'upside_down_roll': (_imu(quaternion(math.pi)), 'upside down'),
     'upside_down_pitch': (_imu((0.0, 1.0, 0.0, 0.0)), 'upside down'),
     'on_its_side': (_imu(quaternion(1.7)), 'upside down'),
-    # issue 13 case 7: implausible attitudes and a message nobody filled in
+    # chaos run case 7: implausible attitudes and a message nobody filled in
     'default_message': (Imu(), 'no orientation'),
     'rolled_1_5_rad': (_imu(quaternion(1.5)), 'tipping'),
     'nose_down_1_55_rad': (_imu(quaternion(0.0, -1.55)), 'tipping'),
-    # issue 13 case 1: pitch exactly 90 deg (the Newton step's singularity)
+    # chaos run case 1: pitch exactly 90 deg (the Newton step's singularity)
     'pitch_90_deg': (_imu((0.0, 0.7071067811865475, 0.0, 0.7071067811865476)), 'tipping'),
 }
 
@@ -430,7 +430,7 @@ def test_every_invalid_parameter_at_run_time_is_refused_and_the_old_value_kept(r
 
 
 # ============================================================================================
-# issue 13: the outside chaos run's eight cases, through the real topics
+# the outside chaos run's eight cases, through the real topics
 # ============================================================================================
 def drive_with_steer_and_roll(rig, steps=10):
     rig.steer, rig.front_roll, rig.body_roll = [-0.05, 0.05], 0.1, 0.05

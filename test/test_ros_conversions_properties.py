@@ -122,8 +122,8 @@ NOMINAL = RoverState(steer_rear=0.05, steer_front=-0.05, front_roll=0.1, body_ro
 
 @given(st.fixed_dictionaries({spec.name: _candidate(spec) for spec in NUMERIC}),
        st.floats(-1.0, 1.0), st.floats(-1.0, 1.0))
-@example({'wheel_separation': 1e-300}, 0.3, 0.1)                 # issue 13 case 2
-@example({'wheel_radius': 0.02}, 1.0, 0.0)                       # issue 13 case 5
+@example({'wheel_separation': 1e-300}, 0.3, 0.1)                 # chaos run case 2
+@example({'wheel_radius': 0.02}, 1.0, 0.0)                       # chaos run case 5
 @example({'kp': 100.0}, 0.3, 0.0)
 def test_every_accepted_configuration_gives_a_finite_bounded_step(changes, linear, angular):
     values = {**CONTROLLER.defaults(), **changes}

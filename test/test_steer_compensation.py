@@ -131,7 +131,7 @@ def test_non_finite_input_is_rejected_with_its_name(name):
         compensated_steer_batch(GEOMETRY, **batch_args)
 
 
-# Issue 10: the state where Newton stalled on the kink of |dz| (residual 0.40 after 100
+# A regression: the state where Newton stalled on the kink of |dz| (residual 0.40 after 100
 # iterations); a root exists near (-0.82, 0.31).
 KINK_STATE = dict(roll=-0.3545, pitch=0.1318, front_roll=-0.4804)
 
@@ -160,7 +160,7 @@ def test_a_solve_cut_short_falls_back_deterministically():
 
 @pytest.mark.parametrize('pitch', [np.pi / 2, -np.pi / 2])
 def test_pitch_ninety_degrees_is_singular_and_falls_back(pitch):
-    # Issue 13, case 1: det J = 0 divided by in the Newton step.
+    # Chaos run, case 1: det J = 0 divided by in the Newton step.
     result = compensated_steer(GEOMETRY, 0.0, pitch, 0.05, [0.1, -0.1], fallback=(0.0, 0.0))
     assert not result.converged and tuple(result.steer) == (0.0, 0.0)
     assert np.isfinite(result.residual) and np.isfinite(result.heading_offset)
