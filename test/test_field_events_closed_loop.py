@@ -13,6 +13,7 @@ import pytest
 
 from duaxel_control.resources import scenario_path
 from duaxel_control.sim.closed_loop import ClosedLoop
+from duaxel_control.sim.library_loop import LibraryLoop
 from duaxel_control.sim.modes import controller_values, follower_values
 from duaxel_control.sim.run import run_scenario, waypoints_of
 from duaxel_control.sim.metrics import summarise
@@ -86,7 +87,7 @@ def test_an_outlier_on_odom_stops_the_follower_with_a_warning(context):
 
 def loose_loops_figures(mode='follow-on', seed=LOOSE_LOOPS_WORST_SEED):
     path = scenario_path('loose_loops')
-    record = run_scenario(path, mode, seed=seed)
+    record = run_scenario(path, mode, seed=seed, loop=LibraryLoop)
     return record, summarise(record, waypoints_of(load_scenario(path)))
 
 
@@ -103,14 +104,15 @@ def test_sustained_turns_on_loose_ground_stay_within_the_rough_course_goals():
 
 
 @pytest.mark.xfail(strict=True, reason='at seed 4 the 3D odometry ends 2.6 mm off after 6 m '
-                   '(0.044 %), the planar one 1.3 mm (0.022 %): the height from the fused '
-                   'pitch (0.7 mm) and the along-track error, not the heading (0.004 deg)')
+                   '(0.044 %), the planar one 1.3 mm (0.022 %): the x/y gyro bias the 10 s '
+                   'calibration leaves (~1e-5 rad/s) and its wander, carried into the velocity '
+                   'through the contact constraints, and the height from the fused pitch')
 def test_open_loop_on_flat_ground_the_3d_odometry_drifts_no_more_than_the_planar_one():
     # Before, with no standstill at the start, the uncalibrated gyro bias turned into heading
     # error: 3D drift 0.286 % against 0.036 % for the planar odometry. The start-up hold now
     # calibrates the gyro before the rover moves, and on level ground the wheels, agreeing,
     # correct the bias and the heading within seconds: 3D ahead at seeds 0-3, the mean equal.
-    record = run_scenario(scenario_path('flat'), 'on', seed=FLAT_WORST_SEED)
+    record = run_scenario(scenario_path('flat'), 'on', seed=FLAT_WORST_SEED, loop=LibraryLoop)
     summary = summarise(record)
     assert np.ptp(np.asarray(record['x'])[:round(9.9 * 50)]) < 2e-3     # the hold
     assert summary['odom_yaw_error_deg'] < 0.05

@@ -2,7 +2,9 @@
 
 ``duaxel_path_follower`` drives the scenario's waypoints on the controller's ``odom`` (3D
 kinematic odometry, realistic ``mems_vn100`` sensors), through the plant in lockstep; the ground
-truth only judges. The figures of seeds 0-4 were measured once (``duaxel_experiment --scenario
+truth only judges. The figures come from the library loop (the nodes' runtimes without a
+middleware: the same figures to the bit, ``test_library_loop.py``); determinism is checked over
+ROS. The figures of seeds 0-4 were measured once (``duaxel_experiment --scenario
 rough_course --modes follow-on,follow-off --seeds 5``) and the worst seed is run here; the
 thresholds are the goals of the issue, not the measured values.
 """
@@ -16,6 +18,7 @@ from duaxel_control.geometry import Geometry
 from duaxel_control.odometry import Odometry3D, OdometryConfig
 from duaxel_control.parameters import SHARED_WITH_CONTROLLER
 from duaxel_control.sim.closed_loop import ClosedLoop
+from duaxel_control.sim.library_loop import LibraryLoop
 from duaxel_control.sim.modes import controller_values, follower_values
 from duaxel_control.sim.run import FOLLOW_STANDSTILL, run_scenario, waypoints_of
 from duaxel_control.sim.metrics import summarise
@@ -49,10 +52,10 @@ def course():
 
 
 def run(mode, seed=WORST_SEED, duration=None):
-    """One rough_course run, cached for the module (a whole course is ~30 s of wall time)."""
+    """One rough_course run on the library loop, cached for the module."""
     key = (mode, seed, duration)
     if key not in _RUNS:
-        _RUNS[key] = run_scenario(course(), mode, seed=seed, duration=duration)
+        _RUNS[key] = run_scenario(course(), mode, seed=seed, duration=duration, loop=LibraryLoop)
     return _RUNS[key]
 
 

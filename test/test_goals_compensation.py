@@ -1,8 +1,11 @@
 """The goals of roll compensation with the realistic default sensors (VN-100-class IMU).
 
-Closed-loop runs through ``duaxel_sim`` and ``duaxel_controller`` in lockstep, deterministic for
-a seed. Each goal is checked at the worst of seeds 0-4 (picked once by running the experiment
-over those seeds; the figures are in the comments) plus one more seed.
+Closed-loop runs of the nodes' runtimes on the pybullet plant in lockstep, deterministic for a
+seed: the figures on the library loop (:class:`~duaxel_control.sim.library_loop.LibraryLoop`, the
+same figures to the bit as ``duaxel_sim`` and ``duaxel_controller`` over ROS topics,
+``test_library_loop.py``, at a quarter of the cost); the tight turn over ROS. Each goal is checked
+at the worst of seeds 0-4 (picked once by running the experiment over those seeds; the figures are
+in the comments) plus one more seed.
 """
 
 import math
@@ -14,6 +17,7 @@ import pytest
 import yaml
 
 from duaxel_control.resources import share_path
+from duaxel_control.sim.library_loop import LibraryLoop
 from duaxel_control.sim.run import run_scenario
 from duaxel_control.sim.metrics import summarise
 
@@ -41,10 +45,10 @@ def scenario(name, variant='', sensors=None, drive=None, controller=...):
 
 
 def figures(path, mode, seed):
-    """``summarise`` of one run, cached for the session (a run costs 5-10 s of wall time)."""
+    """``summarise`` of one run on the library loop, cached for the module."""
     key = (str(path), mode, seed)
     if key not in _RUNS:
-        _RUNS[key] = summarise(run_scenario(path, mode, seed=seed))
+        _RUNS[key] = summarise(run_scenario(path, mode, seed=seed, loop=LibraryLoop))
     return _RUNS[key]
 
 

@@ -1,8 +1,9 @@
 """Compensation never worse than none where the ground tilts both ways or lies under a whole Axel.
 
-Closed-loop runs through ``duaxel_sim`` and ``duaxel_controller`` in lockstep with the
-realistic default sensors, deterministic for a seed, at the worst of seeds 0-2 (picked once by
-running the suite over those seeds; the figures are in the comments). The paper's reference
+Closed-loop runs of the nodes' runtimes on the pybullet plant in lockstep (the library loop: the
+figures of ``duaxel_sim`` and ``duaxel_controller`` over ROS to the bit, ``test_library_loop.py``)
+with the realistic default sensors, deterministic for a seed, at the worst of seeds 0-2 (picked
+once by running the suite over those seeds; the figures are in the comments). The paper's reference
 (``ground_reference: contacts``) is run beside the terrain model's on the case it loses, so the
 test shows what the model changes.
 """
@@ -10,12 +11,13 @@ test shows what the model changes.
 import pytest
 
 from duaxel_control.resources import share_path
+from duaxel_control.sim.library_loop import LibraryLoop
 from duaxel_control.sim.modes import controller_values
 from duaxel_control.sim.run import run_scenario
 from duaxel_control.sim.metrics import summarise
 from duaxel_control.sim.scenario import load_scenario
 
-pytestmark = [pytest.mark.sim, pytest.mark.usefixtures('closed_loop_on_shared_context')]
+pytestmark = pytest.mark.sim
 
 _RUNS = {}
 
@@ -28,7 +30,8 @@ def figures(name, mode, seed, **controller):
         values = None
         if controller:
             values = dict(controller_values(load_scenario(path)), **controller)
-        _RUNS[key] = summarise(run_scenario(path, mode, seed=seed, controller=values))
+        _RUNS[key] = summarise(run_scenario(path, mode, seed=seed, controller=values,
+                                            loop=LibraryLoop))
     return _RUNS[key]
 
 
