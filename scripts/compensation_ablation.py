@@ -22,10 +22,15 @@ A case is a shipped scenario's name or a scenario file, with ``@SECONDS`` to dri
 long instead of its ``drive.duration`` (the run must still end with every wheel on flat
 ground), and ``+flat`` for a copy of it with its obstacles removed (on an arc the final
 heading error includes the start's: the Axels swing to the arc's steer while the rover drives
-on, in every mode, so the flat copy's figures are what no terrain adds).
+on, in every mode, so the flat copy's figures are what no terrain adds). On flat ground every
+mode drives the same commands, so a ``+flat`` copy runs only in ``off`` and ``ideal-off`` (of
+the variants asked for), seed 0 (OFF uses no IMU: every seed is the same run), and every
+variant's run is compared with those.
 
-Writes ``ablation.md`` (final heading error and final lateral offset, mean and worst seed),
-``ablation.json`` (every run's figures) and each run's CSV under ``runs/``.
+Writes ``ablation.md`` (final heading error and final lateral offset, mean and worst seed;
+then, for every case run beside its ``+flat`` copy, the terrain's share of them: see
+:func:`terrain_share`), ``ablation.json`` (every run's figures) and each run's CSV under
+``runs/``.
 """
 
 import argparse
@@ -52,6 +57,8 @@ VARIANTS = {
     'paper-no-ground-tilt': ('on', PAPER, {'learn_ground_tilt': False}, None),
     'paper-ideal-on': ('on', PAPER, {}, 'ideal'),
 }
+#: The variants a ``+flat`` copy runs in: on flat ground every mode drives the same commands.
+FLAT_VARIANTS = ('off', 'ideal-off')
 DEFAULT_CASES = ('rough_arc', 'rough_arc+flat', 'arc_over_obstacle', 'arc_over_obstacle+flat',
                  'arc_over_ramp', 'arc_over_ramp+flat', 'obstacle_course@610', 'oblique_ramp',
                  'rock_field', 'full_width_ramp', 'ramp_right', 'flat')
@@ -113,6 +120,9 @@ def _run(job):
     summary = summarise(record)
     figures = {key: summary[key] for key in ('final_heading_error_deg', 'final_lateral_offset_cm',
                                              'max_lateral_offset_cm', 'settled_on_flat_ground')}
+    # Signed, for the terrain's share (the absolute values cannot be differenced).
+    figures['final_heading_signed_deg'] = math.degrees(float(record['heading_error'][-1]))
+    figures['final_lateral_signed_cm'] = 100 * float(record['lateral_offset'][-1])
     return {'figures': figures, 'periods': len(record['t'])}
 
 
@@ -157,6 +167,88 @@ def table(results, cases, variants):
     return '\n'.join(lines)
 
 
+def terrain_share(run, flat, radius=None):
+    """What the terrain adds to a run's end: its signed final figures less its flat copy's.
+
+    On flat ground every mode drives the same commands, so a flat copy's final heading error
+    and lateral offset are what the drive itself leaves (on an arc, mostly the start: the Axels
+    swing to the arc's steer while the rover drives on), and a compensation that cancelled the
+    terrain's effect completely would end at them, not at zero. On an arc of radius ``R`` the
+    rover ends on a circle of that radius; what a disturbance changes is where its centre lies.
+    A centre moved by ``c`` leaves a heading error of ``c_t / R`` (``c_t`` along the path's
+    tangent at the end) and a lateral offset ``c_n`` (across it), and where the run ends on the
+    arc decides how ``c`` splits between the two. So the terrain's share is compared as the
+    centre's shift ``hypot(R dpsi, dy)``, which does not depend on where the run ends.
+
+    Args:
+        run, flat: figures with ``final_heading_signed_deg`` and ``final_lateral_signed_cm``.
+        radius: the arc's radius (m), or None for a straight path (no shift then).
+
+    Returns:
+        ``(heading deg, lateral cm, centre shift cm or None)``.
+
+    >>> share = terrain_share({'final_heading_signed_deg': 0.2, 'final_lateral_signed_cm': -1.0},
+    ...                       {'final_heading_signed_deg': 0.1, 'final_lateral_signed_cm': 2.0},
+    ...                       6.0)
+    >>> [round(value, 3) for value in share]
+    [0.1, -3.0, 3.178]
+    """
+    heading = run['final_heading_signed_deg'] - flat['final_heading_signed_deg']
+    lateral = run['final_lateral_signed_cm'] - flat['final_lateral_signed_cm']
+    shift = None
+    if radius is not None:
+        shift = math.hypot(100 * abs(radius) * math.radians(heading), lateral)
+    return heading, lateral, shift
+
+
+def share_table(results, cases, variants, radii):
+    """Markdown: the terrain's share (:func:`terrain_share`) per case with a ``+flat`` copy.
+
+    Each run is paired with its flat copy's run in the same sensors (``off``, or ``ideal-off``
+    for the ideal variants); mean over the seeds, the largest magnitude in brackets.
+    """
+    header = ['case', 'figure'] + list(variants)
+    lines = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
+    for case in cases:
+        name, seconds, flat = _case(case)
+        flat_case = name + '+flat' + (f'@{seconds:g}' if seconds is not None else '')
+        if flat or flat_case not in results:
+            continue
+        shares = {}
+        for variant in variants:
+            sensors = VARIANTS[variant][3]
+            runs = results[case].get(variant)
+            copies = results[flat_case].get('ideal-off' if sensors == 'ideal' else 'off')
+            if not runs or not copies:
+                continue
+            if not all(r['settled_on_flat_ground'] for r in runs + copies):
+                continue
+            shares[variant] = [terrain_share(r, copies[0], radii[case]) for r in runs]
+        rows = (('heading [deg]', 0, '{:+.3f}'), ('lateral [cm]', 1, '{:+.2f}'))
+        if radii[case] is not None:
+            rows += (('centre shift [cm]', 2, '{:.2f}'),)
+        for label, index, fmt in rows:
+            cells = [f'`{case}` terrain share', label]
+            for variant in variants:
+                values = [share[index] for share in shares.get(variant, ())]
+                if not values:
+                    cells.append('')
+                    continue
+                mean = fmt.format(sum(values) / len(values))
+                cells.append(mean if len(values) == 1
+                             else f'{mean} ({fmt.format(max(values, key=abs))})')
+            lines.append('| ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines) if len(lines) > 2 else ''
+
+
+def _radius(scenario):
+    """The path's radius (m) of an arc scenario, None for any other path."""
+    from duaxel_control.sim.scenario import load_scenario
+
+    path = load_scenario(scenario).path
+    return path.radius if path.type == 'arc' else None
+
+
 def main(argv=None):
     """Run the cases in the variants, print the table; returns the exit code."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n', 1)[0])
@@ -172,14 +264,17 @@ def main(argv=None):
     if unknown:
         parser.error(f'unknown variants {unknown}: expected some of {list(VARIANTS)}')
     output = Path(args.output)
-    jobs = []
+    jobs, radii = [], {}
     for case in cases:
         name, seconds, flat = _case(case)
+        radii[case] = _radius(_scenario_file(name, output, None))
         for variant in variants:
+            if flat and variant not in FLAT_VARIANTS:
+                continue
             mode, _, _, sensors = VARIANTS[variant]
             path = _scenario_file(name, output, sensors, flat)
             periods = _periods(path, mode, seconds)
-            for seed in range(1 if sensors == 'ideal' else args.seeds):
+            for seed in range(1 if sensors == 'ideal' or flat else args.seeds):
                 jobs.append(dict(case=case, case_stem=case.replace('@', '_').replace('+', '_'),
                                  variant=variant, mode=mode, seed=seed, scenario=str(path),
                                  duration=seconds, output=str(output), periods=periods))
@@ -196,6 +291,10 @@ def main(argv=None):
     (output / 'ablation.json').write_text(json.dumps(results, indent=2, default=_plain) + '\n',
                                           encoding='utf-8')
     text = table(results, cases, variants)
+    shares = share_table(results, cases, variants, radii)
+    if shares:
+        text += ('\n\nThe terrain\'s share: final figures less the flat copy\'s (signed), and '
+                 'on an arc the shift of the final circle\'s centre.\n\n' + shares)
     (output / 'ablation.md').write_text(
         f'Final heading error and final lateral offset, mean over seeds 0-{args.seeds - 1} '
         f'(worst seed); ideal sensors: one run.\n\n{text}\n', encoding='utf-8')
