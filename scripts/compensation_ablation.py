@@ -293,8 +293,8 @@ def main(argv=None):
     text = table(results, cases, variants)
     shares = share_table(results, cases, variants, radii)
     if shares:
-        text += ('\n\nThe terrain\'s share: final figures less the flat copy\'s (signed), and '
-                 'on an arc the shift of the final circle\'s centre.\n\n' + shares)
+        text += ("\n\nThe terrain's share: final figures less the flat copy's (signed), and "
+                 "on an arc the shift of the final circle's centre.\n\n" + shares)
     (output / 'ablation.md').write_text(
         f'Final heading error and final lateral offset, mean over seeds 0-{args.seeds - 1} '
         f'(worst seed); ideal sensors: one run.\n\n{text}\n', encoding='utf-8')
