@@ -89,6 +89,23 @@ def test_front_axel_rolled_right_side_up_steers_both_axels_right():
     np.testing.assert_allclose(result.steer, expected, rtol=0.1)
 
 
+@pytest.mark.parametrize('pitch, front_roll', [(0.02, 0.02), (0.02, -0.02), (-0.04, 0.03)])
+def test_a_pitched_body_with_a_rolled_front_axel_turns_the_front_heading_by_their_product(
+        pitch, front_roll):
+    # Eq. 10 projects the front axle Rx(Phi_f) onto the level plane through the body's pitch:
+    # its heading turns by about -theta Phi_f, the rear's does not, so Alg. 1 steers the two
+    # Axels apart by theta Phi_f (a turn of curvature 2 (theta Phi_f / 2) / L) on top of the
+    # common Eq. 9 offset. A front wheel on a rise pitches the body and rolls the Axel at once:
+    # on rough ground this product has a mean (docs/model.md, "A steady term").
+    tilted = compensated_steer(GEOMETRY, 0.0, pitch, front_roll, [0.0, 0.0]).steer
+    level = compensated_steer(GEOMETRY, 0.0, 0.0, front_roll, [0.0, 0.0]).steer
+    assert (tilted[1] - tilted[0]) / 2 == pytest.approx(pitch * front_roll / 2, rel=0.02)
+    assert abs(level[1] - level[0]) < 0.01 * abs(pitch * front_roll)
+    # Either factor alone leaves the Axels' differential as it is.
+    alone = compensated_steer(GEOMETRY, 0.0, pitch, 0.0, [0.0, 0.0]).steer
+    np.testing.assert_allclose(alone, [0.0, 0.0], atol=1e-12)
+
+
 def test_batch_solution_equals_a_loop_over_single_states():
     roll, pitch, front_roll, _, nominal = random_states(400, seed=5)
     batch = compensated_steer_batch(GEOMETRY, roll, pitch, front_roll, nominal)
