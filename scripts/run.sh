@@ -3,7 +3,7 @@
 # no apt ROS needed), then runs what you ask for.
 #
 #   scripts/run.sh experiment [args]   the paper's ramp test, compensation ON vs OFF
-#   scripts/run.sh test [pytest args]  the whole test suite (what CI runs), a worker per core
+#   scripts/run.sh test [pytest args]  the whole test suite (what CI runs), two workers per core
 #   scripts/run.sh campaign run|report|tune|plan ...   campaigns of many runs (docs/campaigns.md)
 #   scripts/run.sh bench NAME          a benchmark script from benchmarks/ (core, controller, plant,
 #                                      odometry, gyro_bias, teardown, soak, flood, garbage)
@@ -79,10 +79,12 @@ case "$cmd" in
   test)
     ensure_venv; ros_env
     cd "$ROOT"
-    # One test worker per core (at most 4; DUAXEL_TEST_WORKERS sets another count, 0 none),
-    # unless the arguments choose (-n N, -p no:xdist). A test module runs on one worker: its
-    # tests share the closed-loop runs it caches.
-    parallel=(-n "${DUAXEL_TEST_WORKERS:-auto}" --maxprocesses 4 --dist loadfile)
+    # Two test workers per core, at most 8 (many tests wait on the processes they start);
+    # DUAXEL_TEST_WORKERS sets another count (0: none), as do the arguments (-n N, -p no:xdist).
+    # A test module runs on one worker: its tests share the closed-loop runs it caches.
+    workers="${DUAXEL_TEST_WORKERS:-$(( 2 * $(nproc) ))}"
+    [ "$workers" -gt 8 ] && workers=8
+    parallel=(-n "$workers" --dist loadfile)
     for arg in "$@"; do
       case "$arg" in -n|-n*|--numprocesses*|no:xdist) parallel=() ;; esac
     done
