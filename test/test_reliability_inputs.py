@@ -636,6 +636,37 @@ def test_case5_1_a_cmd_vel_flood_from_another_process_takes_the_newest_only(rig_
     assert np.max(commands) == pytest.approx(1.2)                  # 0.3 m/s on 0.25 m wheels
 
 
+@pytest.mark.parametrize('kind', ['joint_states', 'imu'])
+def test_case5_1_a_sensor_flood_from_another_process_cannot_starve_the_step(rig_factory, kind):
+    # A separate process floods joint_states or imu as fast as it can (tens of kHz; while the
+    # executor dispatched them such a flood dropped the command rate to 16-20 Hz with gaps of
+    # 0.4-0.8 s). The node takes a bounded number of them per poll and step, so every step of
+    # the lockstep gives its command. The flood is stamped on its own wall clock, not the rig's
+    # simulated one: refused, so the wheels stop (never a crash or a non-finite command). Once
+    # the flood ends the rover drives on its own data again.
+    rig = rig_factory(**FAST_LIMITS)
+    rig.run(3, cmd=(0.3, 0.0))
+    flood = subprocess.Popen([sys.executable, str(ROOT / 'benchmarks' / 'bench_flood.py'),
+                              '--flood', '60', '--kind', kind], stdout=subprocess.PIPE, text=True)
+    try:
+        assert flood.stdout.readline().strip() == 'flooding'
+        before = rig.controller.input_counts()[kind]
+        commands = [rig.tick() for _ in range(100)]
+        read = rig.controller.input_counts()[kind] - before
+    finally:
+        flood.send_signal(signal.SIGINT)
+        sent = int(flood.communicate(timeout=30)[0].strip() or 0)
+    print(f'{kind} flood: {sent} sent, {read} read by the controller')
+    # The flood reached the node, and each of the 100 steps gave its command (tick() waits
+    # for it); how much of it was read depends on the two processes' pace: not judged.
+    assert sent >= read > 0
+    commands = np.array(commands)
+    assert np.all(np.isfinite(commands)) and np.max(np.abs(commands)) <= 1.2 + 1e-9
+    for _ in range(5):                   # the last flooded messages still on their way
+        rig.tick()
+    assert rig.run(60, cmd=(0.3, 0.0))[-1] == pytest.approx([1.2] * 4)
+
+
 @pytest.mark.parametrize('measured, words', [
     ((0.0, 0.0, 0.0, 0.0), 'wheel rear_left not following'),        # held at 0
     ((20.0, 1.6, 1.6, 1.6), 'wheel rear_left not following'),       # spun to 20 rad/s
