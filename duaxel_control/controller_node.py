@@ -182,18 +182,22 @@ class DuAxelControllerNode(Node):
         self._inputs = [
             (PolledSubscription(self, self._twist_type, 'cmd_vel', QoSProfile(depth=1)),
              self._raw_handler(self._twist_type, 'cmd_vel', self._on_twist),
-             CMD_VEL_TAKES, True),
-            (PolledSubscription(self, Imu, 'imu', sensors),
-             self._raw_handler(Imu, 'imu', self._on_imu), SENSOR_TAKES, False)]
+             CMD_VEL_TAKES, True)]
+        on_imu = self._raw_handler(Imu, 'imu', self._on_imu)
         on_joint_states = self._raw_handler(JointState, 'joint_states', self._on_joint_states)
         if node.control_trigger == 'joint_states':
-            # Each joint_states runs a step as it arrives (the lowest latency): dispatched,
-            # the step being the work per message by design of this trigger.
+            # Each joint_states runs a step as it arrives (the lowest latency): the sensors are
+            # dispatched as they come, the step being the work per message by design of this
+            # trigger (taken in the step, the IMU's reading would sit between the joint_states
+            # and its command).
+            self.create_subscription(Imu, 'imu', on_imu, sensors, raw=True)
             self.create_subscription(JointState, 'joint_states', on_joint_states, sensors,
                                      raw=True)
         else:
-            self._inputs.append((PolledSubscription(self, JointState, 'joint_states', sensors),
-                                 on_joint_states, SENSOR_TAKES, False))
+            self._inputs += [
+                (PolledSubscription(self, Imu, 'imu', sensors), on_imu, SENSOR_TAKES, False),
+                (PolledSubscription(self, JointState, 'joint_states', sensors),
+                 on_joint_states, SENSOR_TAKES, False)]
         self._polling = False
         self._poll_timer = self.create_timer(INPUT_POLL_PERIOD, self.poll_inputs,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -282,7 +286,7 @@ class DuAxelControllerNode(Node):
         work per call is bounded whatever the publishers' rate; at normal rates each message
         is taken within :data:`INPUT_POLL_PERIOD` of its arrival and read as it came. With
         ``control_trigger: joint_states`` the executor dispatches ``joint_states`` (each runs
-        a step); a call within a call does nothing.
+        a step) and ``imu``; a call within a call does nothing.
         """
         if self._polling or not getattr(self, '_inputs', None):      # nested or destroyed
             return
