@@ -15,6 +15,7 @@ context destroys its DDS participant, and Fast DDS can busy-wait there holding t
   stuck test and goes on when the GIL is free.
 """
 
+import atexit
 import fcntl
 import faulthandler
 import gc
@@ -137,9 +138,16 @@ def closed_loop_on_shared_context(context, monkeypatch):
 
 @pytest.hookimpl(trylast=True)
 def pytest_unconfigure(config):
-    """Guard the interpreter's exit as well (it frees whatever nodes are left)."""
+    """Guard the interpreter's exit as well (it frees whatever nodes are left).
+
+    A parallel worker (pytest-xdist) that has run its share waits, unconfigured, until the
+    whole run ends: its guard starts when its interpreter exits.
+    """
     if watchdog_limit() > 0:
-        _arm_watchdog(SESSION_TEARDOWN_S)
+        if hasattr(config, 'workerinput'):
+            atexit.register(_arm_watchdog, SESSION_TEARDOWN_S)
+        else:
+            _arm_watchdog(SESSION_TEARDOWN_S)
 
 
 @pytest.fixture(scope='session')
