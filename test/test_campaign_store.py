@@ -20,11 +20,12 @@ import yaml
 
 from duaxel_control.campaign.campaign import run_campaign
 from duaxel_control.campaign.cli import main
-from duaxel_control.campaign.executors import domain_ids, LocalExecutor
+from duaxel_control.campaign.executors import LocalExecutor
 from duaxel_control.campaign.plan import plan_runs
 from duaxel_control.campaign.spec import parse_spec
 from duaxel_control.campaign.store import read_journal, ResultStore, StoreError
 from duaxel_control.campaign.worker import lease_domain
+from duaxel_control.sim.domains import worker_domains
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = {
@@ -49,7 +50,7 @@ def spec_file(tmp_path, **changes):
 
 def domains():
     """The worker domains of this test session: its ROS_DOMAIN_ID + 1, + 2, ..."""
-    return domain_ids(6)
+    return worker_domains(6)
 
 
 def test_every_run_is_recorded_with_the_contract_columns(tmp_path):

@@ -17,18 +17,13 @@ from duaxel_control.campaign.worker import DEFAULT_FUNCTION, RunnerProcess
 from duaxel_control.sim.domains import worker_domains
 
 
-#: ``count`` ROS domain ids after the caller's ``ROS_DOMAIN_ID`` (base + 1, + 2, ..., wrapping
-#: within 1..101): the experiment's job pools and the campaigns' workers lease the same ones.
-domain_ids = worker_domains
-
-
 class LocalExecutor:
     """``jobs`` worker processes on this machine, fed from one queue by one thread each.
 
     ``function`` is the run function the workers call (``module:function``, default the
     closed loop, :func:`~.runner.run_one`); ``domains`` the ROS domain ids they lease from
-    (default: :func:`domain_ids` of twice ``jobs``, so a worker replaced after a timeout never
-    waits for a domain).
+    (default: :func:`~duaxel_control.sim.domains.worker_domains` of twice ``jobs``, so a worker
+    replaced after a timeout never waits for a domain).
     """
 
     name = 'local'
@@ -38,7 +33,7 @@ class LocalExecutor:
             raise ValueError(f'jobs must be >= 1, got {jobs}')
         self.jobs = jobs
         self.function = function
-        self.domains = list(domains) if domains is not None else domain_ids(2 * jobs + 2)
+        self.domains = list(domains) if domains is not None else worker_domains(2 * jobs + 2)
         self._runners = None
 
     def describe(self):

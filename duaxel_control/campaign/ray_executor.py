@@ -23,8 +23,8 @@ from dataclasses import replace
 import os
 import sys
 
-from duaxel_control.campaign.executors import domain_ids
 from duaxel_control.campaign.worker import DEFAULT_FUNCTION, RunnerProcess
+from duaxel_control.sim.domains import worker_domains
 
 #: Times Ray resubmits a task whose node or worker process died.
 MAX_RETRIES = 3
@@ -65,8 +65,8 @@ class RayExecutor:
 
     ``address``: ``'local'``, ``'auto'`` or a cluster address. ``cpus``: the CPUs of a
     ``local`` instance (default: the machine's). ``domains``: the ROS domain ids each host's
-    workers lease from (default: :func:`~.executors.domain_ids` of twice the cluster's CPUs,
-    at most 100). ``function``: the run function (``module:function``).
+    workers lease from (default: :func:`~duaxel_control.sim.domains.worker_domains` of twice
+    the cluster's CPUs, at most 100). ``function``: the run function (``module:function``).
     """
 
     name = 'ray'
@@ -112,7 +112,7 @@ class RayExecutor:
                                 scheduling_strategy='SPREAD')(_run_in_worker)
         cpus = int(ray.cluster_resources().get('CPU', 1))
         if self.domains is None:
-            self.domains = domain_ids(min(100, 2 * cpus + 2))
+            self.domains = worker_domains(min(100, 2 * cpus + 2))
         # One worker process per CPU, each with its campaign worker started: the first runs
         # then pay no start-up (it is the executor's, as Ray's own start is).
         warm = ray.remote(num_cpus=1, scheduling_strategy='SPREAD')(_warm_worker)
