@@ -44,6 +44,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
 from duaxel_control.controller_runtime import ControllerRuntime
+from duaxel_control.input_checks import ClockWatch
 from duaxel_control.interface import COMMAND_TOPIC, CONTROLLER_TOPICS, HEADING_OFFSET_TOPIC
 from duaxel_control.node_exit import node_usage, wants_help
 from duaxel_control.node_runner import run_until_stopped
@@ -55,7 +56,6 @@ from duaxel_control.ros_parameters import declare_and_watch, node_arguments
 from duaxel_control.ros_conversions import stamp_to_ns
 from duaxel_control.status import (ERROR, OK, reason_values, result_values, shown, StatusLog,
                                    summary, WARN)
-from duaxel_control.supervisor import ClockWatch
 
 NODE_NAME = 'duaxel_controller'
 STATUS_NAME = 'duaxel_controller: control'

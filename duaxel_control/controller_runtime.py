@@ -10,7 +10,7 @@ the order of a control period:
   (:class:`~duaxel_control.tilt_estimator.ImuOdometryPairing`), whose tilt is cross-checked
   against the AHRS's and the accelerometer's (:mod:`~duaxel_control.tilt_check`); a steer or
   roll reading that moved faster than its joint can is refused
-  (:class:`~duaxel_control.supervisor.JointRateCheck`);
+  (:class:`~duaxel_control.input_checks.JointRateCheck`);
 - one **control step** (:meth:`ControllerRuntime.step`): the supervisor's faults (stop at
   once, ERROR) and the inputs it still waits for at start-up (stopped, WARN), the commanded
   twist through the speed limiters, the 3D odometry
@@ -37,12 +37,13 @@ import traceback
 from typing import NamedTuple
 
 from duaxel_control.controller import DuAxelController, RoverState
+from duaxel_control.input_checks import JointRateCheck
 from duaxel_control.odometry import Odometry3D
 from duaxel_control.ros_conversions import (finite_twist, imu_sample, select_joints,
                                             stamp_to_ns, Tilt)
 from duaxel_control.speed_limiter import limit_twist
 from duaxel_control.status import ERROR, OK, result_values, short, WARN
-from duaxel_control.supervisor import JointRateCheck, Supervisor
+from duaxel_control.supervisor import Supervisor
 from duaxel_control.terrain_model import GroundEstimate, TerrainModel
 from duaxel_control.tilt_check import TiltCrossCheck
 from duaxel_control.tilt_estimator import ImuOdometryPairing

@@ -20,13 +20,14 @@ import math
 
 from duaxel_control.controller import ControllerConfig
 from duaxel_control.geometry import Geometry
+from duaxel_control.joint_layout import JointLayout
 from duaxel_control.odometry import OdometryConfig
 from duaxel_control.parameter_files import flatten_parameters, node_parameters
 from duaxel_control.path_follower import FollowerConfig
 from duaxel_control.parameter_schema import ParameterError, ParameterSchema, parameter_specs
 from duaxel_control.settings import check_fields, setting
 from duaxel_control.speed_limiter import TwistLimits
-from duaxel_control.supervisor import JointLayout, SupervisorConfig
+from duaxel_control.supervisor import SupervisorConfig
 from duaxel_control.tilt_estimator import TiltConfig
 
 __all__ = ['CONTROLLER', 'ControllerNodeConfig', 'ControllerSettings', 'FOLLOWER',

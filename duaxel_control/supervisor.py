@@ -8,7 +8,8 @@ inputs lives here, so it is tested without a middleware.
 
 Times are integer nanoseconds on the node clock (``use_sim_time`` makes that ``/clock``);
 durations are seconds. The settings are typed configurations (:class:`SupervisorConfig`,
-:class:`JointLayout`), each field declared once with its range and meaning.
+:class:`~duaxel_control.joint_layout.JointLayout`), each field declared once with its range
+and meaning. The checks over time are in :mod:`~duaxel_control.input_checks`.
 
 Rules (``docs/reliability.md`` lists the case behind each):
 
@@ -29,111 +30,14 @@ Rules (``docs/reliability.md`` lists the case behind each):
 from dataclasses import dataclass
 import math
 
-from duaxel_control.interface import NS_PER_S, WHEELS
+from duaxel_control.input_checks import TrackingMonitor
+from duaxel_control.interface import NS_PER_S
 from duaxel_control.settings import check_fields, setting
 from duaxel_control.status import ERROR, OK, WARN
 
 #: Where each input comes from, for the hint of its fault message.
 SOURCES = {'joint_states': 'the joint_state_broadcaster', 'imu': 'the IMU driver',
            'cmd_vel': 'the teleop'}
-
-
-def joint_name(value):
-    """Check: a non-empty joint name without surrounding blanks.
-
-    >>> joint_name(' ')
-    "must be a non-empty joint name, got ' '"
-    """
-    if not (isinstance(value, str) and value.strip() and value == value.strip()):
-        return f'must be a non-empty joint name, got {value!r}'
-    return None
-
-
-def wheel_joint_names(value):
-    """Check: four joint names ``[rear_left, rear_right, front_left, front_right]``.
-
-    >>> wheel_joint_names(['a', 'b', 'c'])
-    "must list 4 joints [rear_left, rear_right, front_left, front_right], got ['a', 'b', 'c']"
-    """
-    names = list(value) if isinstance(value, (list, tuple)) else None
-    if names is None or len(names) != 4:
-        return ('must list 4 joints [rear_left, rear_right, front_left, front_right], '
-                f'got {value!r}')
-    for name in names:
-        reason = joint_name(name)
-        if reason:
-            return f'entry {reason}'
-    return None
-
-
-_WRONG_NAME = ' Wrong: no joint_states is usable (ERROR). Fixed after start-up.'
-
-
-@dataclass(frozen=True)
-class JointLayout:
-    """The controller's joints by their ``JointState`` names, and where each sits in a selection.
-
-    The node selects ``(rear_steer, front_steer, front_roll, *wheels)`` out of each
-    ``JointState``; these names say which is which instead of ``positions[0..2]``.
-
-    >>> layout = JointLayout('rs', 'fs', 'fr', ['rl', 'rr', 'fl', 'fr_w'])
-    >>> layout.names
-    ('rs', 'fs', 'fr', 'rl', 'rr', 'fl', 'fr_w')
-    >>> layout.wheel_speeds((0.1, 0.2, 0.3, 1.0, 2.0, 3.0, 4.0))
-    (1.0, 2.0, 3.0, 4.0)
-    >>> JointLayout(front_roll_joint='rear_steer_joint')  # doctest: +ELLIPSIS
-    Traceback (most recent call last):
-    ...
-    ValueError: joint names must be distinct: 'rear_steer_joint' is used twice (...)
-    """
-
-    rear_steer_joint: str = setting(
-        'rear_steer_joint', 'JointState name of the rear steering joint (rad, CCW +).'
-        + _WRONG_NAME, check=joint_name, read_only=True)
-    front_steer_joint: str = setting(
-        'front_steer_joint', 'JointState name of the front steering joint (rad, CCW +).'
-        + _WRONG_NAME, check=joint_name, read_only=True)
-    front_roll_joint: str = setting(
-        'front_roll_joint', 'JointState name of the front roll joint (rad, about body x).'
-        + _WRONG_NAME, check=joint_name, read_only=True)
-    wheel_joints: list = setting(
-        ['rear_left_wheel_joint', 'rear_right_wheel_joint', 'front_left_wheel_joint',
-         'front_right_wheel_joint'], 'JointState names of the wheels, [rear_left, rear_right, '
-        'front_left, front_right] (the command order). Wrong order: Alg. 2 reads the speed of '
-        'one wheel for another. Fixed after start-up.', check=wheel_joint_names, read_only=True)
-
-    STEER_REAR, STEER_FRONT, FRONT_ROLL = 0, 1, 2
-    WHEELS = slice(3, 7)
-
-    def __post_init__(self):
-        check_fields(self)
-        names = self.names
-        labels = ['rear_steer_joint', 'front_steer_joint', 'front_roll_joint',
-                  *(f'wheel_joints[{k}]' for k in range(4))]
-        for name in dict.fromkeys(names):
-            if names.count(name) > 1:
-                where = ', '.join(label for label, n in zip(labels, names) if n == name)
-                times = 'twice' if names.count(name) == 2 else f'{names.count(name)} times'
-                raise ValueError(f'joint names must be distinct: {name!r} is used {times} '
-                                 f'({where})')
-
-    @property
-    def names(self):
-        """The seven names in selection order: rear steer, front steer, front roll, wheels."""
-        return (self.rear_steer_joint, self.front_steer_joint, self.front_roll_joint,
-                *self.wheel_joints)
-
-    def steer(self, positions):
-        """``(rear, front)`` steer angles Psi, rad."""
-        return positions[self.STEER_REAR], positions[self.STEER_FRONT]
-
-    def front_roll(self, positions):
-        """Front roll joint angle, rad."""
-        return positions[self.FRONT_ROLL]
-
-    def wheel_speeds(self, velocities):
-        """Wheel speeds in command order, rad/s."""
-        return tuple(velocities[self.WHEELS])
 
 
 _STOPS = ' (stop + ERROR)'
@@ -535,127 +439,3 @@ class Supervisor:
         """``{'cmd_vel_age': text, ...}``: seconds since each input arrived, or 'never'."""
         return {f'{data.name}_age': 'never' if data.age(now_ns) is None
                 else f'{data.age(now_ns):.3f}' for data in (self.cmd, self.joints, self.imu)}
-
-
-class TrackingMonitor:
-    """Measured wheel speeds against the commands the wheels were given.
-
-    :meth:`update` takes the command in force over the last period and the wheel speeds
-    measured at its end (rad/s, command order); a wheel more than ``wheel_tracking_tolerance``
-    away for ``wheel_tracking_warn_time`` is a WARN, for ``wheel_tracking_error_time`` an
-    ERROR (a stalled, spinning or disconnected drive), each naming the wheel.
-
-    >>> monitor = TrackingMonitor(SupervisorConfig(wheel_tracking_warn_time=0.2,
-    ...                                            wheel_tracking_error_time=0.5))
-    >>> [monitor.update(k * 10**8, (2.0, 2.0, 2.0, 2.0), (2.0, 0.0, 2.0, 2.0)) for k in (0, 3)]
-    [[], [(1, 'wheel rear_right not following: 0 rad/s measured, 2 rad/s commanded, for 0.3 s \
-(wheel_tracking_tolerance 1 rad/s): stalled, spinning or disconnected drive?')]]
-    """
-
-    def __init__(self, config):
-        self.configure(config)
-        self.reset()
-
-    def configure(self, config):
-        """Take the tolerance and the times of a :class:`SupervisorConfig`."""
-        self.tolerance = config.wheel_tracking_tolerance
-        self.warn_ns = round(config.wheel_tracking_warn_time * NS_PER_S)
-        self.error_ns = round(config.wheel_tracking_error_time * NS_PER_S)
-
-    def reset(self):
-        """Forget when each wheel started to deviate."""
-        self._since = [None] * len(WHEELS)
-
-    def update(self, now_ns, commanded, measured):
-        """``[(level, reason), ...]`` for the wheels that do not follow (empty: all do)."""
-        if commanded is None or measured is None:
-            self.reset()
-            return []
-        verdicts = []
-        for k, (wheel, want, got) in enumerate(zip(WHEELS, commanded, measured)):
-            if not abs(got - want) > self.tolerance:
-                self._since[k] = None
-                continue
-            if self._since[k] is None or self._since[k] > now_ns:
-                self._since[k] = now_ns
-            lasted = now_ns - self._since[k]
-            if lasted < self.warn_ns:
-                continue
-            level = ERROR if lasted >= self.error_ns else WARN
-            verdicts.append((level, f'wheel {wheel} not following: {got:.3g} rad/s measured, '
-                             f'{want:.3g} rad/s commanded, for {lasted / NS_PER_S:.1f} s '
-                             f'(wheel_tracking_tolerance {self.tolerance:g} rad/s): stalled, '
-                             'spinning or disconnected drive?'))
-        return verdicts
-
-
-#: Change of a joint angle (rad) allowed on top of its rate limit between two readings: the
-#: encoders' resolution, their noise and the stamps' jitter.
-JOINT_RATE_MARGIN = 0.02
-
-
-class JointRateCheck:
-    """Steer and roll readings against the last accepted one: no joint moves faster than it can.
-
-    ``limits`` is ``[(index in the selection, name, (rate limit rad/s, parameter)), ...]``.
-    :meth:`check` takes a reading's stamp (ns) and its selected positions; a joint whose angle
-    changed by more than ``limit * dt + JOINT_RATE_MARGIN`` since the last accepted reading
-    (``dt`` between their stamps, 0 for a stamp not after it) refuses the reading, with the
-    reason; an accepted reading becomes the reference. A refused one does not, so a second,
-    hung driver interleaving a frozen angle with fresh stamps is refused each time, and the
-    real readings are judged against each other.
-
-    >>> check = JointRateCheck([(0, 'rear_steer_joint', (10.0, 'steer_rate_limit'))])
-    >>> check.check(0, (0.0,)), check.check(20_000_000, (0.05,))
-    (None, None)
-    >>> check.check(40_000_000, (0.9,))
-    "joint 'rear_steer_joint' moved 0.85 rad in 0.020 s (42.5 rad/s) beyond steer_rate_limit \
-10 rad/s: a second driver or a bad encoder?"
-    """
-
-    def __init__(self, limits):
-        self.limits = list(limits)
-        self.reset()
-
-    def reset(self):
-        """Forget the reference reading (the next one is accepted as it is)."""
-        self._stamp_ns = None
-        self._positions = None
-
-    def check(self, stamp_ns, positions):
-        """The reason to refuse the reading, or None (it becomes the reference)."""
-        if self._positions is not None:
-            dt = max(0.0, (stamp_ns - self._stamp_ns) / NS_PER_S)
-            for k, name, (limit, parameter) in self.limits:
-                moved = abs(positions[k] - self._positions[k])
-                if moved > limit * dt + JOINT_RATE_MARGIN:
-                    rate = f' ({moved / dt:.3g} rad/s)' if dt > 0.0 else ''
-                    return (f'joint {name!r} moved {moved:.2f} rad in {dt:.3f} s{rate} beyond '
-                            f'{parameter} {limit:g} rad/s: a second driver or a bad encoder?')
-        self._stamp_ns, self._positions = stamp_ns, tuple(positions)
-        return None
-
-
-class ClockWatch:
-    """Notices a node clock that does not move while the wall clock does (no ``/clock``).
-
-    Call :meth:`check` with the node time (ns) and a wall time (s) now and then; it returns
-    the wall seconds the node clock has stood still once that reaches ``after``, else None.
-
-    >>> watch = ClockWatch(after=3.0)
-    >>> watch.check(0, 0.0), watch.check(0, 2.0), watch.check(0, 3.5), watch.check(5, 4.0)
-    (None, None, 3.5, None)
-    """
-
-    def __init__(self, after=3.0):
-        self.after = after
-        self._node_ns = None
-        self._since = None
-
-    def check(self, node_ns, wall_s):
-        """Seconds the node clock stood still, once at least ``after``; else None."""
-        if self._node_ns is None or node_ns != self._node_ns:
-            self._node_ns, self._since = node_ns, wall_s
-            return None
-        still = wall_s - self._since
-        return still if still >= self.after else None

@@ -7,12 +7,13 @@ import pytest
 
 from duaxel_control.controller import ControllerConfig, DuAxelController, RoverState, StepResult
 from duaxel_control.geometry import Geometry
+from duaxel_control.input_checks import ClockWatch, TrackingMonitor
+from duaxel_control.joint_layout import JointLayout
 from duaxel_control.parameters import CONTROLLER
 from duaxel_control.ros_conversions import JointSelection, Tilt
 from duaxel_control.status import (ERROR, OK, reason_values, result_values, StatusLog, summary,
                                    WARN)
-from duaxel_control.supervisor import (ClockWatch, JointLayout, Supervisor, SupervisorConfig,
-                                       TrackingMonitor)
+from duaxel_control.supervisor import Supervisor, SupervisorConfig
 
 NS = 1_000_000_000
 PERIOD_NS = NS // 50
