@@ -10,7 +10,13 @@ Run with ``scripts/run.sh bench controller`` (sets the loopback-only ROS environ
    limiter, the 3D law with Alg. 1 and Alg. 2, the message).
 2. CPU: the controller with its timer at 50 Hz and at 500 Hz while this process feeds it
    ``joint_states``/``imu``/``cmd_vel`` at 100 Hz; CPU time of the controller process from
-   ``/proc/<pid>/stat`` over a fixed wall window, and the command rate actually received.
+   ``/proc/<pid>/stat`` over a fixed wall window, and the command rate actually received. The
+   baseline in the same run: a minimal rclpy node (started from this file with ``--minimal``)
+   with the controller's subscriptions and publications, publishing constant messages at the
+   same rates, fed the same way.
+
+The goals (``bench_goals``): added latency <= 1.2x the relay's round trip, 500 of 500 steps a
+second (within 0.5 %), CPU at 50 Hz <= 1.5x the minimal node's.
 
 The last line of output is one JSON object with the figures.
 """
@@ -23,6 +29,14 @@ import statistics
 import subprocess
 import sys
 import time
+
+from bench_goals import Goal, judge, print_verdicts
+
+GOALS = [
+    Goal('latency_ratio_median', '<=', 1.2, 'joint_states -> command, vs a bare relay', 'x'),
+    Goal('rate_500_hz_fraction', '>=', 0.995, 'control steps at 500 Hz, of 500'),
+    Goal('cpu_ratio_50_hz', '<=', 1.5, 'CPU at 50 Hz vs a minimal node, same topics', 'x'),
+]
 
 JOINTS = ['rear_steer_joint', 'front_steer_joint', 'front_roll_joint', 'rear_left_wheel_joint',
           'rear_right_wheel_joint', 'front_left_wheel_joint', 'front_right_wheel_joint']
@@ -40,6 +54,57 @@ def relay_main():
     node.create_subscription(
         JointState, 'joint_states',
         lambda m: pub.publish(Float64MultiArray(data=list(m.position[:4]))), 10)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def minimal_main(rate):
+    """A minimal node with the controller's topics: constant messages at its rates."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from geometry_msgs.msg import Twist
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import ExternalShutdownException
+    from sensor_msgs.msg import Imu, JointState, PointCloud2
+    from std_msgs.msg import Float64, Float64MultiArray
+    from visualization_msgs.msg import MarkerArray
+    rclpy.init()
+    node = rclpy.create_node('bench_minimal')
+    latest = {}
+    for msg_type, topic in ((JointState, 'joint_states'), (Imu, 'imu'), (Twist, 'cmd_vel')):
+        node.create_subscription(msg_type, topic, lambda m, t=topic: latest.update({t: m}), 10)
+    command = node.create_publisher(Float64MultiArray, 'wheel_velocity_controller/commands', 10)
+    odom = node.create_publisher(Odometry, 'odom', 10)
+    offset = node.create_publisher(Float64, 'heading_offset', 10)
+    diagnostics = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
+    points = node.create_publisher(PointCloud2, 'terrain/contact_points', 1)
+    surface = node.create_publisher(MarkerArray, 'terrain/surface', 1)
+    messages = {'command': Float64MultiArray(data=[0.0] * 4), 'odom': Odometry(),
+                'offset': Float64()}
+    published = [0]
+
+    def step():
+        command.publish(messages['command'])
+        published[0] += 1
+        odom.publish(messages['odom'])
+        offset.publish(messages['offset'])
+
+    def diagnose():
+        status = DiagnosticStatus(name='bench_minimal', values=[
+            KeyValue(key='commands_published', value=str(published[0]))])
+        diagnostics.publish(DiagnosticArray(status=[status]))
+
+    def terrain():
+        points.publish(PointCloud2())
+        surface.publish(MarkerArray())
+    node.create_timer(1.0 / rate, step)
+    node.create_timer(0.5, diagnose)                  # diagnostics_rate 2 Hz
+    node.create_timer(0.5, terrain)                   # terrain_publish_rate 2 Hz
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -177,9 +242,13 @@ def measure_latency(executor, node, pings, block):
         stop(controller)
 
 
-def measure_cpu(executor, node, rate, window):
-    namespace = f'/bench_cpu_{int(rate)}'
-    controller = start(controller_command(namespace, f'control_rate:={float(rate)}'))
+def measure_cpu(executor, node, rate, window, minimal=False):
+    """CPU and step rate of the controller at ``rate`` (or of the minimal node)."""
+    namespace = f'/bench_{"minimal" if minimal else "cpu"}_{int(rate)}'
+    controller = start(
+        [sys.executable, os.path.abspath(__file__), '--minimal', '--rate', str(rate),
+         '--ros-args', '-r', f'__ns:={namespace}'] if minimal else
+        controller_command(namespace, f'control_rate:={float(rate)}'))
     try:
         from diagnostic_msgs.msg import DiagnosticArray
         probe = Probe(node, namespace, 'wheel_velocity_controller/commands')
@@ -224,12 +293,16 @@ def main():
     """Run both measurements and print the figures (the last line is JSON)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--relay', action='store_true', help=argparse.SUPPRESS)
+    parser.add_argument('--minimal', action='store_true', help=argparse.SUPPRESS)
+    parser.add_argument('--rate', type=float, default=50.0, help=argparse.SUPPRESS)
     parser.add_argument('--pings', type=int, default=2000)
     parser.add_argument('--block', type=int, default=100)
     parser.add_argument('--window', type=float, default=5.0, help='CPU window, s')
     args, _ = parser.parse_known_args()
     if args.relay:
         return relay_main()
+    if args.minimal:
+        return minimal_main(args.rate)
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     context = rclpy.Context()
@@ -249,12 +322,24 @@ def main():
         for rate in (50, 500):
             cpu[f'{rate}_hz'] = measure_cpu(executor, node, rate, args.window)
             print(f'timer at {rate} Hz: {cpu[f"{rate}_hz"]}')
+        cpu['minimal_50_hz'] = measure_cpu(executor, node, 50, args.window, minimal=True)
+        print(f'minimal node, timer at 50 Hz: {cpu["minimal_50_hz"]}')
     finally:
         executor.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=context)
-    print(json.dumps({'latency': latency, 'cpu': cpu,
-                      'goal': {'latency_ratio_max': 1.5, 'rate_hz': 500}}))
+    figures = {
+        'latency_ratio_median': latency['ratio_median'],
+        'rate_500_hz_fraction': round(cpu['500_hz']['steps_per_s_at_controller'] / 500, 4),
+        'cpu_ratio_50_hz': round(cpu['50_hz']['cpu_fraction_of_one_core']
+                                 / max(cpu['minimal_50_hz']['cpu_fraction_of_one_core'], 1e-3),
+                                 2),
+    }
+    verdicts, met = judge(figures, GOALS)
+    print_verdicts(verdicts, GOALS)
+    print(f"goals {'met' if met else 'NOT met'} (load average {os.getloadavg()[0]:.2f})")
+    print(json.dumps({'latency': latency, 'cpu': cpu, **figures, 'goals': verdicts,
+                      'goals_met': met, 'load_average_1min': os.getloadavg()[0]}))
     return 0
 
 

@@ -16,10 +16,16 @@
    loop: the 10 s standstill, then the follower's cmd_vel at its own rate), no recording, the
    same simulated time each; the follower loop's cost as ratios to the other two, and where its
    period goes: the physics steps, the follower's step, and the rest (sensor model, controller
-   and every message through rclpy). Goal: >= 15x real time with the follower. To show why
+   and every message through rclpy). To show why
    the rest is more than the libraries' own benchmarks add up to, the controller's odometry
    updates in that loop are timed, and the same inputs are replayed on a fresh
    ``Odometry3D`` afterwards, alone (the median of each).
+
+The goals (``bench_goals``), ratios of one run: the closed loop at most 3x the plant alone's
+cost, on ``--scenario`` and, with the follower, on ``--follow-scenario``. (The follower loop's
+older goal, twice the real-time factor it had on a given machine, cannot be measured in one
+run; its plant alone costs about twice the ramp's, over a heightfield, so the same bound is
+easier there.)
 
 The last line printed is one JSON object with the figures.
 """
@@ -30,11 +36,20 @@ import math
 import os
 import time
 
+from bench_goals import Goal, judge, print_verdicts
 import pybullet as p
 
 from duaxel_control.sim.plant import DuAxelPlant
 from duaxel_control.resources import scenario_path
 from duaxel_control.sim.scenario import load_scenario
+
+
+GOALS = [
+    Goal('closed_loop_vs_plant_alone', '<=', 3.0, 'closed loop (plant + controller over ROS) '
+         'vs the plant alone', 'x'),
+    Goal('follow_vs_plant_alone', '<=', 3.0, 'closed loop with the follower vs the plant alone',
+         'x'),
+]
 
 
 def run_empty_world(steps, physics_rate=240.0):
@@ -283,8 +298,7 @@ def main():
     figures.update(run_recorded(args.scenario, args.seconds, args.rate))
     figures['recorded_vs_closed_loop'] = figures['closed_loop_rtf'] / figures['recorded_rtf']
     figures.update(run_follow(args.follow_scenario, args.seconds, args.rate))
-    figures['goals_met'] = bool(figures['plant_rtf'] >= 40 and figures['closed_loop_rtf'] >= 10
-                                and figures['follow_rtf'] >= 15)
+    figures['goals'], figures['goals_met'] = judge(figures, GOALS)
     # The machine's load over the last minute (runnable processes): wall figures need it.
     figures['load_average_1min'] = os.getloadavg()[0]
     print(f"plant alone   : {figures['sim_seconds']:.0f} s simulated ({figures['steps']} steps at "
@@ -319,14 +333,15 @@ def main():
           f"{figures['follow_follower_step_ms_per_period']:.2f}, the rest (sensor model, "
           f"controller, rclpy messages) {figures['follow_other_ms_per_period']:.2f} ms "
           f"({figures['follow_controller_other_ms_per_period']:.2f} without the follower); "
-          f"15x needs {period_ms / 15:.2f} ms")
+          f"3x the plant alone needs "
+          f"{3 * period_ms / figures['follow_plant_rtf']:.2f} ms")
     in_loop, alone = (figures['follow_odometry_update_in_loop_us'],
                       figures['follow_odometry_update_replayed_us'])
     print(f'{name} odometry update: {in_loop:.1f} us median in that loop, {alone:.1f} us for '
           f'the same inputs replayed alone ({in_loop / alone:.1f}x: code that runs once per '
           'period, between the physics and rclpy, runs with cold caches)')
-    print(f"goals (plant >= 40x, closed loop >= 10x, with follower >= 15x real time): "
-          f"{'met' if figures['goals_met'] else 'NOT met'} (load average "
+    print_verdicts(figures['goals'], GOALS)
+    print(f"goals {'met' if figures['goals_met'] else 'NOT met'} (load average "
           f"{figures['load_average_1min']:.2f})")
     print(json.dumps(figures))
 
