@@ -11,7 +11,12 @@ Each case (a scenario, optionally shortened) is driven closed loop through the n
   the paper's ground reference (``ground_reference: contacts``: the two lowest contacts and the
   ground tilt learnt while all four contacts are coplanar);
 - ``paper-no-ground-tilt``: ``paper-on`` with the IMU tilt taken as level ground's instead of
-  the learnt one (``DuAxelController(learn_ground_tilt=False)``).
+  the learnt one (``DuAxelController(learn_ground_tilt=False)``);
+- ``right-first-on``, ``right-first-off``: ``on`` and ``off`` on a plant whose URDF lists each
+  Axel's right wheel before its left (:func:`right_wheels_first`). pybullet's solver takes the
+  wheels' contacts in that order and is the closed loop's only left/right asymmetry: on a
+  ``+mirror`` copy of a case these runs are the mirror images of the shipped plant's runs on
+  the case.
 
 Usage (from the repository root)::
 
@@ -20,7 +25,9 @@ Usage (from the repository root)::
 
 A case is a shipped scenario's name or a scenario file, with ``@SECONDS`` to drive it for that
 long instead of its ``drive.duration`` (the run must still end with every wheel on flat
-ground), and ``+flat`` for a copy of it with its obstacles removed (on an arc the final
+ground), ``+mirror`` for a copy of it with every obstacle mirrored across the path's start
+line (``side`` swapped, ``y`` and ``yaw`` negated; a straight path along x only), and
+``+flat`` for a copy of it with its obstacles removed (on an arc the final
 heading error includes the start's: the Axels swing to the arc's steer while the rover drives
 on, in every mode, so the flat copy's figures are what no terrain adds). On flat ground every
 mode drives the same commands, so a ``+flat`` copy runs only in ``off`` and ``ideal-off`` (of
@@ -56,7 +63,11 @@ VARIANTS = {
     'paper-scaling-only': ('scaling-only', PAPER, {}, None),
     'paper-no-ground-tilt': ('on', PAPER, {'learn_ground_tilt': False}, None),
     'paper-ideal-on': ('on', PAPER, {}, 'ideal'),
+    'right-first-on': ('on', {}, {}, None),
+    'right-first-off': ('off', {}, {}, None),
 }
+#: The variants run on the plant with each Axel's right wheel listed first in the URDF.
+RIGHT_FIRST = ('right-first-on', 'right-first-off')
 #: The variants a ``+flat`` copy runs in: on flat ground every mode drives the same commands.
 FLAT_VARIANTS = ('off', 'ideal-off')
 DEFAULT_CASES = ('rough_arc', 'rough_arc+flat', 'arc_over_obstacle', 'arc_over_obstacle+flat',
@@ -64,18 +75,21 @@ DEFAULT_CASES = ('rough_arc', 'rough_arc+flat', 'arc_over_obstacle', 'arc_over_o
                  'rock_field', 'full_width_ramp', 'ramp_right', 'flat')
 
 
-def _scenario_file(name, output, sensors, flat=False):
-    """The case's scenario file, or a copy under ``output`` with ``sensors`` / no obstacles."""
+def _scenario_file(name, output, sensors, flat=False, mirror=False):
+    """The case's scenario file, or its copy under ``output`` (sensors, obstacles changed)."""
     from duaxel_control.sim.experiment import _scenario_argument
 
     path = Path(_scenario_argument(name))
-    if sensors is None and not flat:
+    if sensors is None and not flat and not mirror:
         return path
     document = yaml.safe_load(path.read_text(encoding='utf-8'))
     name = document.get('name', path.stem)
     if flat:
         document['obstacles'] = []
         name += '_flat'
+    if mirror:
+        document['obstacles'] = mirrored_obstacles(document)
+        name += '_mirror'
     if sensors is not None:
         document['sensors'] = {'profile': sensors}
         name += f'_{sensors}'
@@ -84,6 +98,63 @@ def _scenario_file(name, output, sensors, flat=False):
     copy.parent.mkdir(parents=True, exist_ok=True)
     copy.write_text(yaml.safe_dump(document, sort_keys=False), encoding='utf-8')
     return copy
+
+
+def mirrored_obstacles(document):
+    """A scenario document's obstacles mirrored across its path's start line (y -> -y).
+
+    A one-sided obstacle changes sides; a placed one has its ``y`` and ``yaw`` negated. Only a
+    straight path along x from a start on it, without rough ground, has such a mirror image.
+
+    >>> mirrored_obstacles({'path': {'type': 'straight', 'heading': 0.0}, 'obstacles': [
+    ...     {'type': 'ramp', 'x': 2.1, 'side': 'right'}, {'type': 'box', 'x': 5, 'y': -0.5,
+    ...     'yaw': 0.2}]})
+    [{'type': 'ramp', 'x': 2.1, 'side': 'left'}, {'type': 'box', 'x': 5, 'y': 0.5, 'yaw': -0.2}]
+    """
+    path, start = document.get('path', {}), document.get('start', {})
+    if (path.get('type') != 'straight' or path.get('heading', 0.0) != 0.0
+            or start.get('y', 0.0) != 0.0 or start.get('yaw', 0.0) != 0.0):
+        raise ValueError('+mirror needs a straight path along x from y = 0, yaw = 0')
+    obstacles = []
+    for obstacle in document.get('obstacles') or []:
+        if obstacle.get('type') == 'heightfield':
+            raise ValueError('+mirror: rough ground (a heightfield) has no mirrored copy')
+        obstacle = dict(obstacle)
+        if 'side' in obstacle:
+            obstacle['side'] = {'left': 'right', 'right': 'left'}[obstacle['side']]
+        for key in ('y', 'yaw'):
+            if key in obstacle:
+                obstacle[key] = -obstacle[key]
+        obstacles.append(obstacle)
+    return obstacles
+
+
+def right_wheels_first(path):
+    """Write the rover's URDF with each Axel's right wheel listed first to ``path``.
+
+    pybullet numbers the links in the file's order and its sequential-impulse solver takes the
+    wheels' contacts in that order; nothing else changes. Returns ``path``.
+    """
+    import xml.etree.ElementTree as ET
+
+    from duaxel_control.resources import urdf_path
+
+    tree = ET.parse(str(urdf_path()))
+    root = tree.getroot()
+    children = list(root)
+    for axel in ('rear', 'front'):
+        blocks = {side: [element for element in children
+                         if element.tag in ('joint', 'link') and element.get('name') in (
+                             f'{axel}_{side}_wheel_joint', f'{axel}_{side}_wheel')]
+                  for side in ('left', 'right')}
+        first = children.index(blocks['left'][0])
+        for element in blocks['left'] + blocks['right']:
+            children.remove(element)
+        children[first:first] = blocks['right'] + blocks['left']
+    root[:] = children
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    tree.write(str(path))
+    return Path(path)
 
 
 def _run(job):
@@ -103,6 +174,15 @@ def _run(job):
     # reach it (and a variant without any gets the plain class back).
     controller_runtime.DuAxelController = functools.partial(controller.DuAxelController,
                                                             **keywords)
+    # The plant loads the rover through this name (world.spawn_rover); set on every run, as
+    # one process may run several.
+    from duaxel_control import resources
+    from duaxel_control.sim import world
+
+    world.urdf_path = resources.urdf_path
+    if job['variant'] in RIGHT_FIRST:
+        swapped = right_wheels_first(Path(job['output']) / 'urdf' / 'duaxel_right_first.urdf')
+        world.urdf_path = lambda: swapped
     values = None
     if overrides:
         from duaxel_control.sim.modes import controller_values
@@ -137,10 +217,11 @@ def _periods(scenario, mode, seconds):
 
 
 def _case(text):
-    """``(scenario, seconds or None, flat)`` of a case ``NAME[+flat][@SECONDS]``."""
+    """``(scenario, seconds or None, flat, mirror)`` of ``NAME[+flat|+mirror][@SECONDS]``."""
     name, _, seconds = text.partition('@')
     name, flat = (name[:-len('+flat')], True) if name.endswith('+flat') else (name, False)
-    return name, (float(seconds) if seconds else None), flat
+    name, mirror = (name[:-len('+mirror')], True) if name.endswith('+mirror') else (name, False)
+    return name, (float(seconds) if seconds else None), flat, mirror
 
 
 def _cell(runs, key, fmt):
@@ -210,7 +291,7 @@ def share_table(results, cases, variants, radii):
     header = ['case', 'figure'] + list(variants)
     lines = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
     for case in cases:
-        name, seconds, flat = _case(case)
+        name, seconds, flat, _ = _case(case)
         flat_case = name + '+flat' + (f'@{seconds:g}' if seconds is not None else '')
         if flat or flat_case not in results:
             continue
@@ -266,13 +347,13 @@ def main(argv=None):
     output = Path(args.output)
     jobs, radii = [], {}
     for case in cases:
-        name, seconds, flat = _case(case)
+        name, seconds, flat, mirror = _case(case)
         radii[case] = _radius(_scenario_file(name, output, None))
         for variant in variants:
             if flat and variant not in FLAT_VARIANTS:
                 continue
             mode, _, _, sensors = VARIANTS[variant]
-            path = _scenario_file(name, output, sensors, flat)
+            path = _scenario_file(name, output, sensors, flat, mirror)
             periods = _periods(path, mode, seconds)
             for seed in range(1 if sensors == 'ideal' or flat else args.seeds):
                 jobs.append(dict(case=case, case_stem=case.replace('@', '_').replace('+', '_'),
