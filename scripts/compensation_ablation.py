@@ -44,6 +44,7 @@ import argparse
 import functools
 import json
 import math
+import os
 from pathlib import Path
 import sys
 
@@ -152,9 +153,13 @@ def right_wheels_first(path):
             children.remove(element)
         children[first:first] = blocks['right'] + blocks['left']
     root[:] = children
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    tree.write(str(path))
-    return Path(path)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # Written aside and renamed: workers running at once write the same file.
+    partial = path.with_name(f'{path.name}.{os.getpid()}')
+    tree.write(str(partial))
+    os.replace(partial, path)
+    return path
 
 
 def _run(job):

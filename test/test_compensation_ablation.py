@@ -117,13 +117,16 @@ def test_the_closed_loop_is_mirror_symmetric_but_for_the_physics_engines_wheel_o
     # lists the left wheels first. With the right wheels listed first, the left ramp's run is
     # the right ramp's mirror image to rounding; with the shipped order it is not, by up to
     # 6e-4 rad of heading. Over obstacle_course's 60 obstacles that order is what sets the
-    # direction of ON's steady drift (docs/decisions.md).
+    # direction of ON's steady drift (docs/decisions.md). 60 s: until the rear wheels have
+    # left the ramp.
     monkeypatch.setattr(world, 'urdf_path', urdf_path)
-    right, left = ({mode: run_scenario(_ideal(name, tmp_path), mode, loop=LibraryLoop)
+    right, left = ({mode: run_scenario(_ideal(name, tmp_path), mode, duration=60.0,
+                                       loop=LibraryLoop)
                     for mode in ('on', 'off')} for name in ('ramp_right', 'ramp_left'))
     swapped = ablation.right_wheels_first(tmp_path / 'right_first.urdf')
     monkeypatch.setattr(world, 'urdf_path', lambda: swapped)
-    mirrored = {mode: run_scenario(_ideal('ramp_left', tmp_path), mode, loop=LibraryLoop)
+    mirrored = {mode: run_scenario(_ideal('ramp_left', tmp_path), mode, duration=60.0,
+                                   loop=LibraryLoop)
                 for mode in ('on', 'off')}
     for mode in ('on', 'off'):
         for key in ('heading_error', 'lateral_offset', 'steer_rear', 'steer_front',
