@@ -158,16 +158,18 @@ class VelocityScaler:
         self._min_span = max(min_travel, 0.5 * window)
         self._spacing = window / self.max_samples
         self._reversal = 0.01 * window
+        self._rebase = 8.0 * window          # travel past the origin that re-sums
         self.reset()
 
     def reset(self):
         """Forget every window (after a pause, a time jump, or re-enabling)."""
-        # Per wheel: None, or [direction, s, s0, z0, n, sx, sxx, sy, syy, sxy, samples,
-        # pending travel, pending height sum, pending steps, travel back, scale] with s the
-        # travel at the latest sample since the window started (m), (s0, z0) the origin of
+        # Per wheel: None, or the tuple (direction, s, s0, z0, n, sx, sxx, sy, syy, sxy,
+        # samples, pending travel, pending height sum, pending steps, travel back, scale) with s
+        # the travel at the latest sample since the window started (m), (s0, z0) the origin of
         # the sums, samples a deque of (s, z), the steps rolled since that sample, the net
-        # travel the other way, and the window's s_comp. Plain lists: this runs for four
-        # wheels every step.
+        # travel the other way, and the window's s_comp. A tuple rebuilt each step: packing and
+        # unpacking it whole costs less than reading and writing a list's items one by one,
+        # and this runs for four wheels, up to three times per control step.
         self._windows = [None, None, None, None]
         self.scales = (1.0, 1.0, 1.0, 1.0)
         #: each wheel's fitted ``m = sin(slope)`` (signed, + climbing; 0 before a fit)
@@ -217,7 +219,7 @@ class VelocityScaler:
         roll_per_speed = self.wheel_radius * dt   # m of travel per rad/s of wheel speed
         window, still, min_span = self.window, self.still_speed, self._min_span
         max_samples, max_sine2, max_scale = self.max_samples, self._max_sine2, self._max_scale
-        spacing, reversal = self._spacing, self._reversal
+        spacing, reversal, rebase = self._spacing, self._reversal, self._rebase
         for k, speed, z, state in zip(range(4), wheel_speeds, heights, windows):
             if -still < speed < still:
                 continue
@@ -226,29 +228,29 @@ class VelocityScaler:
             else:
                 direction, travel = -1, roll_per_speed * -speed
             if state is None or not travel <= window:
-                windows[k] = [direction, 0.0, 0.0, z, 1, 0.0, 0.0, 0.0, 0.0, 0.0,
-                              deque([(0.0, z)]), 0.0, 0.0, 0, 0.0, 1.0]
+                windows[k] = (direction, 0.0, 0.0, z, 1, 0.0, 0.0, 0.0, 0.0, 0.0,
+                              deque([(0.0, z)]), 0.0, 0.0, 0, 0.0, 1.0)
                 continue
-            if state[0] != direction:
+            (heading, s, s0, z0, n, sx, sxx, sy, syy, sxy, samples, pending, pending_z,
+             pending_steps, back, scale) = state
+            if heading != direction:
                 # Rolling back: a reversal once it has gone on for long enough.
-                state[14] += travel
-                if state[14] > reversal:
-                    windows[k] = [direction, 0.0, 0.0, z, 1, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                  deque([(0.0, z)]), 0.0, 0.0, 0, 0.0, 1.0]
+                back += travel
+                windows[k] = ((direction, 0.0, 0.0, z, 1, 0.0, 0.0, 0.0, 0.0, 0.0,
+                               deque([(0.0, z)]), 0.0, 0.0, 0, 0.0, 1.0) if back > reversal
+                              else state[:14] + (back, scale))
                 continue
-            if state[14] > 0.0:
-                state[14] = max(0.0, state[14] - travel)
+            if back > 0.0:
+                back = max(0.0, back - travel)
             # The steps since the latest sample, until they span one spacing.
-            gap = state[11] + travel
+            gap = pending + travel
             if gap < spacing:
-                state[11], state[12], state[13] = gap, state[12] + z, state[13] + 1
-                scales[k] = state[15]
+                windows[k] = (heading, s, s0, z0, n, sx, sxx, sy, syy, sxy, samples, gap,
+                              pending_z + z, pending_steps + 1, back, scale)
+                scales[k] = scale
                 continue
-            if state[13]:
-                z = (state[12] + z) / (state[13] + 1)
-            state[11], state[12], state[13] = 0.0, 0.0, 0
-            # The window's list is updated in place (below) rather than rebuilt.
-            _, s, s0, z0, n, sx, sxx, sy, syy, sxy, samples = state[:11]
+            if pending_steps:
+                z = (pending_z + z) / (pending_steps + 1)
             s += gap
             samples.append((s, z))
             x, y = s - s0, z - z0
@@ -269,7 +271,7 @@ class VelocityScaler:
                 sxy -= x * y
                 n -= 1
                 oldest = samples[0][0]
-            if s - s0 > 8.0 * window:
+            if s - s0 > rebase:
                 # Move the origin to the oldest sample and re-sum: the sums stay small and
                 # the rounding of the running additions and removals does not pile up.
                 s0, z0 = samples[0]
@@ -281,24 +283,23 @@ class VelocityScaler:
                     sy += y
                     syy += y * y
                     sxy += x * y
-            state[1:10] = s, s0, z0, n, sx, sxx, sy, syy, sxy
-            state[15] = 1.0
+            scale = 1.0
             if n >= 3 and s - oldest >= min_span:
                 # _fit_sine_squared(n, sx, sxx, sy, syy, sxy), inline: the same operations.
-                sxx -= sx * sx / n
-                if not sxx > 1e-18:
-                    continue
-                sxy -= sx * sy / n
-                syy -= sy * sy / n
-                m = sxy / sxx
-                sines[k] = m
-                residual = syy - m * sxy
-                if residual < 0.0:
-                    residual = 0.0
-                sine2 = m * m - residual / ((n - 2) * sxx)
-                if sine2 > 0.0:
-                    scales[k] = state[15] = (1.0 / math.sqrt(1.0 - sine2) if sine2 < max_sine2
+                fit_xx = sxx - sx * sx / n
+                if fit_xx > 1e-18:
+                    fit_xy = sxy - sx * sy / n
+                    m = fit_xy / fit_xx
+                    sines[k] = m
+                    residual = syy - sy * sy / n - m * fit_xy
+                    if residual < 0.0:
+                        residual = 0.0
+                    sine2 = m * m - residual / ((n - 2) * fit_xx)
+                    if sine2 > 0.0:
+                        scales[k] = scale = (1.0 / math.sqrt(1.0 - sine2) if sine2 < max_sine2
                                              else max_scale)
+            windows[k] = (heading, s, s0, z0, n, sx, sxx, sy, syy, sxy, samples, 0.0, 0.0, 0,
+                          back, scale)
         self.scales = tuple(scales)
         self.slope_sines = tuple(sines)
         return self.scales
