@@ -62,6 +62,7 @@ both odometries keep, the baseline).
 """
 
 import math
+import struct
 
 import numpy as np
 
@@ -90,6 +91,8 @@ _SINGULAR_KINEMATICS = 1e-12
 #: Time over which the rows' misfit is averaged to scale the twist covariance, s.
 MISFIT_AVERAGING = 1.0
 
+_new_tuple = tuple.__new__
+
 
 class Odometry3D(_PoseKeeper):
     """3D kinematic odometry (module docstring, steps 1-5); one instance per rover.
@@ -114,8 +117,11 @@ class Odometry3D(_PoseKeeper):
         gyro_w = 1 / self._config.gyro_noise ** 2
         joint_w = 1 / self._config.joint_rate_noise ** 2
         # Rows: 10 contact rows, 3 gyro rows, 3 joint-rate rows (not before a joint history).
-        self._weights = np.concatenate([contact, [gyro_w] * 3, [joint_w] * 3])[:, None]
-        self._weights_first = np.concatenate([contact, [gyro_w] * 3])[:, None]
+        # Each row's weight in all its 10 columns: numpy broadcasts a column of them over the
+        # rows at several times the cost of multiplying two arrays of one shape.
+        weights = np.concatenate([contact, [gyro_w] * 3, [joint_w] * 3])
+        self._weights = np.repeat(weights[:, None], 10, axis=1)
+        self._weights_first = self._weights[:13].copy()
         self._scales = _residual_scales(geometry)
         self._lengths = _contact_lengths(geometry)
         h = geometry.contact_drop
@@ -132,6 +138,12 @@ class Odometry3D(_PoseKeeper):
         cells = _CONTACT_CELLS + tuple((row, 9) for row in range(10, 16))
         self._index = np.array([10 * row + column for row, column in cells], dtype=np.intp)
         self._index_first = self._index[:-3]
+        # The entries are packed into a buffer first, then scattered: numpy's conversion of a
+        # list of floats costs more than packing and scattering an array.
+        self._entries = np.empty(len(self._index))
+        self._entries_first = np.empty(len(self._index_first))
+        self._pack_entries = struct.Struct(f'{len(self._index)}d').pack_into
+        self._pack_entries_first = struct.Struct(f'{len(self._index_first)}d').pack_into
         # Buffers and views of steps 1-3, made once: at this size numpy's per-call allocation
         # and slicing cost as much as the arithmetic.
         self._weighted = np.empty_like(self._system)              # W [A | y]
@@ -144,7 +156,7 @@ class Odometry3D(_PoseKeeper):
         # gyro's (0 for them)].
         self._misfit, self._misfit_first = np.empty(16), np.empty(13)
         self._squares, self._squares_first = np.empty(16), np.empty(13)
-        kinematic = self._weights[:, 0].copy()
+        kinematic = weights.copy()
         kinematic[10:13] = 0.0
         self._sums = np.column_stack([np.concatenate([self._scales, np.zeros(6)]), kinematic])
         self._sums_first = np.column_stack([np.concatenate([self._scales, np.zeros(3)]),
@@ -181,6 +193,8 @@ class Odometry3D(_PoseKeeper):
             self._jacobian[state, state] = 1.0
         self._jacobian[3, 14] = self._jacobian[4, 15] = 1.0   # roll, pitch: measured
         self._jacobian_flat = self._jacobian.reshape(-1)
+        self._jacobian_entries = np.empty(len(_JACOBIAN_INDEX))   # packed, then scattered
+        self._pack_jacobian = struct.Struct(f'{len(_JACOBIAN_INDEX)}d').pack_into
         self._jacobian_t = self._jacobian.T
         self._jacobian_blocks = np.empty((8, 16))     # J blockdiag(...), step 5's buffer
         self._pose_block, self._twist_block = self._blocks[:8, :8], self._blocks[8:14, 8:14]
@@ -284,28 +298,33 @@ class Odometry3D(_PoseKeeper):
             cosines = self._slope_cosines(trig, tilt, rates, dt)
             rates = (rl * cosines[0], rr * cosines[1], fl * cosines[2], fr * cosines[3])
         entries = _contact_entries(self._lengths, rates, trig)
-        entries += g                            # the gyro rows' targets
         joint_rows = previous is not None and dt > 0.0
-        if joint_rows:                          # the joint-rate rows' targets
-            entries += [(steer_rear - previous[0]) / dt, (steer_front - previous[1]) / dt,
-                        (front_roll - previous[2]) / dt]
+        if joint_rows:
+            # the gyro rows' targets, then the joint-rate rows'
+            buffer = self._entries
+            self._pack_entries(buffer, 0, *entries, g[0], g[1], g[2],
+                               (steer_rear - previous[0]) / dt, (steer_front - previous[1]) / dt,
+                               (front_roll - previous[2]) / dt)
             system, weights, weighted = self._system, self._weights, self._weighted
             system_t, misfit_rows, squares, sums = (self._system_t, self._misfit,
                                                     self._squares, self._sums)
-            self._system_flat[self._index] = entries
+            self._system_flat[self._index] = buffer
             redundancy = 7                      # 16 rows, 9 unknowns
         else:                                   # no joint history yet: no joint-rate rows
+            buffer = self._entries_first
+            self._pack_entries_first(buffer, 0, *entries, g[0], g[1], g[2])
             system, weights, weighted = self._system_first, self._weights_first, \
                 self._weighted_first
             system_t, misfit_rows, squares, sums = (self._system_first_t, self._misfit_first,
                                                     self._squares_first, self._sums_first)
-            self._system_first_flat[self._index_first] = entries
+            self._system_first_flat[self._index_first] = buffer
             redundancy = 4
         # system: [A | y], prior rows included; normal = [[A'WA, A'Wy], [y'WA, y'Wy]].
-        np.matmul(system_t, np.multiply(system, weights, out=weighted), out=self._normal)
+        # (np.dot: the BLAS products np.matmul makes, at less cost per call.)
+        np.dot(system_t, np.multiply(system, weights, out=weighted), out=self._normal)
         covariance = np.linalg.inv(self._normal_matrix)            # Sigma_x = (A'WA)^-1
         np.dot(covariance, self._normal_rhs, out=self._solution)    # the solution x
-        misfit = np.matmul(system, self._augmented, out=misfit_rows)   # A x - y, every row
+        misfit = np.dot(system, self._augmented, out=misfit_rows)   # A x - y, every row
         # Its squares summed twice: per wheel over the contact rows (the residual, m/s), and
         # weighted over every row but the gyro's (chi^2 of the kinematic rows). Over their
         # share of the redundancy (the gyro rows' is 3 - w tr C, C the omega block of
@@ -328,10 +347,12 @@ class Odometry3D(_PoseKeeper):
         # The twist's errors (step 5): the gyro rows' the gyro's white noise, every other
         # row's its noise figure times the misfit factor. With M = Sigma_x and E the gyro
         # rows' A'A: M A' W R W A M = factor M + (w^2 N_g^2 - factor w) M E M.
-        coupling = covariance[:6, 3:6]
+        # On contiguous copies of the blocks: numpy's arithmetic on a strided view of the
+        # 9 x 9 inverse costs several times that on an array of its own.
+        coupling = covariance[:6, 3:6].copy()
         gyro_share = np.dot(coupling, coupling.T, out=self._gyro_share)
-        twist_covariance = covariance[:6, :6]
-        twist_covariance *= factor                # in place: this step's own
+        twist_covariance = covariance[:6, :6].copy()
+        twist_covariance *= factor
         gyro_share *= self._gyro_white - factor * w
         twist_covariance += gyro_share
         return self._integrate(dt, roll, pitch, tilt, (vx, vy, vz), (wx, wy, wz),
@@ -459,12 +480,14 @@ class Odometry3D(_PoseKeeper):
         # J = [F (8x8) | G_v (3) | G_omega (3) | G_tilt (2)], rows (x, y, z, roll, pitch, yaw,
         # b_z, scale): a z gyro bias error b_z turns the yaw by -(e_y s_y + e_z s_z) b_z dt, a
         # scale error of the wheels stretches the step.
-        jacobian = self._jacobian
-        self._jacobian_flat[_JACOBIAN_INDEX] = [
+        jacobian, entries = self._jacobian, self._jacobian_entries
+        self._pack_jacobian(
+            entries, 0,
             -dy, dx, k * r00, k * r01, k * r02, k * (r02 * vy - r01 * vz), k * c3 * bz,
             dx, dy, k * r10, k * r11, k * r12, k * (r12 * vy - r11 * vz), k * s3 * bz,
             dz, k * r20, k * r21, k * r22, k * (r22 * vy - r21 * vz), -k * bx,
-            -dt * (e_y * shares[0] + e_z * shares[1]), dt * e_y, dt * e_z]
+            -dt * (e_y * shares[0] + e_z * shares[1]), dt * e_y, dt * e_z)
+        self._jacobian_flat[_JACOBIAN_INDEX] = entries
         blocks = self._pose_block
         if self._bias.measurements:
             self._measured_bias()
@@ -478,10 +501,12 @@ class Odometry3D(_PoseKeeper):
                             self._jacobian_t)
         covariance[6, 6] += self._bias_walk * dt     # the bias wanders (Gauss-Markov)
         self._state_covariance = covariance
-        self._last = OdometryState(pose[0], pose[1], pose[2], roll, pitch,
-                                   pose[5], linear, angular, covariance[:6, :6],
-                                   twist_covariance, residual, self._distance,
-                                   self._bias.bias, self._standing)
+        # OdometryState(...) by tuple.__new__, every field given: the named tuple's own
+        # __new__ is a Python function call more.
+        self._last = _new_tuple(OdometryState, (
+            pose[0], pose[1], pose[2], roll, pitch, pose[5], linear, angular,
+            covariance[:6, :6], twist_covariance, residual, self._distance, self._bias.bias,
+            self._standing))
         return self._last
 
 

@@ -13,7 +13,8 @@ import pytest
 
 from duaxel_control.geometry import Geometry
 from duaxel_control.kinematics import contact_points, rot_x, rot_z, rotation_zyx
-from duaxel_control.odometry import constraint_system, Odometry3D, OdometryConfig, PlanarOdometry
+from duaxel_control.odometry import (constraint_system, Odometry3D, OdometryConfig, OdometryState,
+                                     PlanarOdometry)
 from duaxel_control.ros_conversions import quaternion_to_rpy
 from duaxel_control.rotations import quaternion_from_rpy
 
@@ -267,6 +268,20 @@ def test_covariances_are_symmetric_and_grow_with_travel_and_time():
         assert np.all(np.diff(variances[:, column]) > 0)
     assert variances[-1, 3] == variances[-1, 4] == pytest.approx(0.005 ** 2)  # the IMU's
     assert states[-1].twist_covariance[5, 5] < 0.002 ** 2                  # gyro-bounded
+
+
+def test_every_state_has_all_its_fields_and_arrays_the_next_update_leaves_alone():
+    # The state is built field by field for speed: a field added to OdometryState must be
+    # filled there too, and its covariances must not be buffers the next step rewrites.
+    rear, front, rates = steady_turn(4.0, 0.1)
+    odometry = Odometry3D(GEOMETRY)
+    first = drive(odometry, 5, 0.02, rates, (rear, front), gyro=(0.0, 0.0, 0.1))[-1]
+    assert len(first) == len(OdometryState._fields)
+    pose, twist = first.pose_covariance.copy(), first.twist_covariance.copy()
+    later = drive(odometry, 5, 0.02, rates, (rear, front), gyro=(0.0, 0.0, 0.1))[-1]
+    assert not np.array_equal(later.pose_covariance, pose)
+    np.testing.assert_array_equal(first.pose_covariance, pose)
+    np.testing.assert_array_equal(first.twist_covariance, twist)
 
 
 def test_wheel_positions_give_the_same_odometry_as_their_rates():
