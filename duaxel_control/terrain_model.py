@@ -64,8 +64,7 @@ class _Settings(NamedTuple):
     slope_window: float
 
 
-#: The rear wheels in the order of every four (rear left, rear right, front left, front right).
-_REAR = (0, 1)
+_new_tuple = tuple.__new__
 
 
 class TerrainModel:
@@ -215,7 +214,9 @@ class TerrainModel:
             reason = 'start-up: the ground under the first footprint is assumed planar'
         if not reason:
             scales = _rigid_axel_scales(scales, slopes, r20)
-        self.estimate = GroundEstimate(not reason, reason, slopes, scales, height)
+        # GroundEstimate(...) by tuple.__new__, every field given (the named tuple's own
+        # __new__ is a Python call more).
+        self.estimate = _new_tuple(GroundEstimate, (not reason, reason, slopes, scales, height))
         return self.estimate
 
     def _seed(self, points):
@@ -244,20 +245,28 @@ class TerrainModel:
 
         Also whether a rear wheel is still on the assumed first footprint.
         """
-        found, seeded = [], False
-        for k, side in zip(_REAR, (0, 1)):
-            hit = self._track_height(side, points[k][0], points[k][1], k)
-            if hit is not None:
-                found.append(hit[0] - points[k][2])
-                seeded = seeded or hit[1]
-        if not found:
-            return None, 'the rear wheels are off the mapped tracks', seeded
-        if len(found) == 2 and abs(found[0] - found[1]) > self.step_tolerance:
-            return (sum(found) / 2, f'the rear wheels disagree with the tracks by '
-                    f'{100 * abs(found[0] - found[1]):.1f} cm: a step the model cannot explain',
-                    seeded)
-        return sum(found) / len(found), '' if len(found) == 2 else \
-            'one rear wheel is off its mapped track', seeded
+        left, right = points[0], points[1]
+        left_hit = self._track_height(0, left[0], left[1], 0)
+        right_hit = self._track_height(1, right[0], right[1], 1)
+        if left_hit is None:
+            if right_hit is None:
+                return None, 'the rear wheels are off the mapped tracks', False
+            # sum() of one height over its count, as the general case below: 0 + h.
+            return ((0 + (right_hit[0] - right[2])) / 1, 'one rear wheel is off its mapped track',
+                    right_hit[1])
+        left_height = left_hit[0] - left[2]
+        if right_hit is None:
+            return ((0 + left_height) / 1, 'one rear wheel is off its mapped track',
+                    left_hit[1])
+        right_height = right_hit[0] - right[2]
+        seeded = left_hit[1] or right_hit[1]
+        # sum() of the two heights, from 0, over 2.
+        height = (0 + left_height + right_height) / 2
+        if abs(left_height - right_height) > self.step_tolerance:
+            return (height, f'the rear wheels disagree with the tracks by '
+                    f'{100 * abs(left_height - right_height):.1f} cm: a step the model cannot '
+                    f'explain', seeded)
+        return height, '', seeded
 
     def _track_height(self, side, px, py, wheel):
         """Height of ``side``'s track at the point nearest to ``(px, py)``: ``(z, seed)``.
@@ -270,7 +279,9 @@ class TerrainModel:
         n = len(track)
         if n < 2:
             return None
-        i = min(max(self._cursor[wheel], 0), n - 2)
+        i, last = self._cursor[wheel], n - 2     # min(max(cursor, 0), n - 2), without calls
+        i = i if i > 0 else 0
+        i = i if i < last else last
         best = None
         for _ in range(n):
             ax, ay, az, a_seed = track[i]
@@ -307,11 +318,16 @@ def _rigid_axel_scales(scales, slopes, sin_pitch_up):
     nose-up pitch sine.
     """
     sqrt = math.sqrt
-    cos_pitch = sqrt(max(0.0, 1.0 - sin_pitch_up * sin_pitch_up))
+    # max(floor, v) as a conditional expression (the same value, NaN included, without a call).
+    cos_pitch = 1.0 - sin_pitch_up * sin_pitch_up
+    cos_pitch = sqrt(cos_pitch if cos_pitch > 0.0 else 0.0)
     s0, s1, s2, s3 = slopes
+    c0, c1, c2, c3 = 1.0 - s0 * s0, 1.0 - s1 * s1, 1.0 - s2 * s2, 1.0 - s3 * s3
     # The tangents summed from 0.0, as a loop would (a -0.0 slope then counts as +0.0).
-    rear = 0.0 + s0 / sqrt(max(1e-12, 1.0 - s0 * s0)) + s1 / sqrt(max(1e-12, 1.0 - s1 * s1))
-    front = 0.0 + s2 / sqrt(max(1e-12, 1.0 - s2 * s2)) + s3 / sqrt(max(1e-12, 1.0 - s3 * s3))
+    rear = (0.0 + s0 / sqrt(c0 if c0 > 1e-12 else 1e-12)
+            + s1 / sqrt(c1 if c1 > 1e-12 else 1e-12))
+    front = (0.0 + s2 / sqrt(c2 if c2 > 1e-12 else 1e-12)
+             + s3 / sqrt(c3 if c3 > 1e-12 else 1e-12))
     rear = 1.0 / (cos_pitch + sin_pitch_up * rear / 2)
     front = 1.0 / (cos_pitch + sin_pitch_up * front / 2)
     return (scales[0] * rear, scales[1] * rear, scales[2] * front, scales[3] * front)
