@@ -260,8 +260,8 @@ class VelocityScaler:
             syy += y * y
             sxy += x * y
             n += 1
-            oldest = samples[0][0]
-            while n > 3 and (s - oldest > window or n > max_samples):
+            span = s - samples[0][0]             # the window's travel, oldest to latest
+            while n > 3 and (span > window or n > max_samples):
                 old_s, old_z = samples.popleft()
                 x, y = old_s - s0, old_z - z0
                 sx -= x
@@ -270,7 +270,7 @@ class VelocityScaler:
                 syy -= y * y
                 sxy -= x * y
                 n -= 1
-                oldest = samples[0][0]
+                span = s - samples[0][0]
             if s - s0 > rebase:
                 # Move the origin to the oldest sample and re-sum: the sums stay small and
                 # the rounding of the running additions and removals does not pile up.
@@ -284,7 +284,7 @@ class VelocityScaler:
                     syy += y * y
                     sxy += x * y
             scale = 1.0
-            if n >= 3 and s - oldest >= min_span:
+            if n >= 3 and span >= min_span:
                 # _fit_sine_squared(n, sx, sxx, sy, syy, sxy), inline: the same operations.
                 fit_xx = sxx - sx * sx / n
                 if fit_xx > 1e-18:
