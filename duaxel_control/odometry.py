@@ -66,7 +66,7 @@ import struct
 
 import numpy as np
 
-from duaxel_control.geometry import Geometry, wrap_angle  # noqa: F401 (Geometry: doctests)
+from duaxel_control.geometry import Geometry  # noqa: F401 (doctests)
 from duaxel_control.gyro_bias import GyroBias
 # The constraint rows (step 1), the noise model, and what both odometries share: their own
 # modules, their names importable from here as well.
@@ -92,6 +92,7 @@ _SINGULAR_KINEMATICS = 1e-12
 MISFIT_AVERAGING = 1.0
 
 _new_tuple = tuple.__new__
+_FULL_TURN = 2 * math.pi
 
 
 class Odometry3D(_PoseKeeper):
@@ -148,7 +149,6 @@ class Odometry3D(_PoseKeeper):
         # and slicing cost as much as the arithmetic.
         self._weighted = np.empty_like(self._system)              # W [A | y]
         self._weighted_first = np.empty_like(self._system_first)
-        self._system_t, self._system_first_t = self._system.T, self._system_first.T
         self._normal = np.empty((10, 10))                         # [A | y]' W [A | y]
         self._normal_matrix, self._normal_rhs = self._normal[:9, :9], self._normal[:9, 9]
         # A x - y of every row, its squares, and the two sums of steps 3 and 5: [per-wheel
@@ -161,6 +161,13 @@ class Odometry3D(_PoseKeeper):
         self._sums = np.column_stack([np.concatenate([self._scales, np.zeros(6)]), kinematic])
         self._sums_first = np.column_stack([np.concatenate([self._scales, np.zeros(3)]),
                                             kinematic[:13]])
+        # Per case (with the joint-rate rows, without), the arrays of steps 1-3 in one tuple:
+        # [A | y] (flat too, and transposed), W, W [A | y], A x - y, its squares, the sums.
+        self._rows = (self._system, self._system_flat, self._system.T, self._weights,
+                      self._weighted, self._misfit, self._squares, self._sums)
+        self._rows_first = (self._system_first, self._system_first_flat, self._system_first.T,
+                            self._weights_first, self._weighted_first, self._misfit_first,
+                            self._squares_first, self._sums_first)
         base, half = geometry.wheelbase / 2, geometry.wheel_separation / 2
         self._slope_lengths = (half, h, base, -base)
         self._slopes = VelocityScaler(geometry.wheel_radius,
@@ -232,7 +239,7 @@ class Odometry3D(_PoseKeeper):
         self._state_covariance[7, 7] = self._scale_variance
         self._joints = None
         self._slopes.reset()
-        self._cosines = [1.0] * 4            # cos(slope) per wheel
+        self._cosines = (1.0,) * 4           # cos(slope) per wheel
 
     def with_model(self, geometry, config):
         """A new estimator of ``geometry`` and ``config`` at this pose, with this gyro bias.
@@ -295,8 +302,8 @@ class Odometry3D(_PoseKeeper):
         if self._slope_correction:
             # Alg. 2's per-wheel terrain slope: a wheel on a slope of its own rolls r omega
             # along it, r omega cos(slope) along its Axel (step 1's rolling targets).
-            cosines = self._slope_cosines(trig, tilt, rates, dt)
-            rates = (rl * cosines[0], rr * cosines[1], fl * cosines[2], fr * cosines[3])
+            c0, c1, c2, c3 = self._slope_cosines(trig, tilt, rates, dt)
+            rates = (rl * c0, rr * c1, fl * c2, fr * c3)
         entries = _contact_entries(self._lengths, rates, trig)
         joint_rows = previous is not None and dt > 0.0
         if joint_rows:
@@ -305,19 +312,15 @@ class Odometry3D(_PoseKeeper):
             self._pack_entries(buffer, 0, *entries, g[0], g[1], g[2],
                                (steer_rear - previous[0]) / dt, (steer_front - previous[1]) / dt,
                                (front_roll - previous[2]) / dt)
-            system, weights, weighted = self._system, self._weights, self._weighted
-            system_t, misfit_rows, squares, sums = (self._system_t, self._misfit,
-                                                    self._squares, self._sums)
-            self._system_flat[self._index] = buffer
+            system, flat, system_t, weights, weighted, misfit_rows, squares, sums = self._rows
+            flat[self._index] = buffer
             redundancy = 7                      # 16 rows, 9 unknowns
         else:                                   # no joint history yet: no joint-rate rows
             buffer = self._entries_first
             self._pack_entries_first(buffer, 0, *entries, g[0], g[1], g[2])
-            system, weights, weighted = self._system_first, self._weights_first, \
-                self._weighted_first
-            system_t, misfit_rows, squares, sums = (self._system_first_t, self._misfit_first,
-                                                    self._squares_first, self._sums_first)
-            self._system_first_flat[self._index_first] = buffer
+            system, flat, system_t, weights, weighted, misfit_rows, squares, sums = \
+                self._rows_first
+            flat[self._index_first] = buffer
             redundancy = 4
         # system: [A | y], prior rows included; normal = [[A'WA, A'Wy], [y'WA, y'Wy]].
         # (np.dot: the BLAS products np.matmul makes, at less cost per call.)
@@ -334,16 +337,17 @@ class Odometry3D(_PoseKeeper):
                                        sums).tolist()
         residual = math.sqrt(wheel_sum / 12.0)
         factor = self._misfit_factor
+        c55 = covariance.item(50)
         if dt > 0.0:
             kinematic_redundancy = redundancy - 3.0 + self._gyro_weight * (
-                covariance.item(30) + covariance.item(40) + covariance.item(50))
+                covariance.item(30) + covariance.item(40) + c55)
             factor = self._misfit_factor = factor + min(1.0, dt / MISFIT_AVERAGING) * (
                 chi_square / kinematic_redundancy - factor)
         vx, vy, vz, wx, wy, wz = self._twist.tolist()
         if joint_rows and not kinematic_still and bias_estimate.calibrated:
             self._track_yaw_bias(covariance, (wx, wy, wz), g, dt, residual)
         w = self._gyro_weight               # the fused rates' share of the gyro's z
-        shares = (w * covariance.item(41), w * covariance.item(50))
+        shares = (w * covariance.item(41), w * c55)
         # The twist's errors (step 5): the gyro rows' the gyro's white noise, every other
         # row's its noise figure times the misfit factor. With M = Sigma_x and E the gyro
         # rows' A'A: M A' W R W A M = factor M + (w^2 N_g^2 - factor w) M E M.
@@ -424,15 +428,16 @@ class Odometry3D(_PoseKeeper):
         t1, t2 = cp * sin_roll, cp * cos_roll
         rear_x, rear_y = half * s, half * c
         front_x, front_y, front_z = half * sf, half * cf * cr, half * cf * sr
-        heights = (t0 * (neg_base - rear_x) + t1 * rear_y - t2 * h,
-                   t0 * (neg_base + rear_x) - t1 * rear_y - t2 * h,
-                   t0 * (base - front_x) + t1 * (front_y + h * sr) + t2 * (front_z - h * cr),
-                   t0 * (base + front_x) + t1 * (h * sr - front_y) + t2 * (-front_z - h * cr))
+        t2h, hsr, hcr = t2 * h, h * sr, h * cr       # products both wheels of an Axel use
+        heights = (t0 * (neg_base - rear_x) + t1 * rear_y - t2h,
+                   t0 * (neg_base + rear_x) - t1 * rear_y - t2h,
+                   t0 * (base - front_x) + t1 * (front_y + hsr) + t2 * (front_z - hcr),
+                   t0 * (base + front_x) + t1 * (hsr - front_y) + t2 * (-front_z - hcr))
         # The controller's own Alg. 2 estimator (a height-vs-travel fit that noise cannot
         # bias): cos(slope) = 1 / s_comp.
         scales = self._slopes.advance(heights, rates, dt)
-        cosines = self._cosines = [1.0 / scales[0], 1.0 / scales[1], 1.0 / scales[2],
-                                   1.0 / scales[3]]
+        cosines = self._cosines = (1.0 / scales[0], 1.0 / scales[1], 1.0 / scales[2],
+                                   1.0 / scales[3])
         return cosines
 
     def _integrate(self, dt, roll, pitch, tilt, linear, angular, twist_covariance, residual,
@@ -447,7 +452,8 @@ class Odometry3D(_PoseKeeper):
         vx, vy, vz = linear
         wx, wy, wz = angular
         sr, cr, _, cos_p = tilt
-        cos_p = math.copysign(max(abs(cos_p), 1e-6), cos_p)
+        if abs(cos_p) < 1e-6:             # copysign(max(|cos|, 1e-6), cos): the same
+            cos_p = math.copysign(1e-6, cos_p)
         e_y, e_z = sr / cos_p, cr / cos_p
         yaw_rate = wy * e_y + wz * e_z
         dyaw = yaw_rate * dt
@@ -473,8 +479,9 @@ class Odometry3D(_PoseKeeper):
         correction = self._bias.heading_correction
         if correction:
             self._bias.heading_correction = 0.0
+        yaw = math.remainder(yaw0 + dyaw + correction, _FULL_TURN)   # wrap_angle, inline
         pose = self._pose = [x + dx, y + dy, z + dz, roll, pitch,
-                             wrap_angle(yaw0 + dyaw + correction)]
+                             math.pi if yaw == -math.pi else yaw]
         self._distance += dt * math.sqrt(vx * vx + vy * vy + vz * vz)
 
         # J = [F (8x8) | G_v (3) | G_omega (3) | G_tilt (2)], rows (x, y, z, roll, pitch, yaw,
