@@ -429,13 +429,17 @@ class Odometry3D(_PoseKeeper):
         rear_x, rear_y = half * s, half * c
         front_x, front_y, front_z = half * sf, half * cf * cr, half * cf * sr
         t2h, hsr, hcr = t2 * h, h * sr, h * cr       # products both wheels of an Axel use
-        heights = (t0 * (neg_base - rear_x) + t1 * rear_y - t2h,
-                   t0 * (neg_base + rear_x) - t1 * rear_y - t2h,
-                   t0 * (base - front_x) + t1 * (front_y + hsr) + t2 * (front_z - hcr),
-                   t0 * (base + front_x) + t1 * (hsr - front_y) + t2 * (-front_z - hcr))
+        z0 = t0 * (neg_base - rear_x) + t1 * rear_y - t2h
+        z1 = t0 * (neg_base + rear_x) - t1 * rear_y - t2h
+        z2 = t0 * (base - front_x) + t1 * (front_y + hsr) + t2 * (front_z - hcr)
+        z3 = t0 * (base + front_x) + t1 * (hsr - front_y) + t2 * (-front_z - hcr)
         # The controller's own Alg. 2 estimator (a height-vs-travel fit that noise cannot
-        # bias): cos(slope) = 1 / s_comp.
-        scales = self._slopes.advance(heights, rates, dt)
+        # bias) on the heights above the two lowest contacts (VelocityScaler.advance, inline):
+        # cos(slope) = 1 / s_comp.
+        low = sorted((z0, z1, z2, z3))
+        ground = 0.5 * (low[0] + low[1])
+        scales = self._slopes.advance_heights((z0 - ground, z1 - ground, z2 - ground,
+                                               z3 - ground), rates, dt)
         cosines = self._cosines = (1.0 / scales[0], 1.0 / scales[1], 1.0 / scales[2],
                                    1.0 / scales[3])
         return cosines
@@ -506,7 +510,8 @@ class Odometry3D(_PoseKeeper):
         self._twist_block[...] = twist_covariance
         covariance = np.dot(np.dot(jacobian, self._blocks, out=self._jacobian_blocks),
                             self._jacobian_t)
-        covariance[6, 6] += self._bias_walk * dt     # the bias wanders (Gauss-Markov)
+        # the bias wanders (Gauss-Markov); item 54 is [6, 6]
+        covariance[6, 6] = covariance.item(54) + self._bias_walk * dt
         self._state_covariance = covariance
         # OdometryState(...) by tuple.__new__, every field given: the named tuple's own
         # __new__ is a Python function call more.
