@@ -109,6 +109,12 @@ def _fit_sine_squared(n, sx, sxx, sy, syy, sxy):
     return sine2 if sine2 > 0.0 else 0.0
 
 
+def _new_window(direction, z):
+    """A wheel's window (``VelocityScaler.reset``) that starts with one sample at height z."""
+    return (direction, 0.0, 0.0, z, 1, 0.0, 0.0, 0.0, 0.0, 0.0, deque([(0.0, z, 0.0, 0.0)]),
+            0.0, 0.0, 0, 0.0, 1.0)
+
+
 class VelocityScaler:
     """Per-wheel Alg. 2 estimator: ``s_comp`` from a height-vs-travel fit over a window.
 
@@ -166,7 +172,8 @@ class VelocityScaler:
         # Per wheel: None, or the tuple (direction, s, s0, z0, n, sx, sxx, sy, syy, sxy,
         # samples, pending travel, pending height sum, pending steps, travel back, scale) with s
         # the travel at the latest sample since the window started (m), (s0, z0) the origin of
-        # the sums, samples a deque of (s, z), the steps rolled since that sample, the net
+        # the sums, samples a deque of (s, z, s - s0, z - z0) (what the sums took in, taken out
+        # as it is when the sample leaves), the steps rolled since that sample, the net
         # travel the other way, and the window's s_comp. A tuple rebuilt each step: packing and
         # unpacking it whole costs less than reading and writing a list's items one by one,
         # and this runs for four wheels, up to three times per control step.
@@ -228,16 +235,14 @@ class VelocityScaler:
             else:
                 direction, travel = -1, roll_per_speed * -speed
             if state is None or not travel <= window:
-                windows[k] = (direction, 0.0, 0.0, z, 1, 0.0, 0.0, 0.0, 0.0, 0.0,
-                              deque([(0.0, z)]), 0.0, 0.0, 0, 0.0, 1.0)
+                windows[k] = _new_window(direction, z)
                 continue
             (heading, s, s0, z0, n, sx, sxx, sy, syy, sxy, samples, pending, pending_z,
              pending_steps, back, scale) = state
             if heading != direction:
                 # Rolling back: a reversal once it has gone on for long enough.
                 back += travel
-                windows[k] = ((direction, 0.0, 0.0, z, 1, 0.0, 0.0, 0.0, 0.0, 0.0,
-                               deque([(0.0, z)]), 0.0, 0.0, 0, 0.0, 1.0) if back > reversal
+                windows[k] = (_new_window(direction, z) if back > reversal
                               else state[:14] + (back, scale))
                 continue
             if back > 0.0:
@@ -252,8 +257,8 @@ class VelocityScaler:
             if pending_steps:
                 z = (pending_z + z) / (pending_steps + 1)
             s += gap
-            samples.append((s, z))
             x, y = s - s0, z - z0
+            samples.append((s, z, x, y))
             sx += x
             sxx += x * x
             sy += y
@@ -262,8 +267,7 @@ class VelocityScaler:
             n += 1
             span = s - samples[0][0]             # the window's travel, oldest to latest
             while n > 3 and (span > window or n > max_samples):
-                old_s, old_z = samples.popleft()
-                x, y = old_s - s0, old_z - z0
+                _, _, x, y = samples.popleft()
                 sx -= x
                 sxx -= x * x
                 sy -= y
@@ -274,15 +278,18 @@ class VelocityScaler:
             if s - s0 > rebase:
                 # Move the origin to the oldest sample and re-sum: the sums stay small and
                 # the rounding of the running additions and removals does not pile up.
-                s0, z0 = samples[0]
+                s0, z0 = samples[0][:2]
                 sx = sxx = sy = syy = sxy = 0.0
-                for old_s, old_z in samples:
+                rebased = deque()
+                for old_s, old_z, _, _ in samples:
                     x, y = old_s - s0, old_z - z0
+                    rebased.append((old_s, old_z, x, y))
                     sx += x
                     sxx += x * x
                     sy += y
                     syy += y * y
                     sxy += x * y
+                samples = rebased
             scale = 1.0
             if n >= 3 and span >= min_span:
                 # _fit_sine_squared(n, sx, sxx, sy, syy, sxy), inline: the same operations.
