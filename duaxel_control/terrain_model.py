@@ -171,11 +171,14 @@ class TerrainModel:
         c, s = math.cos(steer_rear), math.sin(steer_rear)
         cs, ss = math.cos(steer_front), math.sin(steer_front)
         cf, sf = math.cos(front_roll), math.sin(front_roll)
-        body = ((-half_base - half * s, half * c, -drop),
-                (-half_base + half * s, -half * c, -drop),
-                (half_base - half * ss, half * cs * cf + drop * sf, half * cs * sf - drop * cf),
-                (half_base + half * ss, -half * cs * cf + drop * sf,
-                 -half * cs * sf - drop * cf))
+        # The products both wheels of an Axel share, once (-a b is (-a) b to the bit).
+        rear_x, rear_y = half * s, half * c
+        front_x, front_y, front_z = half * ss, half * cs * cf, half * cs * sf
+        drop_y, drop_z = drop * sf, drop * cf
+        body = ((-half_base - rear_x, rear_y, -drop),
+                (-half_base + rear_x, -rear_y, -drop),
+                (half_base - front_x, front_y + drop_y, front_z - drop_z),
+                (half_base + front_x, -front_y + drop_y, -front_z - drop_z))
         points = []
         for bx, by, bz in body:
             lx, ly = r00 * bx + r01 * by + r02 * bz, r11 * by + r12 * bz
@@ -289,12 +292,13 @@ class TerrainModel:
             dx, dy = bx - ax, by - ay
             length2 = dx * dx + dy * dy
             if not length2 > 1e-12:         # two samples at one place: the next segment
-                if i < n - 2:
+                if i < last:
                     i += 1
                     continue
                 return None
-            u = ((px - ax) * dx + (py - ay) * dy) / length2
-            if u > 1.0 and i < n - 2:
+            ex, ey = px - ax, py - ay
+            u = (ex * dx + ey * dy) / length2
+            if u > 1.0 and i < last:
                 i += 1
                 continue
             if u < 0.0 and i > 0 and best is None:
@@ -303,7 +307,7 @@ class TerrainModel:
                 continue
             if not 0.0 <= u <= 1.0:
                 return None
-            gap = abs((px - ax) * dy - (py - ay) * dx) / math.sqrt(length2)
+            gap = abs(ex * dy - ey * dx) / math.sqrt(length2)
             self._cursor[wheel] = i
             if gap > self.anchor_tolerance:
                 return None
