@@ -353,9 +353,9 @@ class Odometry3D(_PoseKeeper):
         # rows' A'A: M A' W R W A M = factor M + (w^2 N_g^2 - factor w) M E M.
         # On contiguous copies of the blocks: numpy's arithmetic on a strided view of the
         # 9 x 9 inverse costs several times that on an array of its own.
-        coupling = covariance[:6, 3:6].copy()
-        gyro_share = np.dot(coupling, coupling.T, out=self._gyro_share)
         twist_covariance = covariance[:6, :6].copy()
+        coupling = twist_covariance[:, 3:6]       # read before the scaling below
+        gyro_share = np.dot(coupling, coupling.T, out=self._gyro_share)
         twist_covariance *= factor
         gyro_share *= self._gyro_white - factor * w
         twist_covariance += gyro_share
