@@ -227,7 +227,8 @@ def main():
         'terrain_step_ratio': round(terrain_median / plain_median, 3),
         'terrain_model_valid': terrain_valid,
         'goals_met': bool(ours_median <= 50 and base_median / ours_median >= 5
-                          and ours_rate >= 1e5 and odometry_median <= 30),
+                          and ours_rate >= 1e5 and odometry_median <= 30
+                          and terrain_median <= 50),
         # runnable processes over the last minute: the times need it on a shared machine
         'load_average_1min': os.getloadavg()[0],
     }
@@ -242,8 +243,9 @@ def main():
     print(f'terrain model            step with it {terrain_median:8.1f} us median, without '
           f'{plain_median:8.1f} us -> x{terrain_median / plain_median:.2f} '
           f'(alternating chunks; estimate valid at the end: {terrain_valid})')
-    print(f'solutions agree to {agree:.1e} rad; goals (step <= 50 us, >= 5x, >= 1e5 states/s, '
-          f'odometry <= 30 us) {"met" if figures["goals_met"] else "NOT met"} (load average '
+    print(f'solutions agree to {agree:.1e} rad; goals (step <= 50 us, with the terrain model '
+          f'too, >= 5x, >= 1e5 states/s, odometry <= 30 us) '
+          f'{"met" if figures["goals_met"] else "NOT met"} (load average '
           f'{figures["load_average_1min"]:.2f})')
     print(json.dumps(figures))
 
