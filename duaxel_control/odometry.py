@@ -62,10 +62,11 @@ both odometries keep, the baseline).
 """
 
 import math
+import struct
 
 import numpy as np
 
-from duaxel_control.geometry import Geometry, wrap_angle  # noqa: F401 (Geometry: doctests)
+from duaxel_control.geometry import Geometry  # noqa: F401 (doctests)
 from duaxel_control.gyro_bias import GyroBias
 # The constraint rows (step 1), the noise model, and what both odometries share: their own
 # modules, their names importable from here as well.
@@ -89,6 +90,9 @@ _JACOBIAN_INDEX = np.array([5, 7, 8, 9, 10, 14, 15,
 _SINGULAR_KINEMATICS = 1e-12
 #: Time over which the rows' misfit is averaged to scale the twist covariance, s.
 MISFIT_AVERAGING = 1.0
+
+_new_tuple = tuple.__new__
+_FULL_TURN = 2 * math.pi
 
 
 class Odometry3D(_PoseKeeper):
@@ -114,8 +118,11 @@ class Odometry3D(_PoseKeeper):
         gyro_w = 1 / self._config.gyro_noise ** 2
         joint_w = 1 / self._config.joint_rate_noise ** 2
         # Rows: 10 contact rows, 3 gyro rows, 3 joint-rate rows (not before a joint history).
-        self._weights = np.concatenate([contact, [gyro_w] * 3, [joint_w] * 3])[:, None]
-        self._weights_first = np.concatenate([contact, [gyro_w] * 3])[:, None]
+        # Each row's weight in all its 10 columns: numpy broadcasts a column of them over the
+        # rows at several times the cost of multiplying two arrays of one shape.
+        weights = np.concatenate([contact, [gyro_w] * 3, [joint_w] * 3])
+        self._weights = np.repeat(weights[:, None], 10, axis=1)
+        self._weights_first = self._weights[:13].copy()
         self._scales = _residual_scales(geometry)
         self._lengths = _contact_lengths(geometry)
         h = geometry.contact_drop
@@ -132,11 +139,16 @@ class Odometry3D(_PoseKeeper):
         cells = _CONTACT_CELLS + tuple((row, 9) for row in range(10, 16))
         self._index = np.array([10 * row + column for row, column in cells], dtype=np.intp)
         self._index_first = self._index[:-3]
+        # The entries are packed into a buffer first, then scattered: numpy's conversion of a
+        # list of floats costs more than packing and scattering an array.
+        self._entries = np.empty(len(self._index))
+        self._entries_first = np.empty(len(self._index_first))
+        self._pack_entries = struct.Struct(f'{len(self._index)}d').pack_into
+        self._pack_entries_first = struct.Struct(f'{len(self._index_first)}d').pack_into
         # Buffers and views of steps 1-3, made once: at this size numpy's per-call allocation
         # and slicing cost as much as the arithmetic.
         self._weighted = np.empty_like(self._system)              # W [A | y]
         self._weighted_first = np.empty_like(self._system_first)
-        self._system_t, self._system_first_t = self._system.T, self._system_first.T
         self._normal = np.empty((10, 10))                         # [A | y]' W [A | y]
         self._normal_matrix, self._normal_rhs = self._normal[:9, :9], self._normal[:9, 9]
         # A x - y of every row, its squares, and the two sums of steps 3 and 5: [per-wheel
@@ -144,11 +156,18 @@ class Odometry3D(_PoseKeeper):
         # gyro's (0 for them)].
         self._misfit, self._misfit_first = np.empty(16), np.empty(13)
         self._squares, self._squares_first = np.empty(16), np.empty(13)
-        kinematic = self._weights[:, 0].copy()
+        kinematic = weights.copy()
         kinematic[10:13] = 0.0
         self._sums = np.column_stack([np.concatenate([self._scales, np.zeros(6)]), kinematic])
         self._sums_first = np.column_stack([np.concatenate([self._scales, np.zeros(3)]),
                                             kinematic[:13]])
+        # Per case (with the joint-rate rows, without), the arrays of steps 1-3 in one tuple:
+        # [A | y] (flat too, and transposed), W, W [A | y], A x - y, its squares, the sums.
+        self._rows = (self._system, self._system_flat, self._system.T, self._weights,
+                      self._weighted, self._misfit, self._squares, self._sums)
+        self._rows_first = (self._system_first, self._system_first_flat, self._system_first.T,
+                            self._weights_first, self._weighted_first, self._misfit_first,
+                            self._squares_first, self._sums_first)
         base, half = geometry.wheelbase / 2, geometry.wheel_separation / 2
         self._slope_lengths = (half, h, base, -base)
         self._slopes = VelocityScaler(geometry.wheel_radius,
@@ -181,6 +200,8 @@ class Odometry3D(_PoseKeeper):
             self._jacobian[state, state] = 1.0
         self._jacobian[3, 14] = self._jacobian[4, 15] = 1.0   # roll, pitch: measured
         self._jacobian_flat = self._jacobian.reshape(-1)
+        self._jacobian_entries = np.empty(len(_JACOBIAN_INDEX))   # packed, then scattered
+        self._pack_jacobian = struct.Struct(f'{len(_JACOBIAN_INDEX)}d').pack_into
         self._jacobian_t = self._jacobian.T
         self._jacobian_blocks = np.empty((8, 16))     # J blockdiag(...), step 5's buffer
         self._pose_block, self._twist_block = self._blocks[:8, :8], self._blocks[8:14, 8:14]
@@ -218,7 +239,7 @@ class Odometry3D(_PoseKeeper):
         self._state_covariance[7, 7] = self._scale_variance
         self._joints = None
         self._slopes.reset()
-        self._cosines = [1.0] * 4            # cos(slope) per wheel
+        self._cosines = (1.0,) * 4           # cos(slope) per wheel
 
     def with_model(self, geometry, config):
         """A new estimator of ``geometry`` and ``config`` at this pose, with this gyro bias.
@@ -281,31 +302,32 @@ class Odometry3D(_PoseKeeper):
         if self._slope_correction:
             # Alg. 2's per-wheel terrain slope: a wheel on a slope of its own rolls r omega
             # along it, r omega cos(slope) along its Axel (step 1's rolling targets).
-            cosines = self._slope_cosines(trig, tilt, rates, dt)
-            rates = (rl * cosines[0], rr * cosines[1], fl * cosines[2], fr * cosines[3])
+            c0, c1, c2, c3 = self._slope_cosines(trig, tilt, rates, dt)
+            rates = (rl * c0, rr * c1, fl * c2, fr * c3)
         entries = _contact_entries(self._lengths, rates, trig)
-        entries += g                            # the gyro rows' targets
         joint_rows = previous is not None and dt > 0.0
-        if joint_rows:                          # the joint-rate rows' targets
-            entries += [(steer_rear - previous[0]) / dt, (steer_front - previous[1]) / dt,
-                        (front_roll - previous[2]) / dt]
-            system, weights, weighted = self._system, self._weights, self._weighted
-            system_t, misfit_rows, squares, sums = (self._system_t, self._misfit,
-                                                    self._squares, self._sums)
-            self._system_flat[self._index] = entries
+        if joint_rows:
+            # the gyro rows' targets, then the joint-rate rows'
+            buffer = self._entries
+            self._pack_entries(buffer, 0, *entries, g[0], g[1], g[2],
+                               (steer_rear - previous[0]) / dt, (steer_front - previous[1]) / dt,
+                               (front_roll - previous[2]) / dt)
+            system, flat, system_t, weights, weighted, misfit_rows, squares, sums = self._rows
+            flat[self._index] = buffer
             redundancy = 7                      # 16 rows, 9 unknowns
         else:                                   # no joint history yet: no joint-rate rows
-            system, weights, weighted = self._system_first, self._weights_first, \
-                self._weighted_first
-            system_t, misfit_rows, squares, sums = (self._system_first_t, self._misfit_first,
-                                                    self._squares_first, self._sums_first)
-            self._system_first_flat[self._index_first] = entries
+            buffer = self._entries_first
+            self._pack_entries_first(buffer, 0, *entries, g[0], g[1], g[2])
+            system, flat, system_t, weights, weighted, misfit_rows, squares, sums = \
+                self._rows_first
+            flat[self._index_first] = buffer
             redundancy = 4
         # system: [A | y], prior rows included; normal = [[A'WA, A'Wy], [y'WA, y'Wy]].
-        np.matmul(system_t, np.multiply(system, weights, out=weighted), out=self._normal)
+        # (np.dot: the BLAS products np.matmul makes, at less cost per call.)
+        np.dot(system_t, np.multiply(system, weights, out=weighted), out=self._normal)
         covariance = np.linalg.inv(self._normal_matrix)            # Sigma_x = (A'WA)^-1
         np.dot(covariance, self._normal_rhs, out=self._solution)    # the solution x
-        misfit = np.matmul(system, self._augmented, out=misfit_rows)   # A x - y, every row
+        misfit = np.dot(system, self._augmented, out=misfit_rows)   # A x - y, every row
         # Its squares summed twice: per wheel over the contact rows (the residual, m/s), and
         # weighted over every row but the gyro's (chi^2 of the kinematic rows). Over their
         # share of the redundancy (the gyro rows' is 3 - w tr C, C the omega block of
@@ -315,23 +337,26 @@ class Odometry3D(_PoseKeeper):
                                        sums).tolist()
         residual = math.sqrt(wheel_sum / 12.0)
         factor = self._misfit_factor
+        c55 = covariance.item(50)
         if dt > 0.0:
             kinematic_redundancy = redundancy - 3.0 + self._gyro_weight * (
-                covariance.item(30) + covariance.item(40) + covariance.item(50))
+                covariance.item(30) + covariance.item(40) + c55)
             factor = self._misfit_factor = factor + min(1.0, dt / MISFIT_AVERAGING) * (
                 chi_square / kinematic_redundancy - factor)
         vx, vy, vz, wx, wy, wz = self._twist.tolist()
         if joint_rows and not kinematic_still and bias_estimate.calibrated:
             self._track_yaw_bias(covariance, (wx, wy, wz), g, dt, residual)
         w = self._gyro_weight               # the fused rates' share of the gyro's z
-        shares = (w * covariance.item(41), w * covariance.item(50))
+        shares = (w * covariance.item(41), w * c55)
         # The twist's errors (step 5): the gyro rows' the gyro's white noise, every other
         # row's its noise figure times the misfit factor. With M = Sigma_x and E the gyro
         # rows' A'A: M A' W R W A M = factor M + (w^2 N_g^2 - factor w) M E M.
-        coupling = covariance[:6, 3:6]
+        # On contiguous copies of the blocks: numpy's arithmetic on a strided view of the
+        # 9 x 9 inverse costs several times that on an array of its own.
+        twist_covariance = covariance[:6, :6].copy()
+        coupling = twist_covariance[:, 3:6]       # read before the scaling below
         gyro_share = np.dot(coupling, coupling.T, out=self._gyro_share)
-        twist_covariance = covariance[:6, :6]
-        twist_covariance *= factor                # in place: this step's own
+        twist_covariance *= factor
         gyro_share *= self._gyro_white - factor * w
         twist_covariance += gyro_share
         return self._integrate(dt, roll, pitch, tilt, (vx, vy, vz), (wx, wy, wz),
@@ -403,15 +428,20 @@ class Odometry3D(_PoseKeeper):
         t1, t2 = cp * sin_roll, cp * cos_roll
         rear_x, rear_y = half * s, half * c
         front_x, front_y, front_z = half * sf, half * cf * cr, half * cf * sr
-        heights = (t0 * (neg_base - rear_x) + t1 * rear_y - t2 * h,
-                   t0 * (neg_base + rear_x) - t1 * rear_y - t2 * h,
-                   t0 * (base - front_x) + t1 * (front_y + h * sr) + t2 * (front_z - h * cr),
-                   t0 * (base + front_x) + t1 * (h * sr - front_y) + t2 * (-front_z - h * cr))
+        t2h, hsr, hcr = t2 * h, h * sr, h * cr       # products both wheels of an Axel use
+        z0 = t0 * (neg_base - rear_x) + t1 * rear_y - t2h
+        z1 = t0 * (neg_base + rear_x) - t1 * rear_y - t2h
+        z2 = t0 * (base - front_x) + t1 * (front_y + hsr) + t2 * (front_z - hcr)
+        z3 = t0 * (base + front_x) + t1 * (hsr - front_y) + t2 * (-front_z - hcr)
         # The controller's own Alg. 2 estimator (a height-vs-travel fit that noise cannot
-        # bias): cos(slope) = 1 / s_comp.
-        scales = self._slopes.advance(heights, rates, dt)
-        cosines = self._cosines = [1.0 / scales[0], 1.0 / scales[1], 1.0 / scales[2],
-                                   1.0 / scales[3]]
+        # bias) on the heights above the two lowest contacts (VelocityScaler.advance, inline):
+        # cos(slope) = 1 / s_comp.
+        low = sorted((z0, z1, z2, z3))
+        ground = 0.5 * (low[0] + low[1])
+        scales = self._slopes.advance_heights((z0 - ground, z1 - ground, z2 - ground,
+                                               z3 - ground), rates, dt)
+        cosines = self._cosines = (1.0 / scales[0], 1.0 / scales[1], 1.0 / scales[2],
+                                   1.0 / scales[3])
         return cosines
 
     def _integrate(self, dt, roll, pitch, tilt, linear, angular, twist_covariance, residual,
@@ -426,7 +456,8 @@ class Odometry3D(_PoseKeeper):
         vx, vy, vz = linear
         wx, wy, wz = angular
         sr, cr, _, cos_p = tilt
-        cos_p = math.copysign(max(abs(cos_p), 1e-6), cos_p)
+        if abs(cos_p) < 1e-6:             # copysign(max(|cos|, 1e-6), cos): the same
+            cos_p = math.copysign(1e-6, cos_p)
         e_y, e_z = sr / cos_p, cr / cos_p
         yaw_rate = wy * e_y + wz * e_z
         dyaw = yaw_rate * dt
@@ -452,19 +483,22 @@ class Odometry3D(_PoseKeeper):
         correction = self._bias.heading_correction
         if correction:
             self._bias.heading_correction = 0.0
+        yaw = math.remainder(yaw0 + dyaw + correction, _FULL_TURN)   # wrap_angle, inline
         pose = self._pose = [x + dx, y + dy, z + dz, roll, pitch,
-                             wrap_angle(yaw0 + dyaw + correction)]
+                             math.pi if yaw == -math.pi else yaw]
         self._distance += dt * math.sqrt(vx * vx + vy * vy + vz * vz)
 
         # J = [F (8x8) | G_v (3) | G_omega (3) | G_tilt (2)], rows (x, y, z, roll, pitch, yaw,
         # b_z, scale): a z gyro bias error b_z turns the yaw by -(e_y s_y + e_z s_z) b_z dt, a
         # scale error of the wheels stretches the step.
-        jacobian = self._jacobian
-        self._jacobian_flat[_JACOBIAN_INDEX] = [
+        jacobian, entries = self._jacobian, self._jacobian_entries
+        self._pack_jacobian(
+            entries, 0,
             -dy, dx, k * r00, k * r01, k * r02, k * (r02 * vy - r01 * vz), k * c3 * bz,
             dx, dy, k * r10, k * r11, k * r12, k * (r12 * vy - r11 * vz), k * s3 * bz,
             dz, k * r20, k * r21, k * r22, k * (r22 * vy - r21 * vz), -k * bx,
-            -dt * (e_y * shares[0] + e_z * shares[1]), dt * e_y, dt * e_z]
+            -dt * (e_y * shares[0] + e_z * shares[1]), dt * e_y, dt * e_z)
+        self._jacobian_flat[_JACOBIAN_INDEX] = entries
         blocks = self._pose_block
         if self._bias.measurements:
             self._measured_bias()
@@ -476,12 +510,15 @@ class Odometry3D(_PoseKeeper):
         self._twist_block[...] = twist_covariance
         covariance = np.dot(np.dot(jacobian, self._blocks, out=self._jacobian_blocks),
                             self._jacobian_t)
-        covariance[6, 6] += self._bias_walk * dt     # the bias wanders (Gauss-Markov)
+        # the bias wanders (Gauss-Markov); item 54 is [6, 6]
+        covariance[6, 6] = covariance.item(54) + self._bias_walk * dt
         self._state_covariance = covariance
-        self._last = OdometryState(pose[0], pose[1], pose[2], roll, pitch,
-                                   pose[5], linear, angular, covariance[:6, :6],
-                                   twist_covariance, residual, self._distance,
-                                   self._bias.bias, self._standing)
+        # OdometryState(...) by tuple.__new__, every field given: the named tuple's own
+        # __new__ is a Python function call more.
+        self._last = _new_tuple(OdometryState, (
+            pose[0], pose[1], pose[2], roll, pitch, pose[5], linear, angular,
+            covariance[:6, :6], twist_covariance, residual, self._distance, self._bias.bias,
+            self._standing))
         return self._last
 
 
