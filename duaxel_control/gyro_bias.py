@@ -240,6 +240,7 @@ class GyroBias:
         self._track_count = 0                 # steps in the current window
         self._track_misfit = 0.0              # its integral of residual^2, (m/s)^2 s
         self._track_turn = 0.0                # its integral of |yaw rate|, rad
+        self._track_share = 0.0               # its seconds of the gyro's z in the heading
         self._scale_noise = float(config.wheel_scale_noise)
         self._part_sum = self._part_time = 0.0
         self._parts = []                      # means of the current window's parts, rad/s
@@ -343,11 +344,14 @@ class GyroBias:
                 return False
         return True
 
-    def track(self, dt, excess_z, residual=0.0, yaw_rate=0.0):
+    def track(self, dt, excess_z, residual=0.0, yaw_rate=0.0, heading_share=1.0):
         """Step 4: one driving step's ``g_z - omega_kin,z`` (rad/s), over ``dt`` s.
 
         ``residual``: the odometry's slip indicator that step (m/s); ``yaw_rate``: the body's
         yaw rate (rad/s): they say how far the wheels' own yaw rate can be trusted.
+        ``heading_share``: the share of the gyro's z rate in the heading that step (1: all of
+        it; less where the odometry fuses it with the wheels'), which the heading correction
+        of a clean window counts.
         """
         if not self._calibrated or not math.isfinite(self._tracking_time):
             return
@@ -358,6 +362,7 @@ class GyroBias:
         self._track_count += 1
         self._track_misfit += residual * residual * dt
         self._track_turn += abs(yaw_rate) * dt
+        self._track_share += heading_share * dt
         self._part_sum += excess_z * dt
         self._part_time += dt
         if self._part_time >= TRACKING_PART - 1e-9:
@@ -372,16 +377,18 @@ class GyroBias:
         noise = (self._window_noise(self._track_turn / duration) if clean else None)
         window = [self._track_sum / duration, duration, noise, False]
         windows.append(window)
+        heading_time, self._track_share = self._track_share, 0.0
         self._track_sum = self._track_time = self._track_misfit = self._track_turn = 0.0
         self._track_count = 0
         self._parts.clear()
         bound = self.tracking_bound
         if clean and abs(self.bias[2] + window[0] - self._reference) <= bound:
             # Clean, and a bias on its own: at once; the heading the bias error turned over
-            # the window is taken back too (the wheels measured it).
+            # the window (through the gyro's share of it) is taken back too (the wheels
+            # measured it).
             before = self.bias[2]
-            self._accept(window, bound, duration)
-            self.heading_correction -= (self.bias[2] - before) * duration
+            self._accept(window, bound, heading_time)
+            self.heading_correction -= (self.bias[2] - before) * heading_time
         span = sum(w[1] for w in windows)
         while span >= TRACKING_HORIZON - 1e-9:
             mean = sum(w[0] * w[1] for w in windows) / span
@@ -468,6 +475,7 @@ class GyroBias:
         self._reference_variance = self._variance = variance
         self._since_reference = 0.0
         self._track_sum = self._track_time = self._track_misfit = self._track_turn = 0.0
+        self._track_share = 0.0
         self._track_count = 0
         self._part_sum = self._part_time = 0.0
         self._parts.clear()

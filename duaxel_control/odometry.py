@@ -34,6 +34,14 @@ Kelly's wmrde, on DuAxel's two chains). The derivation and the symbol table are 
    ``Sigma_x``) goes to the bias estimate, which follows it where a bias could be the cause
    and refuses it where it is slip (:meth:`GyroBias.track
    <duaxel_control.gyro_bias.GyroBias.track>`).
+   **2c. Level ground.** Where the wheels have agreed for a tracking window (the slip
+   residual's mean square over the last 10 s of driving that of a clean window), the flat
+   contact plane holds: the body's roll and pitch rates are ``omega_kin``'s, and its yaw rate
+   is the gyro's and the wheels' fused by their errors (the gyro's white noise against a slip
+   all four wheels share, which no residual shows, times the turn rate): the wheels' driving
+   straight, the gyro's in a turn. The velocity is the least squares' given that rate, so
+   neither the gyro's x/y bias (through the contact rows) nor, driving straight, its z bias
+   and white noise reach the pose.
 3. **Slip indicator.** ``residual``: RMS over the 12 per-wheel constraint rows (m/s) of
    ``A x - y``. A slipping wheel, a skidding Axel or a contact far from the modelled one
    (an obstacle's edge) makes the wheels disagree with each other and with the gyro.
@@ -66,7 +74,7 @@ import math
 import numpy as np
 
 from duaxel_control.geometry import Geometry, wrap_angle  # noqa: F401 (Geometry: doctests)
-from duaxel_control.gyro_bias import GyroBias
+from duaxel_control.gyro_bias import CLEAN_RESIDUAL, GyroBias, TRACKING_PART, TRACKING_WINDOW
 # The constraint rows (step 1), the noise model, and what both odometries share: their own
 # modules, their names importable from here as well.
 from duaxel_control.odometry_config import OdometryConfig
@@ -164,6 +172,8 @@ class Odometry3D(_PoseKeeper):
             self._config.gyro_bias_tracking_time)
         self._scale_variance = self._config.wheel_scale_noise ** 2
         self._misfit_factor = 1.0            # chi^2 / redundancy, averaged (step 5)
+        # Step 2c with step 2b: the level-ground fusion and its record of the slip residual.
+        self._level_fusion = math.isfinite(self._config.gyro_bias_tracking_time)
         # The gyro rows' own errors: the gyro's white noise (step 5), times w^2 (w M E M).
         self._gyro_white = (gyro_w * self._config.gyro_white_noise) ** 2
         self._gyro_share = np.empty((6, 6))      # M[:6, omega] M[omega, :6]
@@ -217,6 +227,8 @@ class Odometry3D(_PoseKeeper):
         self._state_covariance[6, 6] = self._bias.z_variance
         self._state_covariance[7, 7] = self._scale_variance
         self._joints = None
+        # Step 2c: driving time, mean square slip residual, yaw rate averaged over 1 s.
+        self._level_time = self._level_misfit = self._level_turn = 0.0
         self._slopes.reset()
         self._cosines = [1.0] * 4            # cos(slope) per wheel
 
@@ -321,10 +333,18 @@ class Odometry3D(_PoseKeeper):
             factor = self._misfit_factor = factor + min(1.0, dt / MISFIT_AVERAGING) * (
                 chi_square / kinematic_redundancy - factor)
         vx, vy, vz, wx, wy, wz = self._twist.tolist()
-        if joint_rows and not kinematic_still and bias_estimate.calibrated:
-            self._track_yaw_bias(covariance, (wx, wy, wz), g, dt, residual)
         w = self._gyro_weight               # the fused rates' share of the gyro's z
         shares = (w * covariance.item(41), w * covariance.item(50))
+        if joint_rows and not kinematic_still and bias_estimate.calibrated:
+            kinematic = self._kinematic_rates(covariance, (wx, wy, wz), g)
+            if kinematic is not None:
+                share = self._level_share(dt, residual, wz)
+                bias_estimate.track(dt, g[2] - kinematic[2], residual, wz,
+                                    1.0 if share is None else share)
+                if share is not None:
+                    (vx, vy, vz), (wx, wy, wz) = self._level_rates(covariance, (wx, wy, wz),
+                                                                   g, kinematic, share)
+                    shares = (0.0, share)
         # The twist's errors (step 5): the gyro rows' the gyro's white noise, every other
         # row's its noise figure times the misfit factor. With M = Sigma_x and E the gyro
         # rows' A'A: M A' W R W A M = factor M + (w^2 N_g^2 - factor w) M E M.
@@ -337,17 +357,17 @@ class Odometry3D(_PoseKeeper):
         return self._integrate(dt, roll, pitch, tilt, (vx, vy, vz), (wx, wy, wz),
                                twist_covariance, residual, shares)
 
-    def _track_yaw_bias(self, covariance, angular, gyro, dt, residual):
-        """Step 2b: the gyro's z disagreement with the wheels, to the bias tracking.
+    def _kinematic_rates(self, covariance, angular, gyro):
+        """Step 2b: the body rate ``omega_kin`` of the contact and joint-rate rows alone.
 
         The gyro rows (weight ``w``, targets ``g``, the bias-corrected rates) taken out of the
-        normal equations leave the body rate ``omega_kin`` that the contact and joint-rate rows
-        alone give. In information form ``C^-1 = J_k + w I`` (``C`` the fused twist
-        covariance's omega block, ``J_k`` the kinematic rows' information about omega) and
-        ``C^-1 omega = J_k omega_kin + w g``, so ``omega_kin - g = (I - w C)^-1 (omega - g)``: one
-        symmetric 3x3 solve (its z row by Cramer's rule). ``g_z - omega_kin,z`` is the bias left
-        in the gyro's z rate plus the kinematics' own error (slip); :meth:`GyroBias.track
-        <duaxel_control.gyro_bias.GyroBias.track>` judges which. Skipped where the wheels and
+        normal equations leave the body rate that the contact and joint-rate rows alone give.
+        In information form ``C^-1 = J_k + w I`` (``C`` the fused twist covariance's omega
+        block, ``J_k`` the kinematic rows' information about omega) and ``C^-1 omega = J_k
+        omega_kin + w g``, so ``omega_kin - g = (I - w C)^-1 (omega - g)``: one symmetric 3x3
+        solve, by its adjugate. ``g_z - omega_kin,z`` is the bias left in the gyro's z rate
+        plus the kinematics' own error (slip); :meth:`GyroBias.track
+        <duaxel_control.gyro_bias.GyroBias.track>` judges which. None where the wheels and
         joints alone do not fix the rate (``I - w C`` singular).
         """
         entry = covariance.item          # C is symmetric: its upper triangle
@@ -358,11 +378,68 @@ class Odometry3D(_PoseKeeper):
         shared = p01 * p12 + m11 * p02
         det = m00 * (m11 * m22 - p12 * p12) - p01 * (p01 * m22 + p12 * p02) - p02 * shared
         if not abs(det) > _SINGULAR_KINEMATICS:
-            return
-        # (omega_kin - g)_z = det([M_0 | M_1 | r]) / det(M), Cramer's rule on the z row
-        excess_z = (m00 * (m11 * r2 + p12 * r1) + p01 * (p02 * r1 - p01 * r2)
-                    + r0 * shared) / det
-        self._bias.track(dt, -excess_z, residual, angular[2])
+            return None
+        # (I - w C)^-1 r by the adjugate of M = [[m00, -p01, -p02], [-p01, m11, -p12], ...]
+        a01, a12 = p01 * m22 + p02 * p12, m00 * p12 + p01 * p02
+        x0 = ((m11 * m22 - p12 * p12) * r0 + a01 * r1 + shared * r2) / det
+        x1 = (a01 * r0 + (m00 * m22 - p02 * p02) * r1 + a12 * r2) / det
+        x2 = (shared * r0 + a12 * r1 + (m00 * m11 - p01 * p01) * r2) / det
+        return gyro[0] + x0, gyro[1] + x1, gyro[2] + x2
+
+    def _level_share(self, dt, residual, yaw_rate):
+        """Step 2c: the gyro's share of the yaw rate on level ground, or None (elsewhere).
+
+        Level ground is where the wheels agree with each other and with the flat contact
+        plane: the slip residual's mean square over the last ``TRACKING_WINDOW`` of driving
+        (:mod:`~duaxel_control.gyro_bias`, 10 s) within ``CLEAN_RESIDUAL`` squared, as in a
+        clean window of step 2b, after that much driving since the reset. There the yaw rates
+        of the gyro and of the wheels are fused by their errors over such a window: the
+        gyro's white noise averaged over it, ``N_g^2 dt / W``, against the wheels' error
+        from a slip that all four share (which no residual shows), ``(uniform_slip_noise
+        omega_z)^2``, ``omega_z`` the yaw rate averaged over ``TRACKING_PART`` (1 s). The
+        encoders' own errors are angles (quantisation), which do not integrate. Straight, the
+        wheels' rate; in a turn, the gyro's.
+        """
+        if not self._level_fusion or dt <= 0.0:
+            return None
+        self._level_time += dt
+        gain = dt / min(self._level_time, TRACKING_WINDOW)
+        self._level_misfit += gain * (residual * residual - self._level_misfit)
+        turn = self._level_turn = self._level_turn + min(1.0, dt / TRACKING_PART) * (
+            yaw_rate - self._level_turn)
+        if self._level_time < TRACKING_WINDOW or self._level_misfit > CLEAN_RESIDUAL ** 2:
+            return None
+        wheels = (self._config.uniform_slip_noise * turn) ** 2
+        gyro = self._config.gyro_white_noise ** 2 * dt / TRACKING_WINDOW
+        return wheels / (wheels + gyro)
+
+    def _level_rates(self, covariance, angular, gyro, kinematic, share):
+        """Step 2c: the twist on level ground, from the wheels' body rates and the gyro's yaw.
+
+        On level ground the flat contact plane holds: the wheels' roll and pitch rates are the
+        body's (``omega_kin,x``, ``omega_kin,y``), and its yaw rate is ``share g_z + (1 -
+        share) omega_kin,z``. The velocity follows as the least squares' given that rate:
+        ``v + M_v,omega M_omega,omega^-1 Delta omega`` (``M = Sigma_x``), the kinematic rows'
+        own regression of ``v`` on ``omega`` (the gyro rows inform ``omega`` alone).
+        """
+        wx, wy, wz = angular
+        fused = (kinematic[0], kinematic[1], share * gyro[2] + (1.0 - share) * kinematic[2])
+        d0, d1, d2 = fused[0] - wx, fused[1] - wy, fused[2] - wz
+        entry = covariance.item          # symmetric: M_omega,omega^-1 by its adjugate
+        c00, c01, c02, c11, c12, c22 = (entry(30), entry(31), entry(32), entry(40), entry(41),
+                                        entry(50))
+        a00, a01, a02 = c11 * c22 - c12 * c12, c02 * c12 - c01 * c22, c01 * c12 - c02 * c11
+        a11, a12, a22 = c00 * c22 - c02 * c02, c01 * c02 - c00 * c12, c00 * c11 - c01 * c01
+        det = c00 * a00 + c01 * a01 + c02 * a02
+        if not abs(det) > 0.0:
+            return tuple(self._twist[:3].tolist()), angular
+        k0 = (a00 * d0 + a01 * d1 + a02 * d2) / det
+        k1 = (a01 * d0 + a11 * d1 + a12 * d2) / det
+        k2 = (a02 * d0 + a12 * d1 + a22 * d2) / det
+        vx, vy, vz = self._twist[:3].tolist()
+        return ((vx + entry(3) * k0 + entry(4) * k1 + entry(5) * k2,
+                 vy + entry(12) * k0 + entry(13) * k1 + entry(14) * k2,
+                 vz + entry(21) * k0 + entry(22) * k1 + entry(23) * k2), fused)
 
     def _measured_bias(self):
         """Step 5: the windows step 2b folded into the z bias, into the covariance ``P``.

@@ -60,6 +60,11 @@ class OdometryConfig:
     #: the wheels' scale error (relative, 1 sigma: the rolling radius as known, the slope
     #: correction's under-count), a constant error of every distance, for the covariance
     wheel_scale_noise: float = 5e-4
+    #: a slip that all four wheels share (relative, 1 sigma; loose ground in a turn), which no
+    #: residual of the rows shows: the wheels' yaw rate is off by that much of the turn rate.
+    #: On level ground it sets the wheels' share of the heading against the gyro's (step 2c):
+    #: driving straight the wheels', turning the gyro's
+    uniform_slip_noise: float = 0.05
     #: per-wheel terrain slope from Alg. 2 (``velocity_scaling.VelocityScaler``, with the
     #: controller's ``max_terrain_slope``, ``slope_min_travel`` and ``slope_window``)
     #: corrects each wheel's rolling target to ``r omega cos(slope)``
@@ -88,10 +93,10 @@ class OdometryConfig:
         if not (isinstance(self.gyro_bias_time, (int, float)) and self.gyro_bias_time > 0):
             raise ValueError(f'gyro_bias_time must be > 0 s (inf disables), got '
                              f'{self.gyro_bias_time!r}')
-        if not (isinstance(self.wheel_scale_noise, (int, float))
-                and math.isfinite(self.wheel_scale_noise) and self.wheel_scale_noise >= 0):
-            raise ValueError(f'wheel_scale_noise must be a finite ratio >= 0, got '
-                             f'{self.wheel_scale_noise!r}')
+        for name in ('wheel_scale_noise', 'uniform_slip_noise'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f'{name} must be a finite ratio >= 0, got {value!r}')
         if not (isinstance(self.gyro_bias_tracking_time, (int, float))
                 and self.gyro_bias_tracking_time > 0):
             raise ValueError(f'gyro_bias_tracking_time must be > 0 s (inf disables), got '
