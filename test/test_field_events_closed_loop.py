@@ -25,9 +25,10 @@ pytestmark = [pytest.mark.sim, pytest.mark.usefixtures('closed_loop_on_shared_co
 #: seed: RMS / max / final [cm]; 3D / planar drift [%]; final yaw error [deg]
 LOOSE_LOOPS_WORST_SEED = 0
 #: flat, on: the seed with the 3D odometry's largest drift relative to the planar one's.
-#: Measured, seeds 0-4, 3D / planar drift [% of 6 m]: 0.023 / 0.031, 0.025 / 0.028, 0.038 /
-#: 0.045, 0.037 / 0.046, 0.044 / 0.022 (mean 0.034 / 0.034).
-FLAT_WORST_SEED = 4
+#: Measured, seeds 0-9, 3D / planar drift [% of 6 m]: 0.017 / 0.031, 0.014 / 0.028, 0.032 /
+#: 0.045, 0.026 / 0.046, 0.019 / 0.022, 0.022 / 0.058, 0.020 / 0.014, 0.014 / 0.023, 0.023 /
+#: 0.043, 0.016 / 0.018 (mean 0.020 / 0.033).
+FLAT_WORST_SEED = 6
 
 
 def test_the_controller_holds_the_wheels_until_its_gyro_is_calibrated(context):
@@ -103,15 +104,17 @@ def test_sustained_turns_on_loose_ground_stay_within_the_rough_course_goals():
     assert summary['planar_odom_drift_pct'] >= 3 * summary['odom_drift_pct']
 
 
-@pytest.mark.xfail(strict=True, reason='at seed 4 the 3D odometry ends 2.6 mm off after 6 m '
-                   '(0.044 %), the planar one 1.3 mm (0.022 %): the x/y gyro bias the 10 s '
-                   'calibration leaves (~1e-5 rad/s) and its wander, carried into the velocity '
-                   'through the contact constraints, and the height from the fused pitch')
+@pytest.mark.xfail(strict=True, reason='at seed 6 the 3D odometry ends 1.2 mm off after 6 m '
+                   "(0.020 %), the planar one 0.8 mm (0.014 %): the steer encoders' "
+                   'quantisation (14 bit) gives the lateral rows a steady side velocity (0.95 '
+                   'mm of y; 0.12 with the true steer angles), and the fused pitch 0.5 mm of '
+                   'height; the planar model assumes no side velocity and no height at all')
 def test_open_loop_on_flat_ground_the_3d_odometry_drifts_no_more_than_the_planar_one():
     # Before, with no standstill at the start, the uncalibrated gyro bias turned into heading
     # error: 3D drift 0.286 % against 0.036 % for the planar odometry. The start-up hold now
-    # calibrates the gyro before the rover moves, and on level ground the wheels, agreeing,
-    # correct the bias and the heading within seconds: 3D ahead at seeds 0-3, the mean equal.
+    # calibrates the gyro before the rover moves, and on level ground the body rates are the
+    # wheels' (step 2c), so neither the gyro's bias nor its white noise reaches the track:
+    # 3D ahead at nine seeds of ten, the mean 0.020 against 0.033 %.
     record = run_scenario(scenario_path('flat'), 'on', seed=FLAT_WORST_SEED, loop=LibraryLoop)
     summary = summarise(record)
     assert np.ptp(np.asarray(record['x'])[:round(9.9 * 50)]) < 2e-3     # the hold

@@ -398,6 +398,29 @@ def test_while_driving_the_z_bias_follows_the_wheels_window_by_window():
     assert yaw_error(tracked[-1]) < 0.3 * yaw_error(untracked[-1])
 
 
+def test_on_level_ground_the_wheels_keep_the_gyro_bias_out_of_the_pose():
+    # A gyro bias on all three axes left after the calibration (1e-4 rad/s each, twice the
+    # gyro's in-run stability), driving straight on level ground at 0.1 m/s for 60 s. With
+    # the gyro alone the z bias turns the heading by b t and the x/y bias moves the track
+    # sideways and along it by h b (the contact rows: u_x - h Omega_y = V, u_y + h Omega_x =
+    # 0). Once the wheels have agreed for a tracking window (10 s), the body rates are
+    # theirs (step 2c): the heading and the track stop taking the bias in.
+    bias, dt, steps = 1e-4, 0.02, 3000
+    rates = (0.1 / GEOMETRY.wheel_radius,) * 4
+    config = OdometryConfig(startup_calibration=False)
+    gyro_only = dataclasses.replace(config, gyro_bias_tracking_time=math.inf)
+    fused, plain = (drive(Odometry3D(GEOMETRY, c), steps, dt, rates, gyro=(bias,) * 3)[-1]
+                    for c in (config, gyro_only))
+    assert abs(plain.yaw) == pytest.approx(bias * dt * steps, rel=0.02)
+    h, distance = GEOMETRY.contact_drop, 0.1 * dt * steps
+    assert plain.x - distance == pytest.approx(h * bias * dt * steps, rel=0.05)
+    # What the fused estimate let in: the first window's (10 s of 60) and no more.
+    assert abs(fused.yaw) < 0.05 * abs(plain.yaw)
+    assert abs(fused.x - distance) < 0.25 * abs(plain.x - distance)
+    assert math.hypot(fused.x - distance, fused.y) < 0.1 * math.hypot(plain.x - distance,
+                                                                      plain.y)
+
+
 def test_the_tracked_disagreement_is_the_rate_of_the_wheels_and_joints_alone():
     # With T = W (a window moves the estimate by its whole mean) and a bound wide enough to
     # accept anything, the first window of identical steps (these wheels disagree: judged
