@@ -90,10 +90,11 @@ class OdometrySettings:
         'heading error.' + _FIXED, read_only=True)
     odom_gyro_bias_tracking_time: float = setting(
         300.0, "Time over which the odometry averages the gyro's disagreement with the wheels "
-        'while driving to follow the z gyro bias, s; 0 disables (the bias is then learnt at '
-        "standstill only). About the gyro bias's correlation time (300 s for a VN-100 class "
-        'unit). A disagreement larger than the bias can have drifted is taken for slip and '
-        'left out. 0 lets a wandering bias integrate into the heading without bound.'
+        'while driving to follow the z gyro bias, s; 0 disables it (the bias is then learnt at '
+        "standstill only) and the wheels' body rates on level ground. About the gyro bias's "
+        'correlation time (300 s for a VN-100 class unit). A disagreement larger than the bias '
+        'can have drifted is taken for slip and left out. 0 lets a wandering bias integrate '
+        'into the heading without bound.'
         + _FIXED, unit='s', low=0.0, high=86400.0, read_only=True)
 
     def config(self, control):
