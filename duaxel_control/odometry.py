@@ -35,7 +35,7 @@ Kelly's wmrde, on DuAxel's two chains). The derivation and the symbol table are 
    and refuses it where it is slip (:meth:`GyroBias.track
    <duaxel_control.gyro_bias.GyroBias.track>`).
    **2c. Level ground.** Where the wheels have agreed for a tracking window (the slip
-   residual's mean square over the last 10 s of driving that of a clean window), the flat
+   residual's mean square over the last 10 s of driving within a clean window's), the flat
    contact plane holds: the body's roll and pitch rates are ``omega_kin``'s, and its yaw rate
    is the gyro's and the wheels' fused by their errors (the gyro's white noise against a slip
    all four wheels share, which no residual shows, times the turn rate): the wheels' driving
