@@ -74,7 +74,8 @@ import math
 import numpy as np
 
 from duaxel_control.geometry import Geometry, wrap_angle  # noqa: F401 (Geometry: doctests)
-from duaxel_control.gyro_bias import CLEAN_RESIDUAL, GyroBias, TRACKING_PART, TRACKING_WINDOW
+from duaxel_control.gyro_bias import (BIAS_SIGMAS, CLEAN_RESIDUAL, GyroBias, STILL_SIGMAS,
+                                      TRACKING_PART, TRACKING_WINDOW)
 # The constraint rows (step 1), the noise model, and what both odometries share: their own
 # modules, their names importable from here as well.
 from duaxel_control.odometry_config import OdometryConfig
@@ -174,6 +175,8 @@ class Odometry3D(_PoseKeeper):
         self._misfit_factor = 1.0            # chi^2 / redundancy, averaged (step 5)
         # Step 2c with step 2b: the level-ground fusion and its record of the slip residual.
         self._level_fusion = math.isfinite(self._config.gyro_bias_tracking_time)
+        self._level_band = (STILL_SIGMAS * self._config.gyro_white_noise + BIAS_SIGMAS
+                            * math.sqrt(2.0) * self._config.gyro_bias_stability)
         # The gyro rows' own errors: the gyro's white noise (step 5), times w^2 (w M E M).
         self._gyro_white = (gyro_w * self._config.gyro_white_noise) ** 2
         self._gyro_share = np.empty((6, 6))      # M[:6, omega] M[omega, :6]
@@ -338,7 +341,7 @@ class Odometry3D(_PoseKeeper):
         if joint_rows and not kinematic_still and bias_estimate.calibrated:
             kinematic = self._kinematic_rates(covariance, (wx, wy, wz), g)
             if kinematic is not None:
-                share = self._level_share(dt, residual, wz)
+                share = self._level_share(dt, residual, wz, g)
                 bias_estimate.track(dt, g[2] - kinematic[2], residual, wz,
                                     1.0 if share is None else share)
                 if share is not None:
@@ -386,7 +389,7 @@ class Odometry3D(_PoseKeeper):
         x2 = (shared * r0 + a12 * r1 + (m00 * m11 - p01 * p01) * r2) / det
         return gyro[0] + x0, gyro[1] + x1, gyro[2] + x2
 
-    def _level_share(self, dt, residual, yaw_rate):
+    def _level_share(self, dt, residual, yaw_rate, gyro):
         """Step 2c: the gyro's share of the yaw rate on level ground, or None (elsewhere).
 
         Level ground is where the wheels agree with each other and with the flat contact
@@ -398,9 +401,15 @@ class Odometry3D(_PoseKeeper):
         from a slip that all four share (which no residual shows), ``(uniform_slip_noise
         omega_z)^2``, ``omega_z`` the yaw rate averaged over ``TRACKING_PART`` (1 s). The
         encoders' own errors are angles (quantisation), which do not integrate. Straight, the
-        wheels' rate; in a turn, the gyro's.
+        wheels' rate; in a turn, the gyro's. A gyro (less its bias) that reads a roll or pitch
+        rate beyond its noise and what its bias can have moved (``K N_g + K_b sqrt 2
+        sigma_b``, the still test's band) says the ground under the rover is not one plane:
+        the window starts afresh.
         """
         if not self._level_fusion or dt <= 0.0:
+            return None
+        if abs(gyro[0]) > self._level_band or abs(gyro[1]) > self._level_band:
+            self._level_time = 0.0
             return None
         self._level_time += dt
         gain = dt / min(self._level_time, TRACKING_WINDOW)
