@@ -25,6 +25,7 @@ import math
 import os
 import time
 
+from bench_goals import Goal, judge, print_verdicts
 import numpy as np
 
 from duaxel_control.control_law import (feedforward_angular, nominal_steer,
@@ -43,6 +44,20 @@ GEOMETRY = Geometry(wheelbase=1.2, wheel_separation=1.0, wheel_radius=0.25, axle
 TOLERANCE = 1e-10
 DT = 0.02
 
+
+
+#: The ratio goals (docs/performance.md) and the step's time budgets (a 50 Hz period on a rover
+#: computer several times slower than this machine).
+GOALS = [
+    Goal('step_speedup_median', '>=', 300, 'controller step vs the 4x4-DH finite differences',
+         'x'),
+    Goal('odometry_speedup', '>=', 50, '3D odometry update vs the naive lstsq version', 'x'),
+    Goal('batch_states_per_s', '>=', 1e5, 'batch contact points + Alg. 1, states/s'),
+    Goal('step_median_us', '<=', 50, 'controller step, median', ' us'),
+    Goal('step_with_terrain_median_us', '<=', 50, 'controller step with the terrain model',
+         ' us'),
+    Goal('odometry_update_median_us', '<=', 30, '3D odometry update, median', ' us'),
+]
 
 def trajectory(n, seed=0):
     """A drive over rough ground: smooth roll/pitch/front roll and a slowly varying command.
@@ -226,9 +241,6 @@ def main():
         'step_with_terrain_median_us': round(terrain_median, 2),
         'terrain_step_ratio': round(terrain_median / plain_median, 3),
         'terrain_model_valid': terrain_valid,
-        'goals_met': bool(ours_median <= 50 and base_median / ours_median >= 5
-                          and ours_rate >= 1e5 and odometry_median <= 30
-                          and terrain_median <= 50),
         # runnable processes over the last minute: the times need it on a shared machine
         'load_average_1min': os.getloadavg()[0],
     }
@@ -243,9 +255,10 @@ def main():
     print(f'terrain model            step with it {terrain_median:8.1f} us median, without '
           f'{plain_median:8.1f} us -> x{terrain_median / plain_median:.2f} '
           f'(alternating chunks; estimate valid at the end: {terrain_valid})')
-    print(f'solutions agree to {agree:.1e} rad; goals (step <= 50 us, with the terrain model '
-          f'too, >= 5x, >= 1e5 states/s, odometry <= 30 us) '
-          f'{"met" if figures["goals_met"] else "NOT met"} (load average '
+    figures['goals'], figures['goals_met'] = judge(figures, GOALS)
+    print(f'solutions agree to {agree:.1e} rad')
+    print_verdicts(figures['goals'], GOALS)
+    print(f'goals {"met" if figures["goals_met"] else "NOT met"} (load average '
           f'{figures["load_average_1min"]:.2f})')
     print(json.dumps(figures))
 

@@ -6,7 +6,7 @@
 #   scripts/run.sh test [pytest args]  the whole test suite (what CI runs), two workers per core
 #   scripts/run.sh campaign run|report|tune|plan ...   campaigns of many runs (docs/campaigns.md)
 #   scripts/run.sh bench NAME          a benchmark script from benchmarks/ (core, controller, plant,
-#                                      odometry, gyro_bias, teardown, soak, flood, garbage)
+#                                      odometry, revision, gyro_bias, teardown, soak, flood, garbage)
 #   scripts/run.sh python ARGS         the project's interpreter with the ROS environment set
 set -euo pipefail
 
@@ -91,7 +91,7 @@ case "$cmd" in
     exec "$VENV/bin/python" -m pytest "${parallel[@]}" "$@" ;;
   bench)
     ensure_venv; ros_env
-    name="${1:?usage: scripts/run.sh bench core|controller|plant|odometry|gyro_bias|teardown|soak|flood|garbage}"; shift
+    name="${1:?usage: scripts/run.sh bench core|controller|plant|odometry|revision|gyro_bias|teardown|soak|flood|garbage}"; shift
     exec "$VENV/bin/python" "$ROOT/benchmarks/bench_${name}.py" "$@" ;;
   python)
     ensure_venv; ros_env
