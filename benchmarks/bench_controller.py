@@ -42,18 +42,10 @@ JOINTS = ['rear_steer_joint', 'front_steer_joint', 'front_roll_joint', 'rear_lef
           'rear_right_wheel_joint', 'front_left_wheel_joint', 'front_right_wheel_joint']
 
 
-def relay_main():
-    """Bare relay: joint_states -> Float64MultiArray of the first four positions."""
+def spin_until_interrupted(node):
+    """Spin ``node`` until SIGINT (the benchmark stops its helper processes so), then close."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
-    rclpy.init()
-    node = rclpy.create_node('bench_relay')
-    pub = node.create_publisher(Float64MultiArray, 'commands', 10)
-    node.create_subscription(
-        JointState, 'joint_states',
-        lambda m: pub.publish(Float64MultiArray(data=list(m.position[:4]))), 10)
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -63,13 +55,26 @@ def relay_main():
         rclpy.try_shutdown()
 
 
+def relay_main():
+    """Bare relay: joint_states -> Float64MultiArray of the first four positions."""
+    import rclpy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    rclpy.init()
+    node = rclpy.create_node('bench_relay')
+    pub = node.create_publisher(Float64MultiArray, 'commands', 10)
+    node.create_subscription(
+        JointState, 'joint_states',
+        lambda m: pub.publish(Float64MultiArray(data=list(m.position[:4]))), 10)
+    spin_until_interrupted(node)
+
+
 def minimal_main(rate):
     """A minimal node with the controller's topics: constant messages at its rates."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import Twist
     from nav_msgs.msg import Odometry
-    from rclpy.executors import ExternalShutdownException
     from sensor_msgs.msg import Imu, JointState, PointCloud2
     from std_msgs.msg import Float64, Float64MultiArray
     from visualization_msgs.msg import MarkerArray
@@ -105,13 +110,7 @@ def minimal_main(rate):
     node.create_timer(1.0 / rate, step)
     node.create_timer(0.5, diagnose)                  # diagnostics_rate 2 Hz
     node.create_timer(0.5, terrain)                   # terrain_publish_rate 2 Hz
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_until_interrupted(node)
 
 
 def cpu_seconds(pid):
