@@ -46,9 +46,11 @@ noise of a wheel at rest, a random walk of some 0.1 mm over a minute, never does
 step longer than the window (a pause, a time jump). ``dt <= 0`` changes nothing.
 """
 
-from collections import deque
 import math
 
+import numpy as np
+
+from duaxel_control.compiled import kernel
 from duaxel_control.geometry import finite_float, finite_floats
 
 
@@ -109,10 +111,147 @@ def _fit_sine_squared(n, sx, sxx, sy, syy, sxy):
     return sine2 if sine2 > 0.0 else 0.0
 
 
-def _new_window(direction, z):
-    """A wheel's window (``VelocityScaler.reset``) that starts with one sample at height z."""
-    return (direction, 0.0, 0.0, z, 1, 0.0, 0.0, 0.0, 0.0, 0.0, deque([(0.0, z, 0.0, 0.0)]),
-            0.0, 0.0, 0, 0.0, 1.0)
+# One row of VelocityScaler._state per wheel, floats (the counts are exact in a float): active
+# (0: no window yet), direction of travel (+-1), s the travel at the latest sample since the
+# window started (m), (s0, z0) the origin of the sums, n and the sums of x, x^2, y, y^2, x y
+# (x = s - s0, y = z - z0), the travel and the height sum and the count of the steps rolled
+# since the latest sample, the net travel the other way, the window's s_comp, its latest fitted
+# sin(slope), and the ring index of its oldest sample.
+(_ACTIVE, _HEADING, _S, _S0, _Z0, _N, _SX, _SXX, _SY, _SYY, _SXY, _PENDING, _PENDING_Z,
+ _PENDING_STEPS, _BACK, _SCALE, _SINE, _OLDEST) = range(18)
+_STATE_FIELDS = 18
+# A scaler's constants, in VelocityScaler._params.
+(_WINDOW, _STILL, _MIN_SPAN, _MAX_SAMPLES, _MAX_SINE2, _MAX_SCALE, _SPACING, _REVERSAL,
+ _REBASE, _RADIUS) = range(10)
+
+
+@kernel('void(float64[:, ::1], float64[:, :, ::1], int64, float64, float64)')
+def _start_window(state, samples, k, direction, z):
+    """Wheel k's window afresh: one sample ``(0, z, 0, 0)`` at height z, moving ``direction``."""
+    sine = state[k, _SINE]
+    for field in range(_STATE_FIELDS):
+        state[k, field] = 0.0
+    state[k, _ACTIVE] = 1.0
+    state[k, _HEADING] = direction
+    state[k, _Z0] = z
+    state[k, _N] = 1.0
+    state[k, _SCALE] = 1.0
+    state[k, _SINE] = sine
+    samples[k, 0, 0] = 0.0
+    samples[k, 0, 1] = z
+    samples[k, 0, 2] = 0.0
+    samples[k, 0, 3] = 0.0
+
+
+@kernel('UniTuple(float64, 8)(float64[:, ::1], float64[:, :, ::1], float64[::1], float64, '
+        'float64, float64, float64, float64, float64, float64, float64, float64)')
+def _advance_windows(state, samples, params, z0, z1, z2, z3, w0, w1, w2, w3, dt):
+    """One step of the four wheels' windows (:meth:`VelocityScaler.advance_heights`, dt > 0).
+
+    ``state`` (4 x ``_STATE_FIELDS``) and ``samples`` (4 x capacity x ``(s, z, x, y)``, a ring
+    from ``state[k, _OLDEST]``) change in place. Returns the four ``s_comp`` of this step and
+    the four latest fitted ``sin(slope)``.
+    """
+    window, still, min_span = params[_WINDOW], params[_STILL], params[_MIN_SPAN]
+    max_samples, max_sine2, max_scale = params[_MAX_SAMPLES], params[_MAX_SINE2], params[_MAX_SCALE]
+    spacing, reversal, rebase = params[_SPACING], params[_REVERSAL], params[_REBASE]
+    roll_per_speed = params[_RADIUS] * dt   # m of travel per rad/s of wheel speed
+    capacity = samples.shape[1]
+    heights, speeds = (z0, z1, z2, z3), (w0, w1, w2, w3)
+    scales = [1.0, 1.0, 1.0, 1.0]
+    for k in range(4):
+        speed, z = speeds[k], heights[k]
+        if -still < speed < still:
+            continue
+        if speed > 0.0:
+            direction, travel = 1.0, roll_per_speed * speed
+        else:
+            direction, travel = -1.0, roll_per_speed * -speed
+        row = state[k]
+        if row[_ACTIVE] == 0.0 or not travel <= window:
+            _start_window(state, samples, k, direction, z)
+            continue
+        back = row[_BACK]
+        if row[_HEADING] != direction:
+            # Rolling back: a reversal once it has gone on for long enough.
+            back += travel
+            if back > reversal:
+                _start_window(state, samples, k, direction, z)
+            else:
+                row[_BACK] = back
+            continue
+        if back > 0.0:
+            back -= travel
+            if not back > 0.0:
+                back = 0.0
+        # The steps since the latest sample, until they span one spacing.
+        gap = row[_PENDING] + travel
+        if gap < spacing:
+            row[_PENDING] = gap
+            row[_PENDING_Z] = row[_PENDING_Z] + z
+            row[_PENDING_STEPS] = row[_PENDING_STEPS] + 1.0
+            row[_BACK] = back
+            scales[k] = row[_SCALE]
+            continue
+        if row[_PENDING_STEPS] != 0.0:
+            z = (row[_PENDING_Z] + z) / (row[_PENDING_STEPS] + 1.0)
+        s, s0, z0_ = row[_S] + gap, row[_S0], row[_Z0]
+        n, oldest = row[_N], int(row[_OLDEST])
+        x, y = s - s0, z - z0_
+        latest = samples[k, (oldest + int(n)) % capacity]
+        latest[0], latest[1], latest[2], latest[3] = s, z, x, y
+        sx = row[_SX] + x
+        sxx = row[_SXX] + x * x
+        sy = row[_SY] + y
+        syy = row[_SYY] + y * y
+        sxy = row[_SXY] + x * y
+        n += 1.0
+        span = s - samples[k, oldest, 0]      # the window's travel, oldest to latest
+        while n > 3.0 and (span > window or n > max_samples):
+            x, y = samples[k, oldest, 2], samples[k, oldest, 3]
+            sx -= x
+            sxx -= x * x
+            sy -= y
+            syy -= y * y
+            sxy -= x * y
+            n -= 1.0
+            oldest = (oldest + 1) % capacity
+            span = s - samples[k, oldest, 0]
+        if s - s0 > rebase:
+            # Move the origin to the oldest sample and re-sum: the sums stay small and the
+            # rounding of the running additions and removals does not pile up.
+            s0, z0_ = samples[k, oldest, 0], samples[k, oldest, 1]
+            sx = sxx = sy = syy = sxy = 0.0
+            for i in range(int(n)):
+                sample = samples[k, (oldest + i) % capacity]
+                x, y = sample[0] - s0, sample[1] - z0_
+                sample[2], sample[3] = x, y
+                sx += x
+                sxx += x * x
+                sy += y
+                syy += y * y
+                sxy += x * y
+        scale = 1.0
+        if n >= 3.0 and span >= min_span:
+            # _fit_sine_squared(n, sx, sxx, sy, syy, sxy), inline: the same operations.
+            fit_xx = sxx - sx * sx / n
+            if fit_xx > 1e-18:
+                fit_xy = sxy - sx * sy / n
+                m = fit_xy / fit_xx
+                row[_SINE] = m
+                residual = syy - sy * sy / n - m * fit_xy
+                if residual < 0.0:
+                    residual = 0.0
+                sine2 = m * m - residual / ((n - 2.0) * fit_xx)
+                if sine2 > 0.0:
+                    scale = 1.0 / math.sqrt(1.0 - sine2) if sine2 < max_sine2 else max_scale
+                    scales[k] = scale
+        row[_S], row[_S0], row[_Z0], row[_N], row[_OLDEST] = s, s0, z0_, n, float(oldest)
+        row[_SX], row[_SXX], row[_SY], row[_SYY], row[_SXY] = sx, sxx, sy, syy, sxy
+        row[_PENDING] = row[_PENDING_Z] = row[_PENDING_STEPS] = 0.0
+        row[_BACK], row[_SCALE] = back, scale
+    return (scales[0], scales[1], scales[2], scales[3],
+            state[0, _SINE], state[1, _SINE], state[2, _SINE], state[3, _SINE])
 
 
 class VelocityScaler:
@@ -165,26 +304,26 @@ class VelocityScaler:
         self._spacing = window / self.max_samples
         self._reversal = 0.01 * window
         self._rebase = 8.0 * window          # travel past the origin that re-sums
+        self._params = np.array([window, still_speed, self._min_span, self.max_samples,
+                                 self._max_sine2, self._max_scale, self._spacing,
+                                 self._reversal, self._rebase, wheel_radius])
+        # The four windows (``_advance_windows``): a row of floats each, and a ring of samples
+        # ``(s, z, s - s0, z - z0)`` (what the sums took in, taken out as it is when the sample
+        # leaves), one more than the window keeps (a sample joins before the oldest leave).
+        self._state = np.zeros((4, _STATE_FIELDS))
+        self._samples = np.zeros((4, self.max_samples + 1, 4))
         self.reset()
 
     def reset(self):
         """Forget every window (after a pause, a time jump, or re-enabling)."""
-        # Per wheel: None, or the tuple (direction, s, s0, z0, n, sx, sxx, sy, syy, sxy,
-        # samples, pending travel, pending height sum, pending steps, travel back, scale) with s
-        # the travel at the latest sample since the window started (m), (s0, z0) the origin of
-        # the sums, samples a deque of (s, z, s - s0, z - z0) (what the sums took in, taken out
-        # as it is when the sample leaves), the steps rolled since that sample, the net
-        # travel the other way, and the window's s_comp. A tuple rebuilt each step: packing and
-        # unpacking it whole costs less than reading and writing a list's items one by one,
-        # and this runs for four wheels, up to three times per control step.
-        self._windows = [None, None, None, None]
+        self._state[:] = 0.0
         self.scales = (1.0, 1.0, 1.0, 1.0)
         #: each wheel's fitted ``m = sin(slope)`` (signed, + climbing; 0 before a fit)
         self.slope_sines = (0.0, 0.0, 0.0, 0.0)
 
     def window_sizes(self):
         """Samples in each wheel's window (0 if none), order ``[RL, RR, FL, FR]``."""
-        return tuple(0 if w is None else w[4] for w in self._windows)
+        return tuple(int(row[_N]) if row[_ACTIVE] else 0 for row in self._state)
 
     def update(self, contact_z, wheel_speeds, dt):
         """Advance one control step; returns ``s_comp`` of the four wheels.
@@ -220,93 +359,9 @@ class VelocityScaler:
         """
         if dt <= 0.0:
             return self.scales
-        scales = [1.0, 1.0, 1.0, 1.0]
-        sines = list(self.slope_sines)
-        windows = self._windows
-        roll_per_speed = self.wheel_radius * dt   # m of travel per rad/s of wheel speed
-        window, still, min_span = self.window, self.still_speed, self._min_span
-        max_samples, max_sine2, max_scale = self.max_samples, self._max_sine2, self._max_scale
-        spacing, reversal, rebase = self._spacing, self._reversal, self._rebase
-        for k, speed, z, state in zip(range(4), wheel_speeds, heights, windows):
-            if -still < speed < still:
-                continue
-            if speed > 0.0:
-                direction, travel = 1, roll_per_speed * speed
-            else:
-                direction, travel = -1, roll_per_speed * -speed
-            if state is None or not travel <= window:
-                windows[k] = _new_window(direction, z)
-                continue
-            (heading, s, s0, z0, n, sx, sxx, sy, syy, sxy, samples, pending, pending_z,
-             pending_steps, back, scale) = state
-            if heading != direction:
-                # Rolling back: a reversal once it has gone on for long enough.
-                back += travel
-                windows[k] = (_new_window(direction, z) if back > reversal
-                              else state[:14] + (back, scale))
-                continue
-            if back > 0.0:
-                back = max(0.0, back - travel)
-            # The steps since the latest sample, until they span one spacing.
-            gap = pending + travel
-            if gap < spacing:
-                windows[k] = (heading, s, s0, z0, n, sx, sxx, sy, syy, sxy, samples, gap,
-                              pending_z + z, pending_steps + 1, back, scale)
-                scales[k] = scale
-                continue
-            if pending_steps:
-                z = (pending_z + z) / (pending_steps + 1)
-            s += gap
-            x, y = s - s0, z - z0
-            samples.append((s, z, x, y))
-            sx += x
-            sxx += x * x
-            sy += y
-            syy += y * y
-            sxy += x * y
-            n += 1
-            span = s - samples[0][0]             # the window's travel, oldest to latest
-            while n > 3 and (span > window or n > max_samples):
-                _, _, x, y = samples.popleft()
-                sx -= x
-                sxx -= x * x
-                sy -= y
-                syy -= y * y
-                sxy -= x * y
-                n -= 1
-                span = s - samples[0][0]
-            if s - s0 > rebase:
-                # Move the origin to the oldest sample and re-sum: the sums stay small and
-                # the rounding of the running additions and removals does not pile up.
-                s0, z0 = samples[0][:2]
-                sx = sxx = sy = syy = sxy = 0.0
-                rebased = deque()
-                for old_s, old_z, _, _ in samples:
-                    x, y = old_s - s0, old_z - z0
-                    rebased.append((old_s, old_z, x, y))
-                    sx += x
-                    sxx += x * x
-                    sy += y
-                    syy += y * y
-                    sxy += x * y
-                samples = rebased
-            scale = 1.0
-            if n >= 3 and span >= min_span:
-                # _fit_sine_squared(n, sx, sxx, sy, syy, sxy), inline: the same operations.
-                fit_xx = sxx - sx * sx / n
-                if fit_xx > 1e-18:
-                    fit_xy = sxy - sx * sy / n
-                    m = fit_xy / fit_xx
-                    sines[k] = m
-                    residual = syy - sy * sy / n - m * fit_xy
-                    if residual < 0.0:
-                        residual = 0.0
-                    sine2 = m * m - residual / ((n - 2) * fit_xx)
-                    if sine2 > 0.0:
-                        scales[k] = scale = (1.0 / math.sqrt(1.0 - sine2) if sine2 < max_sine2
-                                             else max_scale)
-            windows[k] = (heading, s, s0, z0, n, sx, sxx, sy, syy, sxy, samples, 0.0, 0.0, 0,
-                          back, scale)
-        self.scales = tuple(scales)
-        self.slope_sines = tuple(sines)
+        z0, z1, z2, z3 = heights
+        w0, w1, w2, w3 = wheel_speeds
+        fitted = _advance_windows(self._state, self._samples, self._params, z0, z1, z2, z3,
+                                  w0, w1, w2, w3, dt)
+        self.scales, self.slope_sines = fitted[:4], fitted[4:]
         return self.scales

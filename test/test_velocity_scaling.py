@@ -7,6 +7,7 @@ import pytest
 
 from duaxel_control.geometry import Geometry
 from duaxel_control.kinematics import contact_heights
+from duaxel_control import velocity_scaling
 from duaxel_control.velocity_scaling import ground_heights, slope_scale, VelocityScaler
 
 RADIUS = 0.25
@@ -214,3 +215,28 @@ def test_invalid_settings_are_rejected():
 
 def test_slope_scale_is_one_on_the_level():
     assert slope_scale(0.0, 0.01, 0.6) == 1.0
+
+
+@pytest.mark.parametrize('seed', SEEDS)
+def test_the_compiled_window_step_gives_the_floats_of_its_python_source(seed):
+    # The windows' step runs as machine code (duaxel_control.compiled): the same function run
+    # by the interpreter must give the same floats, scale for scale and sum for sum, through
+    # stops, reversals, rebased origins, the sample cap and steps longer than the window.
+    rng = np.random.default_rng(seed)
+    compiled = VelocityScaler(RADIUS, window=0.02, max_samples=40)
+    interpreted = VelocityScaler(RADIUS, window=0.02, max_samples=40)
+    step = velocity_scaling._advance_windows.py_func
+    heights = np.zeros(4)
+    for k in range(4000):
+        if k % 150 == 0:                  # a drive of 150 steps: on, back, stopped, creeping
+            drive = rng.choice([0.4, -0.4, 0.0, 5e-4, 1e-3, 2.0])
+        speeds = drive + 0.01 * rng.standard_normal(4)
+        dt = 5.0 if k % 997 == 0 else 0.02
+        heights += 0.002 * rng.standard_normal(4) + 1e-3 * np.sign(speeds)
+        z, w = heights.tolist(), speeds.tolist()
+        fitted = compiled.advance_heights(z, w, dt)
+        expected = step(interpreted._state, interpreted._samples, interpreted._params,
+                        *z, *w, dt)
+        assert fitted == expected[:4] and compiled.slope_sines == expected[4:]
+        assert np.array_equal(compiled._state, interpreted._state)
+    assert max(compiled.window_sizes()) <= 41
