@@ -83,6 +83,7 @@ from duaxel_control.odometry_config import OdometryConfig
 from duaxel_control.odometry_constraints import (_CONTACT_CELLS, _contact_entries,
                                                  _contact_lengths, _residual_scales,
                                                  _row_weights, _trig, constraint_system)
+from duaxel_control.odometry_solve import propagate_covariance, solve_rows
 from duaxel_control.planar_odometry import (_ARC_EPSILON, _checked, _checked_force,
                                             _PoseKeeper, OdometryState, PlanarOdometry)
 from duaxel_control.velocity_scaling import VelocityScaler
@@ -127,11 +128,7 @@ class Odometry3D(_PoseKeeper):
         gyro_w = 1 / self._config.gyro_noise ** 2
         joint_w = 1 / self._config.joint_rate_noise ** 2
         # Rows: 10 contact rows, 3 gyro rows, 3 joint-rate rows (not before a joint history).
-        # Each row's weight in all its 10 columns: numpy broadcasts a column of them over the
-        # rows at several times the cost of multiplying two arrays of one shape.
         weights = np.concatenate([contact, [gyro_w] * 3, [joint_w] * 3])
-        self._weights = np.repeat(weights[:, None], 10, axis=1)
-        self._weights_first = self._weights[:13].copy()
         self._scales = _residual_scales(geometry)
         self._lengths = _contact_lengths(geometry)
         h = geometry.contact_drop
@@ -154,40 +151,28 @@ class Odometry3D(_PoseKeeper):
         self._entries_first = np.empty(len(self._index_first))
         self._pack_entries = struct.Struct(f'{len(self._index)}d').pack_into
         self._pack_entries_first = struct.Struct(f'{len(self._index_first)}d').pack_into
-        # Buffers and views of steps 1-3, made once: at this size numpy's per-call allocation
-        # and slicing cost as much as the arithmetic.
-        self._weighted = np.empty_like(self._system)              # W [A | y]
-        self._weighted_first = np.empty_like(self._system_first)
-        self._normal = np.empty((10, 10))                         # [A | y]' W [A | y]
-        self._normal_matrix, self._normal_rhs = self._normal[:9, :9], self._normal[:9, 9]
-        # A x - y of every row, its squares, and the two sums of steps 3 and 5: [per-wheel
-        # factor of the contact rows (0 for the others) | the weight of every row but the
-        # gyro's (0 for them)].
+        # Steps 2, 3 and 5's buffers (odometry_solve): Sigma_x, A x - y per row, and per row
+        # the factors of its squared misfit in the two sums of steps 3 and 5: [per-wheel factor
+        # of the contact rows (0 for the others) | the weight of every row but the gyro's].
+        self._sigma_x = np.empty((9, 9))
         self._misfit, self._misfit_first = np.empty(16), np.empty(13)
-        self._squares, self._squares_first = np.empty(16), np.empty(13)
         kinematic = weights.copy()
         kinematic[10:13] = 0.0
         self._sums = np.column_stack([np.concatenate([self._scales, np.zeros(6)]), kinematic])
-        self._sums_first = np.column_stack([np.concatenate([self._scales, np.zeros(3)]),
-                                            kinematic[:13]])
-        # Per case (with the joint-rate rows, without), the arrays of steps 1-3 in one tuple:
-        # [A | y] (flat too, and transposed), W, W [A | y], A x - y, its squares, the sums.
-        self._rows = (self._system, self._system_flat, self._system.T, self._weights,
-                      self._weighted, self._misfit, self._squares, self._sums)
-        self._rows_first = (self._system_first, self._system_first_flat, self._system_first.T,
-                            self._weights_first, self._weighted_first, self._misfit_first,
-                            self._squares_first, self._sums_first)
+        self._sums_first = np.ascontiguousarray(self._sums[:13])
+        # Per case (with the joint-rate rows, without): [A | y] (and flat), W, A x - y, the sums.
+        self._rows = (self._system, self._system_flat, weights, self._misfit, self._sums)
+        self._rows_first = (self._system_first, self._system_first_flat, weights[:13].copy(),
+                            self._misfit_first, self._sums_first)
         base, half = geometry.wheelbase / 2, geometry.wheel_separation / 2
         self._slope_lengths = (half, h, base, -base)
         self._slopes = VelocityScaler(geometry.wheel_radius,
                                       max_slope=self._config.max_terrain_slope,
                                       min_travel=self._config.slope_min_travel,
                                       window=self._config.slope_window)
-        # blockdiag(P (8: the pose, the z gyro bias error, the wheels' scale error), the
-        # twist covariance (6), the tilt noise (2)), step 5.
-        self._blocks = np.zeros((16, 16))
-        tilt_variance = self._config.tilt_noise ** 2
-        self._blocks[14, 14] = self._blocks[15, 15] = tilt_variance
+        # Step 5: P (8: the pose, the z gyro bias error, the wheels' scale error) propagates
+        # with the twist covariance (6) and the IMU tilt's noise (2).
+        self._tilt_variance = self._config.tilt_noise ** 2
         self._bias_walk = 2.0 * self._config.gyro_bias_stability ** 2 / (
             self._config.gyro_bias_tracking_time)
         self._scale_variance = self._config.wheel_scale_noise ** 2
@@ -198,7 +183,6 @@ class Odometry3D(_PoseKeeper):
                             * math.sqrt(2.0) * self._config.gyro_bias_stability)
         # The gyro rows' own errors: the gyro's white noise (step 5), times w^2 (w M E M).
         self._gyro_white = (gyro_w * self._config.gyro_white_noise) ** 2
-        self._gyro_share = np.empty((6, 6))      # M[:6, omega] M[omega, :6]
         self._bias = GyroBias(self._config)
         self._gyro_weight = gyro_w
         self._standstill_limit = self._config.standstill_wheel_rate
@@ -215,9 +199,6 @@ class Odometry3D(_PoseKeeper):
         self._jacobian_flat = self._jacobian.reshape(-1)
         self._jacobian_entries = np.empty(len(_JACOBIAN_INDEX))   # packed, then scattered
         self._pack_jacobian = struct.Struct(f'{len(_JACOBIAN_INDEX)}d').pack_into
-        self._jacobian_t = self._jacobian.T
-        self._jacobian_blocks = np.empty((8, 16))     # J blockdiag(...), step 5's buffer
-        self._pose_block, self._twist_block = self._blocks[:8, :8], self._blocks[8:14, 8:14]
         self.reset(pose)
 
     @property
@@ -327,37 +308,25 @@ class Odometry3D(_PoseKeeper):
             self._pack_entries(buffer, 0, *entries, g[0], g[1], g[2],
                                (steer_rear - previous[0]) / dt, (steer_front - previous[1]) / dt,
                                (front_roll - previous[2]) / dt)
-            system, flat, system_t, weights, weighted, misfit_rows, squares, sums = self._rows
+            system, flat, weights, misfit_rows, sums = self._rows
             flat[self._index] = buffer
             redundancy = 7                      # 16 rows, 9 unknowns
         else:                                   # no joint history yet: no joint-rate rows
             buffer = self._entries_first
             self._pack_entries_first(buffer, 0, *entries, g[0], g[1], g[2])
-            system, flat, system_t, weights, weighted, misfit_rows, squares, sums = \
-                self._rows_first
+            system, flat, weights, misfit_rows, sums = self._rows_first
             flat[self._index_first] = buffer
             redundancy = 4
-        # system: [A | y], prior rows included; normal = [[A'WA, A'Wy], [y'WA, y'Wy]].
-        # (np.dot: the BLAS products np.matmul makes, at less cost per call.)
-        np.dot(system_t, np.multiply(system, weights, out=weighted), out=self._normal)
-        covariance = np.linalg.inv(self._normal_matrix)            # Sigma_x = (A'WA)^-1
-        np.dot(covariance, self._normal_rhs, out=self._solution)    # the solution x
-        misfit = np.dot(system, self._augmented, out=misfit_rows)   # A x - y, every row
-        # Its squares summed twice: per wheel over the contact rows (the residual, m/s), and
-        # weighted over every row but the gyro's (chi^2 of the kinematic rows). Over their
-        # share of the redundancy (the gyro rows' is 3 - w tr C, C the omega block of
-        # Sigma_x), averaged over MISFIT_AVERAGING, it is how far those rows' errors are from
-        # their noise figures (step 5); the gyro's are its white noise.
-        wheel_sum, chi_square = np.dot(np.multiply(misfit, misfit, out=squares),
-                                       sums).tolist()
+        # Steps 2, 3 and 5 (odometry_solve): Sigma_x = (A'WA)^-1, the solution x, the slip
+        # residual (RMS per wheel, m/s) and the rows' misfit factor, the twist covariance.
+        covariance, twist_covariance = self._sigma_x, np.empty((6, 6))
+        wheel_sum, _, factor = solve_rows(
+            system, weights, sums, covariance, self._solution, misfit_rows, twist_covariance,
+            redundancy, self._gyro_weight, self._gyro_white, self._misfit_factor,
+            min(1.0, dt / MISFIT_AVERAGING) if dt > 0.0 else 0.0)
+        self._misfit_factor = factor
         residual = math.sqrt(wheel_sum / 12.0)
-        factor = self._misfit_factor
         c55 = covariance.item(50)
-        if dt > 0.0:
-            kinematic_redundancy = redundancy - 3.0 + self._gyro_weight * (
-                covariance.item(30) + covariance.item(40) + c55)
-            factor = self._misfit_factor = factor + min(1.0, dt / MISFIT_AVERAGING) * (
-                chi_square / kinematic_redundancy - factor)
         vx, vy, vz, wx, wy, wz = self._twist.tolist()
         w = self._gyro_weight               # the fused rates' share of the gyro's z
         shares = (w * covariance.item(41), w * c55)
@@ -371,17 +340,6 @@ class Odometry3D(_PoseKeeper):
                     (vx, vy, vz), (wx, wy, wz) = self._level_rates(covariance, (wx, wy, wz),
                                                                    g, kinematic, share)
                     shares = (0.0, share)
-        # The twist's errors (step 5): the gyro rows' the gyro's white noise, every other
-        # row's its noise figure times the misfit factor. With M = Sigma_x and E the gyro
-        # rows' A'A: M A' W R W A M = factor M + (w^2 N_g^2 - factor w) M E M.
-        # On contiguous copies of the blocks: numpy's arithmetic on a strided view of the
-        # 9 x 9 inverse costs several times that on an array of its own.
-        twist_covariance = covariance[:6, :6].copy()
-        coupling = twist_covariance[:, 3:6]       # read before the scaling below
-        gyro_share = np.dot(coupling, coupling.T, out=self._gyro_share)
-        twist_covariance *= factor
-        gyro_share *= self._gyro_white - factor * w
-        twist_covariance += gyro_share
         return self._integrate(dt, roll, pitch, tilt, (vx, vy, vz), (wx, wy, wz),
                                twist_covariance, residual, shares)
 
@@ -577,7 +535,7 @@ class Odometry3D(_PoseKeeper):
         # J = [F (8x8) | G_v (3) | G_omega (3) | G_tilt (2)], rows (x, y, z, roll, pitch, yaw,
         # b_z, scale): a z gyro bias error b_z turns the yaw by -(e_y s_y + e_z s_z) b_z dt, a
         # scale error of the wheels stretches the step.
-        jacobian, entries = self._jacobian, self._jacobian_entries
+        entries = self._jacobian_entries
         self._pack_jacobian(
             entries, 0,
             -dy, dx, k * r00, k * r01, k * r02, k * (r02 * vy - r01 * vz), k * c3 * bz,
@@ -585,19 +543,12 @@ class Odometry3D(_PoseKeeper):
             dz, k * r20, k * r21, k * r22, k * (r22 * vy - r21 * vz), -k * bx,
             -dt * (e_y * shares[0] + e_z * shares[1]), dt * e_y, dt * e_z)
         self._jacobian_flat[_JACOBIAN_INDEX] = entries
-        blocks = self._pose_block
         if self._bias.measurements:
             self._measured_bias()
-        blocks[...] = self._state_covariance
-        if self._standing:
-            # A zero-velocity update measured the bias afresh, apart from the pose's errors.
-            blocks[6, :] = blocks[:, 6] = 0.0
-            blocks[6, 6] = self._bias.z_variance
-        self._twist_block[...] = twist_covariance
-        covariance = np.dot(np.dot(jacobian, self._blocks, out=self._jacobian_blocks),
-                            self._jacobian_t)
-        # the bias wanders (Gauss-Markov); item 54 is [6, 6]
-        covariance[6, 6] = covariance.item(54) + self._bias_walk * dt
+        covariance = np.empty((8, 8))
+        propagate_covariance(self._jacobian, self._state_covariance, twist_covariance,
+                             self._tilt_variance, self._standing, self._bias.z_variance,
+                             self._bias_walk * dt, covariance)
         self._state_covariance = covariance
         # OdometryState(...) by tuple.__new__, every field given: the named tuple's own
         # __new__ is a Python function call more.
