@@ -45,17 +45,27 @@ def point_cloud(stamp, frame_id, tracks):
     return msg
 
 
+#: Quads of the ground ribbon at most: the tracks' samples are thinned to this many, so a
+#: publication's work stays bounded (it runs on the control thread, between control steps).
+RIBBON_QUADS = 60
+#: Colours of the height scale: each vertex takes the nearest, and the messages are shared.
+_PALETTE = tuple(ColorRGBA(r=u, g=0.3 + 0.6 * u, b=1.0 - u, a=1.0)
+                 for u in (k / 31 for k in range(32)))
+
+
 def _colour(z, low, high):
-    """Blue (low) to yellow (high), opaque."""
+    """Blue (low) to yellow (high), opaque: the palette's nearest colour."""
     u = 0.5 if high <= low else (z - low) / (high - low)
-    return ColorRGBA(r=float(u), g=float(0.3 + 0.6 * u), b=float(1.0 - u), a=1.0)
+    return _PALETTE[min(31, max(0, round(31 * u)))]
 
 
 def surface_markers(stamp, frame_id, tracks, contacts, slopes, yaw):
     """The ``MarkerArray`` of the ground ribbon and the wheels' slopes (see the module).
 
     ``contacts`` are the four contact points in ``odom`` (m), ``slopes`` their fitted
-    ``sin(slope)``, ``yaw`` the body's heading (rad; each segment points along it).
+    ``sin(slope)``, ``yaw`` the body's heading (rad; each segment points along it). The ribbon
+    joins every k-th pair of samples, k the least that leaves at most :data:`RIBBON_QUADS`
+    quads, the newest pair always included.
     """
     ribbon = Marker(ns='ground', id=0, type=Marker.TRIANGLE_LIST, action=Marker.ADD)
     left, right = tracks
@@ -63,12 +73,15 @@ def surface_markers(stamp, frame_id, tracks, contacts, slopes, yaw):
     heights = [z for track in tracks for _, _, z in track] or [0.0]
     low, high = min(heights), max(heights)
     # Pair the samples from the newest back: both tracks are sampled at the same spacing.
-    a, b = left[len(left) - pairs:], right[len(right) - pairs:]
-    for i in range(pairs - 1):
-        quad = (a[i], b[i], a[i + 1], b[i], b[i + 1], a[i + 1])
-        for x, y, z in quad:
-            ribbon.points.append(Point(x=float(x), y=float(y), z=float(z)))
-            ribbon.colors.append(_colour(z, low, high))
+    stride = max(1, math.ceil((pairs - 1) / RIBBON_QUADS))
+    kept = range(pairs - 1, -1, -stride)
+    a = [_vertex(left[len(left) - pairs + i], low, high) for i in reversed(kept)]
+    b = [_vertex(right[len(right) - pairs + i], low, high) for i in reversed(kept)]
+    points, colors = ribbon.points, ribbon.colors
+    for i in range(len(a) - 1):
+        for point, colour in (a[i], b[i], a[i + 1], b[i], b[i + 1], a[i + 1]):
+            points.append(point)
+            colors.append(colour)
     ribbon.scale.x = ribbon.scale.y = ribbon.scale.z = 1.0
     ribbon.color.a = 1.0
     ribbon.pose.orientation.w = 1.0
@@ -88,6 +101,12 @@ def surface_markers(stamp, frame_id, tracks, contacts, slopes, yaw):
     for marker in markers.markers:
         marker.header.stamp, marker.header.frame_id = stamp, frame_id
     return markers
+
+
+def _vertex(sample, low, high):
+    """A track sample ``(x, y, z)`` as a ``Point`` and its colour, for every triangle it is in."""
+    x, y, z = sample
+    return Point(x=float(x), y=float(y), z=float(z)), _colour(z, low, high)
 
 
 class TerrainPublisher:
