@@ -60,7 +60,7 @@ CONTROLLER_TOPICS = (
           'terrain_publish_rate'),
     Topic('out', TERRAIN_SURFACE_TOPIC, 'visualization_msgs/msg/MarkerArray',
           'the ground the rover stands on as the model holds it: a ribbon between the tracks '
-          "coloured by height, each wheel's slope"),
+          "coloured by height (at most 60 quads), each wheel's slope"),
     Topic('out', '/tf', 'tf2_msgs/msg/TFMessage',
           'odom -> base_link, only with enable_odom_tf (needs tf2_msgs)'),
 )
