@@ -83,19 +83,11 @@ from duaxel_control.odometry_config import OdometryConfig
 from duaxel_control.odometry_constraints import (_CONTACT_CELLS, _contact_entries,
                                                  _contact_lengths, _residual_scales,
                                                  _row_weights, _trig, constraint_system)
-from duaxel_control.odometry_solve import propagate_covariance, solve_rows
+from duaxel_control.odometry_solve import integrate, solve_rows
 from duaxel_control.planar_odometry import (_ARC_EPSILON, _checked, _checked_force,
                                             _PoseKeeper, OdometryState, PlanarOdometry)
 from duaxel_control.velocity_scaling import VelocityScaler
 
-# Entries of the 8 x 16 propagation Jacobian written each step (the rest are constant), flat:
-# rows (x, y, z, roll, pitch, yaw, b_z, scale), columns (the 8 states, v, omega, roll, pitch).
-# Row x: d/dyaw, d/dscale, d/dv, d/droll, d/dpitch; row y: the same; row z: d/dscale, d/dv,
-# tilt; row yaw: d/db_z, d/domega_y, d/domega_z.
-_JACOBIAN_INDEX = np.array([5, 7, 8, 9, 10, 14, 15,
-                            16 + 5, 16 + 7, 16 + 8, 16 + 9, 16 + 10, 16 + 14, 16 + 15,
-                            32 + 7, 32 + 8, 32 + 9, 32 + 10, 32 + 14, 32 + 15,
-                            80 + 6, 80 + 12, 80 + 13])
 #: det(I - w C) below this: the wheels and joints alone do not fix the body rate (step 2b).
 _SINGULAR_KINEMATICS = 1e-12
 #: Time over which the rows' misfit is averaged to scale the twist covariance, s.
@@ -192,13 +184,6 @@ class Odometry3D(_PoseKeeper):
         self._joint_still = 9 * self._config.joint_rate_noise
         self._augmented = np.full(10, -1.0)       # [x, -1], so [A | y] @ it = A x - y
         self._solution, self._twist = self._augmented[:9], self._augmented[:6]
-        self._jacobian = np.zeros((8, 16))
-        for state in (0, 1, 2, 5, 6, 7):        # x, y, z, yaw, b_z, scale carry over
-            self._jacobian[state, state] = 1.0
-        self._jacobian[3, 14] = self._jacobian[4, 15] = 1.0   # roll, pitch: measured
-        self._jacobian_flat = self._jacobian.reshape(-1)
-        self._jacobian_entries = np.empty(len(_JACOBIAN_INDEX))   # packed, then scattered
-        self._pack_jacobian = struct.Struct(f'{len(_JACOBIAN_INDEX)}d').pack_into
         self.reset(pose)
 
     @property
@@ -493,37 +478,21 @@ class Odometry3D(_PoseKeeper):
         """Steps 4-5: pose and covariance from the fused twist (``tilt``: see :meth:`update`).
 
         ``shares``: ``d omega_(y, z) / d g_z``, how much of a gyro z error the fused rates carry.
+        The step's change and ``P'`` are compiled (:func:`~duaxel_control.odometry_solve.
+        integrate`); the heading's wrap and the bias's correction of it are here.
         """
         x, y, z, roll0, pitch0, yaw0 = self._pose
         if self._last is None:            # the first tilt measured replaces the reset one
             roll0, pitch0 = roll, pitch
         vx, vy, vz = linear
-        wx, wy, wz = angular
-        sr, cr, _, cos_p = tilt
-        if abs(cos_p) < 1e-6:             # copysign(max(|cos|, 1e-6), cos): the same
-            cos_p = math.copysign(1e-6, cos_p)
-        e_y, e_z = sr / cos_p, cr / cos_p
-        yaw_rate = wy * e_y + wz * e_z
-        dyaw = yaw_rate * dt
-        half = dyaw / 2                   # _chord_factor(dyaw), inline
-        k = (1.0 if abs(half) < _ARC_EPSILON else math.sin(half) / half) * dt
-        # Mid-step rotation R = Rz(psi) Ry(theta) Rx(phi).
-        r_m, p_m, y_m = (roll0 + roll) / 2, (pitch0 + pitch) / 2, yaw0 + dyaw / 2
-        c1, s1 = math.cos(r_m), math.sin(r_m)
-        c2, s2 = math.cos(p_m), math.sin(p_m)
-        c3, s3 = math.cos(y_m), math.sin(y_m)
-        r00, r01, r02 = c3 * c2, c3 * s2 * s1 - s3 * c1, c3 * s2 * c1 + s3 * s1
-        r10, r11, r12 = s3 * c2, s3 * s2 * s1 + c3 * c1, s3 * s2 * c1 - c3 * s1
-        r20, r21, r22 = -s2, c2 * s1, c2 * c1
-        # Rx v, then Ry Rx v, for the tilt derivatives.
-        az = s1 * vy + c1 * vz
-        bx, bz = c2 * vx + s2 * az, -s2 * vx + c2 * az
-        dx = k * (r00 * vx + r01 * vy + r02 * vz)
-        dy = k * (r10 * vx + r11 * vy + r12 * vz)
-        dz = k * (r20 * vx + r21 * vy + r22 * vz)
-        # d(dp)/d(roll) = R (e_x x v) k, e_x x v = (0, -vz, vy);
-        # d(dp)/d(pitch) = Rz (dRy/dtheta) Rx v k = Rz (bz, 0, -bx) k (half of each tilt is
-        # the previous sample's; both errors are counted as one white error on the mid value).
+        if self._bias.measurements:
+            self._measured_bias()
+        covariance = np.empty((8, 8))
+        dx, dy, dz, dyaw = integrate(
+            roll0, pitch0, yaw0, roll, pitch, tilt[0], tilt[1], tilt[3], vx, vy, vz, angular[1],
+            angular[2], dt, shares[0], shares[1], _ARC_EPSILON, self._state_covariance,
+            twist_covariance, self._tilt_variance, self._standing, self._bias.z_variance,
+            self._bias_walk * dt, covariance)
         correction = self._bias.heading_correction
         if correction:
             self._bias.heading_correction = 0.0
@@ -531,24 +500,6 @@ class Odometry3D(_PoseKeeper):
         pose = self._pose = [x + dx, y + dy, z + dz, roll, pitch,
                              math.pi if yaw == -math.pi else yaw]
         self._distance += dt * math.sqrt(vx * vx + vy * vy + vz * vz)
-
-        # J = [F (8x8) | G_v (3) | G_omega (3) | G_tilt (2)], rows (x, y, z, roll, pitch, yaw,
-        # b_z, scale): a z gyro bias error b_z turns the yaw by -(e_y s_y + e_z s_z) b_z dt, a
-        # scale error of the wheels stretches the step.
-        entries = self._jacobian_entries
-        self._pack_jacobian(
-            entries, 0,
-            -dy, dx, k * r00, k * r01, k * r02, k * (r02 * vy - r01 * vz), k * c3 * bz,
-            dx, dy, k * r10, k * r11, k * r12, k * (r12 * vy - r11 * vz), k * s3 * bz,
-            dz, k * r20, k * r21, k * r22, k * (r22 * vy - r21 * vz), -k * bx,
-            -dt * (e_y * shares[0] + e_z * shares[1]), dt * e_y, dt * e_z)
-        self._jacobian_flat[_JACOBIAN_INDEX] = entries
-        if self._bias.measurements:
-            self._measured_bias()
-        covariance = np.empty((8, 8))
-        propagate_covariance(self._jacobian, self._state_covariance, twist_covariance,
-                             self._tilt_variance, self._standing, self._bias.z_variance,
-                             self._bias_walk * dt, covariance)
         self._state_covariance = covariance
         # OdometryState(...) by tuple.__new__, every field given: the named tuple's own
         # __new__ is a Python function call more.

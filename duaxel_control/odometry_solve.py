@@ -149,3 +149,66 @@ def propagate_covariance(jacobian, state_covariance, twist_covariance, tilt_vari
                 total += blocks[i, c] * jacobian[j, c]
             out[i, j] = out[j, i] = total
     out[6, 6] += bias_walk
+
+
+@kernel('UniTuple(float64, 4)(float64, float64, float64, float64, float64, float64, float64, '
+        'float64, float64, float64, float64, float64, float64, float64, float64, float64, '
+        'float64, float64[:, ::1], float64[:, ::1], float64, boolean, float64, float64, '
+        'float64[:, ::1])')
+def integrate(roll0, pitch0, yaw0, roll, pitch, sin_roll, cos_roll, cos_pitch, vx, vy, vz, wy,
+              wz, dt, share_y, share_z, arc_epsilon, state_covariance, twist_covariance,
+              tilt_variance, standing, bias_variance, bias_walk, out):
+    """Steps 4-5: the pose's change over ``dt`` and its covariance ``P'`` into ``out``.
+
+    From the previous tilt and heading ``(roll0, pitch0, yaw0)``, this step's IMU tilt (its
+    sine and cosine of roll, cosine of pitch) and the fused twist ``v``, ``omega_y,z``:
+    ``dpsi = (omega_y sin(phi) + omega_z cos(phi)) / cos(theta) dt`` (ZYX Euler rates,
+    ``|cos(theta)|`` at least 1e-6) and ``dp = sinc(dpsi / 2) R(phi_m, theta_m, psi_m) v dt``
+    at the mid angles (``sinc`` 1 below ``arc_epsilon``). Returns ``(dx, dy, dz, dpsi)``.
+    The Jacobian ``J`` of the step in the state (x, y, z, roll, pitch, yaw, b_z, scale), the
+    twist and the tilt: a z gyro bias error ``b_z`` turns the yaw by ``-(e_y s_y + e_z s_z)
+    b_z dt`` (``share_y, share_z``: how much of a gyro z error the fused rates carry), a scale
+    error of the wheels stretches the step; then :func:`propagate_covariance`.
+    """
+    if abs(cos_pitch) < 1e-6:             # copysign(max(|cos|, 1e-6), cos)
+        cos_pitch = math.copysign(1e-6, cos_pitch)
+    e_y, e_z = sin_roll / cos_pitch, cos_roll / cos_pitch
+    dyaw = (wy * e_y + wz * e_z) * dt
+    half = dyaw / 2
+    k = (1.0 if abs(half) < arc_epsilon else math.sin(half) / half) * dt
+    # Mid-step rotation R = Rz(psi) Ry(theta) Rx(phi).
+    r_m, p_m, y_m = (roll0 + roll) / 2, (pitch0 + pitch) / 2, yaw0 + dyaw / 2
+    c1, s1 = math.cos(r_m), math.sin(r_m)
+    c2, s2 = math.cos(p_m), math.sin(p_m)
+    c3, s3 = math.cos(y_m), math.sin(y_m)
+    r00, r01, r02 = c3 * c2, c3 * s2 * s1 - s3 * c1, c3 * s2 * c1 + s3 * s1
+    r10, r11, r12 = s3 * c2, s3 * s2 * s1 + c3 * c1, s3 * s2 * c1 - c3 * s1
+    r20, r21, r22 = -s2, c2 * s1, c2 * c1
+    # Rx v, then Ry Rx v, for the tilt derivatives.
+    az = s1 * vy + c1 * vz
+    bx, bz = c2 * vx + s2 * az, -s2 * vx + c2 * az
+    dx = k * (r00 * vx + r01 * vy + r02 * vz)
+    dy = k * (r10 * vx + r11 * vy + r12 * vz)
+    dz = k * (r20 * vx + r21 * vy + r22 * vz)
+    # J = [F (8x8) | G_v (3) | G_omega (3) | G_tilt (2)]. d(dp)/d(roll) = R (e_x x v) k,
+    # e_x x v = (0, -vz, vy); d(dp)/d(pitch) = Rz (dRy/dtheta) Rx v k = Rz (bz, 0, -bx) k (half
+    # of each tilt is the previous sample's; both errors count as one white error on the mid
+    # value). x, y, z, yaw, b_z and scale carry over; roll and pitch are measured.
+    jacobian = np.zeros((8, 16))
+    for state in (0, 1, 2, 5, 6, 7):
+        jacobian[state, state] = 1.0
+    jacobian[3, 14] = jacobian[4, 15] = 1.0
+    jacobian[0, 5], jacobian[0, 7] = -dy, dx
+    jacobian[0, 8], jacobian[0, 9], jacobian[0, 10] = k * r00, k * r01, k * r02
+    jacobian[0, 14], jacobian[0, 15] = k * (r02 * vy - r01 * vz), k * c3 * bz
+    jacobian[1, 5], jacobian[1, 7] = dx, dy
+    jacobian[1, 8], jacobian[1, 9], jacobian[1, 10] = k * r10, k * r11, k * r12
+    jacobian[1, 14], jacobian[1, 15] = k * (r12 * vy - r11 * vz), k * s3 * bz
+    jacobian[2, 7] = dz
+    jacobian[2, 8], jacobian[2, 9], jacobian[2, 10] = k * r20, k * r21, k * r22
+    jacobian[2, 14], jacobian[2, 15] = k * (r22 * vy - r21 * vz), -k * bx
+    jacobian[5, 6] = -dt * (e_y * share_y + e_z * share_z)
+    jacobian[5, 12], jacobian[5, 13] = dt * e_y, dt * e_z
+    propagate_covariance(jacobian, state_covariance, twist_covariance, tilt_variance, standing,
+                         bias_variance, bias_walk, out)
+    return dx, dy, dz, dyaw
