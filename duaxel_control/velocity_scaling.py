@@ -145,12 +145,13 @@ def _start_window(state, samples, k, direction, z):
 
 @kernel('UniTuple(float64, 8)(float64[:, ::1], float64[:, :, ::1], float64[::1], float64, '
         'float64, float64, float64, float64, float64, float64, float64, float64)')
-def _advance_windows(state, samples, params, z0, z1, z2, z3, w0, w1, w2, w3, dt):
+def advance_windows(state, samples, params, z0, z1, z2, z3, w0, w1, w2, w3, dt):
     """One step of the four wheels' windows (:meth:`VelocityScaler.advance_heights`, dt > 0).
 
     ``state`` (4 x ``_STATE_FIELDS``) and ``samples`` (4 x capacity x ``(s, z, x, y)``, a ring
     from ``state[k, _OLDEST]``) change in place. Returns the four ``s_comp`` of this step and
-    the four latest fitted ``sin(slope)``.
+    the four latest fitted ``sin(slope)``. Other kernels step a scaler's windows
+    (:attr:`VelocityScaler.windows`) by calling it within their own step.
     """
     window, still, min_span = params[_WINDOW], params[_STILL], params[_MIN_SPAN]
     max_samples, max_sine2, max_scale = params[_MAX_SAMPLES], params[_MAX_SINE2], params[_MAX_SCALE]
@@ -307,7 +308,7 @@ class VelocityScaler:
         self._params = np.array([window, still_speed, self._min_span, self.max_samples,
                                  self._max_sine2, self._max_scale, self._spacing,
                                  self._reversal, self._rebase, wheel_radius])
-        # The four windows (``_advance_windows``): a row of floats each, and a ring of samples
+        # The four windows (``advance_windows``): a row of floats each, and a ring of samples
         # ``(s, z, s - s0, z - z0)`` (what the sums took in, taken out as it is when the sample
         # leaves), one more than the window keeps (a sample joins before the oldest leave).
         self._state = np.zeros((4, _STATE_FIELDS))
@@ -320,6 +321,15 @@ class VelocityScaler:
         self.scales = (1.0, 1.0, 1.0, 1.0)
         #: each wheel's fitted ``m = sin(slope)`` (signed, + climbing; 0 before a fit)
         self.slope_sines = (0.0, 0.0, 0.0, 0.0)
+
+    @property
+    def windows(self):
+        """The windows' arrays ``(state, samples, params)``, for :func:`advance_windows`.
+
+        A kernel stepping them itself takes the scales and sines from that function's result;
+        :attr:`scales` and :attr:`slope_sines` are those of this object's own last step.
+        """
+        return self._state, self._samples, self._params
 
     def window_sizes(self):
         """Samples in each wheel's window (0 if none), order ``[RL, RR, FL, FR]``."""
@@ -361,7 +371,7 @@ class VelocityScaler:
             return self.scales
         z0, z1, z2, z3 = heights
         w0, w1, w2, w3 = wheel_speeds
-        fitted = _advance_windows(self._state, self._samples, self._params, z0, z1, z2, z3,
-                                  w0, w1, w2, w3, dt)
+        fitted = advance_windows(self._state, self._samples, self._params, z0, z1, z2, z3,
+                                 w0, w1, w2, w3, dt)
         self.scales, self.slope_sines = fitted[:4], fitted[4:]
         return self.scales

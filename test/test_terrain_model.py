@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 
+from duaxel_control import terrain_kernels, velocity_scaling
 from duaxel_control.terrain_model import GroundEstimate, TerrainModel
 from duaxel_control.velocity_scaling import VelocityScaler
 from duaxel_control.kinematics import tilted_contact_heights, tilt_rows
@@ -241,3 +242,81 @@ def test_settings_are_checked():
     with pytest.raises(ValueError, match='spacing'):
         TerrainModel(DUAXEL, spacing=0.5)
     assert GroundEstimate(False, 'x').s_comp == (1.0, 1.0, 1.0, 1.0)
+
+
+def random_drive(rng, steps):
+    """A drive of ``steps`` periods with every kind of step, ``(reset first, arguments)``.
+
+    On, fast, stopped, creeping, reversing, turning, over a rolling ground (the tilt a smooth
+    function of x with sensor noise on it), with resets, pauses, repeated stamps, jumps
+    sideways off the tracks and roll steps the tracks cannot explain here and there.
+    """
+    x = y = yaw = 0.0
+    for k in range(steps):
+        if k % 250 == 0:
+            speed = rng.choice([0.4, 0.4, 0.4, 2.0, 0.0, -0.4, 5e-4])
+            turn = rng.choice([0.0, 0.0, 0.02, -0.05, 0.4])
+        event = rng.choice(['reset', 'pause', 'repeat', 'side', 'roll']) if \
+            rng.random() < 0.005 else ''
+        dt = {'pause': 0.7, 'repeat': 0.0}.get(event, 0.02)
+        speeds = tuple((speed + 0.002 * rng.standard_normal(4) * (speed != 0.0)).tolist())
+        travel = sum(speeds) / 4 * DUAXEL.wheel_radius * dt
+        yaw += turn * travel
+        x += travel * math.cos(yaw) + 2e-5 * rng.standard_normal()
+        y += travel * math.sin(yaw) + 2e-5 * rng.standard_normal() + (0.2 if event == 'side'
+                                                                       else 0.0)
+        roll = 0.01 * math.sin(0.3 * x) + 1e-3 * rng.standard_normal() + (0.05 if event == 'roll'
+                                                                           else 0.0)
+        pitch = 0.05 * math.sin(0.7 * x) + 1e-3 * rng.standard_normal()
+        steer_rear, steer_front = (turn * np.array([-0.6, 0.6]) +
+                                   0.003 * rng.standard_normal(2)).tolist()
+        front_roll = 0.02 * math.sin(0.5 * x) + 1e-3 * rng.standard_normal()
+        yield event == 'reset', ((x, y, yaw, roll, pitch), steer_rear, steer_front, front_roll,
+                                 speeds, dt)
+
+
+def interpreted_kernels(patch):
+    """The terrain model's kernels and the windows' as the Python functions they compile."""
+    for name in ('wheel_centres', 'append_sample', 'seed_track', 'track_height', 'anchor',
+                 'rigid_axel_scales', 'terrain_step'):
+        patch.setattr(terrain_kernels, name, getattr(terrain_kernels, name).py_func)
+    patch.setattr(terrain_kernels, 'advance_windows', velocity_scaling.advance_windows.py_func)
+    patch.setattr(velocity_scaling, '_start_window', velocity_scaling._start_window.py_func)
+
+
+def model_bits(model):
+    """Every float of a model's state, as bytes (-0.0 is not 0.0 here, NaN is NaN)."""
+    estimate = model.estimate
+    floats = np.array([*estimate.slopes, *estimate.s_comp, estimate.body_height])
+    return (estimate.valid, estimate.reason, floats.tobytes(), model._state.tobytes(),
+            model._tracks.tobytes(), *(array.tobytes() for array in model._windows))
+
+
+@pytest.mark.parametrize('seed', range(3))
+def test_the_compiled_step_gives_the_floats_of_its_python_source(seed, monkeypatch):
+    # The model's step runs as machine code (duaxel_control.terrain_kernels): the same
+    # kernels run by the interpreter must give the same estimate, tracks and windows to the
+    # bit, through start-up, stops, reversals, resets, tracks dropping their oldest samples
+    # and every reason the ground is uncertain.
+    rng = np.random.default_rng(seed)
+    settings = dict(track_length=1.5, spacing=0.005) if seed == 1 else {}
+    compiled, interpreted = TerrainModel(DUAXEL, **settings), TerrainModel(DUAXEL, **settings)
+    reasons, drops, lengths = set(), 0, (0, 0)
+    for reset, args in random_drive(rng, 4000):
+        if reset:
+            compiled.reset()
+            interpreted.reset()
+            lengths = (0, 0)
+        compiled.update(*args)
+        with monkeypatch.context() as patch:
+            interpreted_kernels(patch)
+            interpreted.update(*args)
+        assert model_bits(compiled) == model_bits(interpreted)
+        reasons.add(compiled.estimate.reason.split(' by ')[0])
+        counts = compiled._state[terrain_kernels.COUNT:terrain_kernels.COUNT + 2]
+        before, lengths = lengths, counts.tolist()
+        drops += sum(now < then for now, then in zip(lengths, before))
+    assert compiled.contacts == interpreted.contacts
+    assert compiled.track_points() == interpreted.track_points()
+    assert {'', 'standing still', 'the rear wheels disagree with the tracks'} <= reasons
+    assert drops > 0

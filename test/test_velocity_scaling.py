@@ -225,7 +225,7 @@ def test_the_compiled_window_step_gives_the_floats_of_its_python_source(seed):
     rng = np.random.default_rng(seed)
     compiled = VelocityScaler(RADIUS, window=0.02, max_samples=40)
     interpreted = VelocityScaler(RADIUS, window=0.02, max_samples=40)
-    step = velocity_scaling._advance_windows.py_func
+    step = velocity_scaling.advance_windows.py_func
     heights = np.zeros(4)
     for k in range(4000):
         if k % 150 == 0:                  # a drive of 150 steps: on, back, stopped, creeping
