@@ -4,7 +4,9 @@ A few per-step loops (Alg. 2's window fits) run as machine code: in Python their
 interpreter's, one bytecode per float operation. :func:`kernel` compiles a function for the
 given signature when its module is imported, and caches the machine code on disk beside the
 source (numba's ``cache=True``; a read-only install falls back to the user's cache directory),
-so only the first import on a machine compiles.
+so only the first import on a machine compiles. numba's cache of a kernel is invalidated when
+its own source file changes, not when another file's code it calls does: a kernel calls only
+kernels of its own module, and the Python caller chains kernels of different modules.
 
 The arithmetic is Python's, operation for operation: no fast-math (no reassociation, no fused
 multiply-add contraction), the same libm for ``math`` functions, and Python's error model (a

@@ -1,11 +1,11 @@
 """The terrain model's per-step arithmetic, compiled (:mod:`~duaxel_control.compiled`).
 
 :class:`~duaxel_control.terrain_model.TerrainModel` keeps its state in arrays and advances it
-by one call of :func:`terrain_step` per control step: the wheel centres in ``odom``, the body's
-height from the tracks under the rear wheels, the front wheels' track samples, the four slope
-windows (:func:`~duaxel_control.velocity_scaling.advance_windows`) and the rigid-Axel factors
-(the model's steps 1-5, stated there). Each kernel does the operations of the Python it
-replaces, in its order, so the floats are the same to the bit.
+by three calls per control step: :func:`terrain_step` (the wheel centres in ``odom``, the
+body's height from the tracks under the rear wheels, the front wheels' track samples), the
+four slope windows (:func:`~duaxel_control.velocity_scaling.advance_windows`) and
+:func:`rigid_axel_scales` (the model's steps 1-5, stated there). Each kernel does the
+operations of the Python it replaces, in its order, so the floats are the same to the bit.
 
 The arrays (indices below):
 
@@ -22,7 +22,6 @@ The arrays (indices below):
 import math
 
 from duaxel_control.compiled import kernel
-from duaxel_control.velocity_scaling import advance_windows
 
 # Indices into ``params``.
 (HALF, DROP, HALF_BASE, RADIUS, STILL, SPACING, ANCHOR_TOLERANCE, STEP_TOLERANCE,
@@ -203,20 +202,21 @@ def rigid_axel_scales(scale0, scale1, scale2, scale3, slope0, slope1, slope2, sl
     return (scale0 * rear, scale1 * rear, scale2 * front, scale3 * front)
 
 
-@kernel('Tuple((int64, float64, float64, UniTuple(float64, 4), UniTuple(float64, 4)))('
-        'float64[::1], float64[::1], float64[:, :, ::1], '
-        'float64[:, ::1], float64[:, :, ::1], float64[::1], float64, float64, float64, '
-        'float64, float64, float64, float64, float64, float64, float64, float64, float64, '
-        'float64)')
-def terrain_step(state, params, tracks, windows, window_samples, window_params, x, y, yaw,
-                 roll, pitch, steer_rear, steer_front, front_roll, w0, w1, w2, w3, dt):
-    """One control step of the terrain model (:meth:`TerrainModel.update`, dt > 0, seeded).
+@kernel('Tuple((int64, float64, float64, UniTuple(float64, 4), float64, boolean))('
+        'float64[::1], float64[::1], float64[:, :, ::1], float64, float64, float64, float64, '
+        'float64, float64, float64, float64, float64, float64, float64, float64, float64)')
+def terrain_step(state, params, tracks, x, y, yaw, roll, pitch, steer_rear, steer_front,
+                 front_roll, w0, w1, w2, w3, dt):
+    """A control step of the terrain model up to Alg. 2's windows (dt > 0, seeded).
 
-    ``windows``, ``window_samples``, ``window_params``: the model's VelocityScaler's arrays.
-    Returns ``(reason, disagreement, H, slopes, s_comp)``: the reason code (VALID or why not),
-    the rear wheels' disagreement with the tracks (m; with DISAGREEING), the body's height,
-    each wheel's fitted slope sine and the scales of the estimate (the windows' own, times the
-    rigid-Axel factors when VALID).
+    :meth:`TerrainModel.update` steps the windows next, on the heights returned.
+
+    Returns ``(reason, disagreement, H, heights, sin_pitch_up, seeded)``: the reason code
+    (VALID or why not), the rear wheels' disagreement with the tracks (m; with DISAGREEING),
+    the body's height, the four wheel centres' heights on the tracks, the sine of the body's
+    pitch up the tracks (for :func:`rigid_axel_scales`) and whether the anchor still stands on
+    the seeded footprint. (A kernel of another module is not called from here: numba's disk
+    cache of a kernel does not see a change of another file's code it calls.)
     """
     centres = wheel_centres(params, x, y, yaw, roll, pitch, steer_rear, steer_front,
                             front_roll)
@@ -253,13 +253,6 @@ def terrain_step(state, params, tracks, windows, window_samples, window_params, 
         state[CENTRES + 3 * k + 1] = centres[3 * k + 1]
     state[CENTRES + 2], state[CENTRES + 5], state[CENTRES + 8], state[CENTRES + 11] = (
         z0, z1, z2, z3)
-    fitted = advance_windows(windows, window_samples, window_params, z0, z1, z2, z3,
-                             w0, w1, w2, w3, dt)
-    slopes = (fitted[4], fitted[5], fitted[6], fitted[7])
     if reason == VALID and seeded:
         reason = START_UP
-    scales = (fitted[0], fitted[1], fitted[2], fitted[3])
-    if reason == VALID:
-        scales = rigid_axel_scales(fitted[0], fitted[1], fitted[2], fitted[3], fitted[4],
-                                   fitted[5], fitted[6], fitted[7], centres[12])
-    return reason, disagreement, height, slopes, scales
+    return reason, disagreement, height, (z0, z1, z2, z3), centres[12], seeded

@@ -46,7 +46,7 @@ from typing import NamedTuple
 import numpy as np
 
 from duaxel_control import terrain_kernels as kernels
-from duaxel_control.velocity_scaling import VelocityScaler
+from duaxel_control.velocity_scaling import advance_windows, VelocityScaler
 
 
 class GroundEstimate(NamedTuple):
@@ -187,10 +187,15 @@ class TerrainModel:
         if not self._started:
             self._seed(x, y, yaw, roll, pitch, steer_rear, steer_front, front_roll)
         w0, w1, w2, w3 = wheel_speeds
+        code, disagreement, height, (z0, z1, z2, z3), sin_pitch_up, _ = kernels.terrain_step(
+            self._state, self._params, self._tracks, x, y, yaw, roll, pitch, steer_rear,
+            steer_front, front_roll, w0, w1, w2, w3, dt)
         windows, samples, window_params = self._windows
-        code, disagreement, height, slopes, scales = kernels.terrain_step(
-            self._state, self._params, self._tracks, windows, samples, window_params,
-            x, y, yaw, roll, pitch, steer_rear, steer_front, front_roll, w0, w1, w2, w3, dt)
+        fitted = advance_windows(windows, samples, window_params, z0, z1, z2, z3, w0, w1, w2,
+                                 w3, dt)
+        slopes = fitted[4:]
+        scales = (kernels.rigid_axel_scales(*fitted, sin_pitch_up) if code == kernels.VALID
+                  else fitted[:4])
         reason = _REASONS[code]
         if reason is None:
             reason = (f'the rear wheels disagree with the tracks by {100 * disagreement:.1f} '

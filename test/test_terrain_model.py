@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from duaxel_control import terrain_kernels, velocity_scaling
+from duaxel_control import terrain_kernels, terrain_model, velocity_scaling
 from duaxel_control.terrain_model import GroundEstimate, TerrainModel
 from duaxel_control.velocity_scaling import VelocityScaler
 from duaxel_control.kinematics import tilted_contact_heights, tilt_rows
@@ -280,7 +280,7 @@ def interpreted_kernels(patch):
     for name in ('wheel_centres', 'append_sample', 'seed_track', 'track_height', 'anchor',
                  'rigid_axel_scales', 'terrain_step'):
         patch.setattr(terrain_kernels, name, getattr(terrain_kernels, name).py_func)
-    patch.setattr(terrain_kernels, 'advance_windows', velocity_scaling.advance_windows.py_func)
+    patch.setattr(terrain_model, 'advance_windows', velocity_scaling.advance_windows.py_func)
     patch.setattr(velocity_scaling, '_start_window', velocity_scaling._start_window.py_func)
 
 
