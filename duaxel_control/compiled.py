@@ -1,10 +1,14 @@
-"""The decorator of the compiled kernels: numba's nopython JIT with Python's arithmetic.
+"""The decorators of the compiled kernels: numba's nopython JIT with Python's arithmetic.
 
-A few per-step loops (Alg. 2's window fits) run as machine code: in Python their cost is the
-interpreter's, one bytecode per float operation. :func:`kernel` compiles a function for the
-given signature when its module is imported, and caches the machine code on disk beside the
-source (numba's ``cache=True``; a read-only install falls back to the user's cache directory),
-so only the first import on a machine compiles.
+A few per-step loops (Alg. 1's Newton solve, Alg. 2's window fits) run as machine code: in
+Python their cost is the interpreter's, one bytecode per float operation. :func:`kernel`
+compiles a function for the given signature when its module is imported, and caches the machine
+code on disk beside the source (numba's ``cache=True``; a read-only install falls back to the
+user's cache directory), so only the first import on a machine compiles. :func:`formula` marks
+a function a kernel may call that stays a plain Python function too (e.g. a formula written
+once for floats and numpy arrays): it is compiled into each kernel calling it, for the types
+that kernel gives it. numba's cache of a kernel is keyed on the kernel's source file alone, so
+a formula lives in the module of the kernels that use it.
 
 The arithmetic is Python's, operation for operation: no fast-math (no reassociation, no fused
 multiply-add contraction), the same libm for ``math`` functions, and Python's error model (a
@@ -15,8 +19,17 @@ every kernel as the plain Python function it is (for a debugger); the function i
 """
 
 import numba
+from numba.extending import register_jitable
+
+#: The compiler's options: Python's error model, no fast-math.
+_OPTIONS = dict(error_model='python', fastmath=False)
 
 
 def kernel(signature):
     """``numba.njit(signature, cache=True)`` with Python's error model and no fast-math."""
-    return numba.njit(signature, cache=True, error_model='python', fastmath=False)
+    return numba.njit(signature, cache=True, **_OPTIONS)
+
+
+def formula(function):
+    """``function`` itself, also callable from kernels (numba's ``register_jitable``)."""
+    return register_jitable(**_OPTIONS)(function)

@@ -34,8 +34,9 @@ Singularities (a tipped-over rover, pitch +-90 deg; degenerate contact vectors; 
 are detected before any division and end the solve as not converged: the caller gets its
 fallback, never an exception or a non-finite value.
 
-The formulas are written once (``_error_terms``, ``_jacobian``) on plain arithmetic, so the same
-code runs on Python floats (one state, the controller's hot path) and on numpy arrays (a batch).
+The formulas are written once on plain arithmetic (:mod:`~duaxel_control.steer_kernels`): the
+one-state solves (:func:`newton_steer`, :func:`bounded_steer`: the controller's hot path) run
+them on floats as machine code, the batch (:func:`compensated_steer_batch`) on numpy arrays.
 """
 
 import math
@@ -45,18 +46,13 @@ import numpy as np
 
 from duaxel_control.geometry import finite_float, require_finite
 from duaxel_control.kinematics import contact_points_dh, rot_z, tilt_rows
+from duaxel_control.steer_kernels import (DEGENERATE_LENGTH2, MAX_HALVINGS, SINGULAR_DETERMINANT,
+                                          bounded_solve, error_terms, jacobian, newton_solve,
+                                          newton_step)
 
 #: Default weight regulariser of Eq. 9, m: below this height difference a side counts as flat
 #: (1 mm: about what 0.001-0.005 rad of IMU tilt noise makes of a contact height 0.5 m away).
 FLAT_TOLERANCE = 1e-3
-#: |det J| at or below this is singular (J's entries are O(1) for a plausible geometry).
-_SINGULAR_DETERMINANT = 1e-12
-#: Squared length (m^2) below which a ground-projected contact vector has no direction.
-_DEGENERATE_LENGTH2 = 1e-12
-#: Step halvings of the line search before a step is taken as it is.
-_MAX_HALVINGS = 8
-#: Projected Gauss-Newton updates of the solve under the steer limit.
-_BOUNDED_ITERATIONS = 8
 
 
 class SteerCompensation(NamedTuple):
@@ -70,7 +66,6 @@ class SteerCompensation(NamedTuple):
     bounded: bool = False      #: an Axel's solution was beyond ``max_steer``: held at it
 
 
-_MATH_OPS = (math.atan2, math.cos, math.sin, math.sqrt)
 _NUMPY_OPS = (np.arctan2, np.cos, np.sin, np.sqrt)
 
 
@@ -79,103 +74,6 @@ def _state(geometry, tilt, front_roll, ops):
     cos, sin = ops[1], ops[2]
     return (tilt, geometry.wheel_separation / 2, geometry.contact_drop, geometry.wheelbase,
             cos(front_roll), sin(front_roll))
-
-
-def _error_terms(state, steer, nominal, flat_tolerance, ops):
-    """Eq. 9-10 error e (rear, front) and heading offset, plus the terms the Jacobian reuses.
-
-    ``state`` is :func:`_state`'s. Vectors are written out component by component (``R v``
-    inline with the rotation's rows): this runs two or three times per control step, and
-    function calls are most of its cost.
-    """
-    atan2, cos, sin, sqrt = ops
-    tilt, half, h, base, cf, sf = state
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = tilt
-    cr, sr = cos(steer[0]), sin(steer[0])
-    cs, ss = cos(steer[1]), sin(steer[1])
-    # Rear-to-front vectors of the left and right contact points
-    # (kinematics.body_contact_points), body frame, then rotated into {W}.
-    # Each product once (negating one is exact, so -(a b) is (-a) b to the bit).
-    half_ss, half_sr, half_cr, half_cs = half * ss, half * sr, half * cr, half * cs
-    roll_y, roll_z, drop_y, drop_z = half_cs * cf, half_cs * sf, h * sf, h * cf
-    bx, by, bz = base - half_ss + half_sr, roll_y + drop_y - half_cr, roll_z - drop_z + h
-    left = (r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz,
-            r20 * bx + r21 * by + r22 * bz)
-    bx, by, bz = base + half_ss - half_sr, -roll_y + drop_y + half_cr, -roll_z - drop_z + h
-    right = (r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz,
-             r20 * bx + r21 * by + r22 * bz)
-    # Left-to-right vectors of each Axel (x, y in {W}: Eq. 10 needs no z); width = 2 (d/2).
-    width = 2 * half
-    bx, by = width * sr, -width * cr
-    axle_rear = (r00 * bx + r01 * by, r10 * bx + r11 * by)
-    width_cs = width * cs
-    bx, by, bz = width * ss, -width_cs * cf, -width_cs * sf
-    axle_front = (r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz)
-
-    # Eq. 9: the left angle weighs by the right side's (smoothed) height difference and v.v.
-    a_left, a_right = atan2(left[1], left[0]), atan2(right[1], right[0])
-    eps2 = flat_tolerance * flat_tolerance
-    weight_left = sqrt(right[2] * right[2] + eps2)
-    weight_right = sqrt(left[2] * left[2] + eps2)
-    offset = (weight_left * a_left + weight_right * a_right) / (weight_left + weight_right)
-    # Eq. 10 before the rotation: beta = atan2(Bx, -By) of B = P_right - P_left.
-    beta_rear = atan2(axle_rear[0], -axle_rear[1])
-    beta_front = atan2(axle_front[0], -axle_front[1])
-    error = (nominal[0] - beta_rear + offset, nominal[1] - beta_front + offset)
-    terms = (cr, sr, cs, ss, cf, sf, left, right, axle_rear, axle_front, a_left, a_right,
-             weight_left, weight_right, offset)
-    return error, offset, terms
-
-
-def _shortest_length2(terms):
-    """Smallest squared ground-projected length (m^2) of the four vectors the angles use."""
-    left, right, axle_rear, axle_front = terms[6:10]
-    return min(left[0] * left[0] + left[1] * left[1], right[0] * right[0] + right[1] * right[1],
-               axle_rear[0] * axle_rear[0] + axle_rear[1] * axle_rear[1],
-               axle_front[0] * axle_front[0] + axle_front[1] * axle_front[1])
-
-
-def _jacobian(state, terms):
-    """Analytic ``de/dsteer`` (2x2 nested tuple) from :func:`_error_terms`' terms.
-
-    The caller checks :func:`_shortest_length2` first: the divisions are by those lengths.
-
-    ``d atan2(y, x) = (x dy - y dx) / (x^2 + y^2)`` for every angle, with the contact points'
-    steer derivatives ``dP_RL/dPsi_r`` and ``dP_FL/dPsi_f`` (the right wheels move opposite).
-    """
-    tilt, half = state[0], state[1]
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = tilt
-    (cr, sr, cs, ss, cf, sf, left, right, axle_rear, axle_front, a_left, a_right,
-     weight_left, weight_right, offset) = terms
-    bx, by = -half * cr, -half * sr
-    rx, ry, rz = r00 * bx + r01 * by, r10 * bx + r11 * by, r20 * bx + r21 * by
-    bx, by, bz = -half * cs, -half * ss * cf, -half * ss * sf
-    fx, fy, fz = (r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz,
-                  r20 * bx + r21 * by + r22 * bz)
-    # Side angles: the left vector moves by (-dP_RL, +dP_FL), the right one by (+dP_RL, -dP_FL).
-    lx, ly = left[0], left[1]
-    left_norm = lx * lx + ly * ly
-    da_left = ((-lx * ry + ly * rx) / left_norm, (lx * fy - ly * fx) / left_norm)
-    qx, qy = right[0], right[1]
-    right_norm = qx * qx + qy * qy
-    da_right = ((qx * ry - qy * rx) / right_norm, (-qx * fy + qy * fx) / right_norm)
-    # d sqrt(dh^2 + eps^2) = dh / sqrt(dh^2 + eps^2) d dh (weight_right holds the left dh)
-    sign_left, sign_right = left[2] / weight_right, right[2] / weight_left
-    ddh_left = (-sign_left * rz, sign_left * fz)
-    ddh_right = (sign_right * rz, -sign_right * fz)
-    left_gap, right_gap = a_left - offset, a_right - offset
-    total = weight_left + weight_right
-    d_offset = ((ddh_right[0] * left_gap + ddh_left[0] * right_gap
-                 + weight_left * da_left[0] + weight_right * da_right[0]) / total,
-                (ddh_right[1] * left_gap + ddh_left[1] * right_gap
-                 + weight_left * da_left[1] + weight_right * da_right[1]) / total)
-    # Axel headings beta = atan2(Bx, -By); B moves by -2 dP_left.
-    ux, uy = -axle_rear[1], axle_rear[0]
-    dbeta_rear = (ux * -2 * rx - uy * 2 * ry) / (ux * ux + uy * uy)
-    ux, uy = -axle_front[1], axle_front[0]
-    dbeta_front = (ux * -2 * fx - uy * 2 * fy) / (ux * ux + uy * uy)
-    return ((d_offset[0] - dbeta_rear, d_offset[1]),
-            (d_offset[0], d_offset[1] - dbeta_front))
 
 
 def heading_offset(points, flat_tolerance=FLAT_TOLERANCE):
@@ -286,29 +184,14 @@ def steer_error_and_jacobian(geometry, roll, pitch, front_roll, steer, steer_nom
     nominal = np.asarray(steer_nominal, dtype=float)
     tilt = tilt_rows(np.asarray(roll, float), np.asarray(pitch, float), np.cos, np.sin)
     state = _state(geometry, tilt, np.asarray(front_roll, float), _NUMPY_OPS)
-    error, offset, terms = _error_terms(state, (steer[..., 0], steer[..., 1]),
-                                        (nominal[..., 0], nominal[..., 1]), flat_tolerance,
-                                        _NUMPY_OPS)
+    error, offset, terms = error_terms(state, (steer[..., 0], steer[..., 1]),
+                                       (nominal[..., 0], nominal[..., 1]), flat_tolerance,
+                                       _NUMPY_OPS)
     with np.errstate(divide='ignore', invalid='ignore'):
-        jacobian = _jacobian(state, terms)
+        rows = jacobian(state, terms)
     error = np.stack(np.broadcast_arrays(*error), -1)
-    jacobian = np.stack([np.stack(np.broadcast_arrays(*row), -1) for row in jacobian], -2)
-    return error, jacobian, np.asarray(offset)
-
-
-def _newton_step(error, jacobian):
-    """Determinant of J and the Newton step ``J^-1 e`` by Cramer's rule (``det`` checked first).
-
-    Float inputs: ``(det, None, None)`` when J is singular (``|det| <= 1e-12`` or not finite).
-    Arrays: the step is computed everywhere; the caller masks the singular entries.
-    """
-    (j00, j01), (j10, j11) = jacobian
-    det = j00 * j11 - j01 * j10
-    if isinstance(det, float) and not (_SINGULAR_DETERMINANT < abs(det) < math.inf):
-        return det, None, None
-    step0 = (j11 * error[0] - j01 * error[1]) / det
-    step1 = (-j10 * error[0] + j00 * error[1]) / det
-    return det, step0, step1
+    return (error, np.stack([np.stack(np.broadcast_arrays(*row), -1) for row in rows], -2),
+            np.asarray(offset))
 
 
 def newton_steer(geometry, tilt, front_roll, nominal, *, initial=None, fallback=None,
@@ -335,36 +218,15 @@ def newton_steer(geometry, tilt, front_roll, nominal, *, initial=None, fallback=
         ``fallback`` (one fallback path for every caller).
     """
     steer0, steer1 = nominal if initial is None else initial
-    iterations = 0
-    state = _state(geometry, tilt, front_roll, _MATH_OPS)
-    error, offset, terms = _error_terms(state, (steer0, steer1), nominal, flat_tolerance,
-                                        _MATH_OPS)
-    while True:
-        residual = max(abs(error[0]), abs(error[1]))
-        if residual < tolerance:
-            if max_steer is not None and not (abs(steer0) <= max_steer
-                                              and abs(steer1) <= max_steer):
-                return bounded_steer(state, (steer0, steer1), nominal, max_steer,
-                                     flat_tolerance, iterations)
-            return SteerCompensation((steer0, steer1), iterations, True, offset, residual)
-        if iterations >= max_iterations or not _shortest_length2(terms) > _DEGENERATE_LENGTH2:
-            break
-        _, step0, step1 = _newton_step(error, _jacobian(state, terms))
-        if step0 is None or not math.isfinite(step0 + step1):
-            break
-        largest = max(abs(step0), abs(step1))
-        if largest > max_step:
-            step0, step1 = step0 * max_step / largest, step1 * max_step / largest
-        merit = error[0] * error[0] + error[1] * error[1]
-        for _ in range(_MAX_HALVINGS + 1):      # backtracking: the first step that helps
-            trial = (steer0 - step0, steer1 - step1)
-            error, offset, terms = _error_terms(state, trial, nominal, flat_tolerance,
-                                                _MATH_OPS)
-            if error[0] * error[0] + error[1] * error[1] < merit:
-                break
-            step0, step1 = 0.5 * step0, 0.5 * step1
-        steer0, steer1 = trial
-        iterations += 1
+    # The loop, and bounded_steer's, run compiled (steer_kernels.newton_solve).
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = tilt
+    solved0, solved1, iterations, converged, offset, residual, bounded = newton_solve(
+        r00, r01, r02, r10, r11, r12, r20, r21, r22, geometry.wheel_separation / 2,
+        geometry.contact_drop, geometry.wheelbase, math.cos(front_roll), math.sin(front_roll),
+        nominal[0], nominal[1], steer0, steer1, tolerance, max_iterations, max_step,
+        flat_tolerance, math.inf if max_steer is None else max_steer)
+    if converged:
+        return SteerCompensation((solved0, solved1), iterations, True, offset, residual, bounded)
     return SteerCompensation(nominal if fallback is None else tuple(fallback), iterations,
                              False, offset, residual)
 
@@ -380,7 +242,7 @@ def bounded_steer(state, steer, nominal, limit, flat_tolerance=FLAT_TOLERANCE, i
     never worse than the independently clipped pair it starts from.
 
     Args:
-        state: :func:`_state` of the solve (float path).
+        state: ``_state(geometry, tilt, front_roll, steer_kernels.MATH_OPS)`` of the solve.
         steer: the unconstrained solution ``(Psi_rear, Psi_front)``, rad.
         nominal: ``Psi_hat`` of the solve, rad.
         limit: ``max_steer_angle``, rad (> 0).
@@ -389,48 +251,11 @@ def bounded_steer(state, steer, nominal, limit, flat_tolerance=FLAT_TOLERANCE, i
     Returns:
         :class:`SteerCompensation` with ``converged`` True and ``bounded`` True.
     """
-    x = (min(limit, max(-limit, steer[0])), min(limit, max(-limit, steer[1])))
-    error, offset, terms = _error_terms(state, x, nominal, flat_tolerance, _MATH_OPS)
-    merit = error[0] * error[0] + error[1] * error[1]
-    for _ in range(_BOUNDED_ITERATIONS):
-        if not _shortest_length2(terms) > _DEGENERATE_LENGTH2:
-            break
-        (j00, j01), (j10, j11) = _jacobian(state, terms)
-        gradient = (j00 * error[0] + j10 * error[1], j01 * error[0] + j11 * error[1])
-        # Descent moves each steer along -gradient: held where that leaves the box.
-        held = [(x[k] >= limit and gradient[k] < 0.0) or (x[k] <= -limit and gradient[k] > 0.0)
-                for k in (0, 1)]
-        if held[0] and held[1]:
-            break
-        if not (held[0] or held[1]):
-            _, step0, step1 = _newton_step(error, ((j00, j01), (j10, j11)))
-            if step0 is None:
-                break
-            step = (-step0, -step1)
-        else:
-            k = 1 if held[0] else 0
-            column = (j00, j10) if k == 0 else (j01, j11)
-            norm2 = column[0] * column[0] + column[1] * column[1]
-            if not norm2 > _SINGULAR_DETERMINANT:
-                break
-            along = -(column[0] * error[0] + column[1] * error[1]) / norm2
-            step = (along, 0.0) if k == 0 else (0.0, along)
-        if not math.isfinite(step[0] + step[1]):
-            break
-        for _ in range(_MAX_HALVINGS + 1):
-            trial = (min(limit, max(-limit, x[0] + step[0])),
-                     min(limit, max(-limit, x[1] + step[1])))
-            found = _error_terms(state, trial, nominal, flat_tolerance, _MATH_OPS)
-            trial_merit = found[0][0] * found[0][0] + found[0][1] * found[0][1]
-            if trial_merit < merit:
-                break
-            step = (0.5 * step[0], 0.5 * step[1])
-        else:
-            break
-        x, (error, offset, terms), merit = trial, found, trial_merit
-        iterations += 1
-    return SteerCompensation(x, iterations, True, offset, max(abs(error[0]), abs(error[1])),
-                             True)
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = state[0]
+    steer0, steer1, iterations, offset, residual = bounded_solve(
+        r00, r01, r02, r10, r11, r12, r20, r21, r22, *state[1:], steer[0], steer[1],
+        nominal[0], nominal[1], limit, flat_tolerance, iterations)
+    return SteerCompensation((steer0, steer1), iterations, True, offset, residual, True)
 
 
 def compensated_steer(geometry, roll, pitch, front_roll, steer_nominal, *, tolerance=1e-10,
@@ -508,7 +333,7 @@ def compensated_steer_batch(geometry, roll, pitch, front_roll, steer_nominal, *,
     active = np.ones(shape, dtype=bool)
     failed = np.zeros(shape, dtype=bool)
     with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
-        evaluated = _error_terms(state, steer, nominal_pair, flat_tolerance, _NUMPY_OPS)
+        evaluated = error_terms(state, steer, nominal_pair, flat_tolerance, _NUMPY_OPS)
         for _ in range(max_iterations + 1):
             error, offset, terms = evaluated
             residual = np.maximum(np.abs(error[0]), np.abs(error[1]))
@@ -516,9 +341,9 @@ def compensated_steer_batch(geometry, roll, pitch, front_roll, steer_nominal, *,
             updating = active & (iterations < max_iterations)
             if not updating.any():
                 break
-            det, step0, step1 = _newton_step(error, _jacobian(state, terms))
-            singular = updating & ~((np.abs(det) > _SINGULAR_DETERMINANT)
-                                    & (_shortest_length2_array(terms) > _DEGENERATE_LENGTH2)
+            det, step0, step1 = newton_step(error, jacobian(state, terms))
+            singular = updating & ~((np.abs(det) > SINGULAR_DETERMINANT)
+                                    & (_shortest_length2_array(terms) > DEGENERATE_LENGTH2)
                                     & np.isfinite(step0 + step1))
             failed |= singular
             active &= ~singular
@@ -531,9 +356,9 @@ def compensated_steer_batch(geometry, roll, pitch, front_roll, steer_nominal, *,
                 np.where(updating, step1 * shrink, 0.0)
             merit = error[0] * error[0] + error[1] * error[1]
             searching = updating.copy()
-            for _ in range(_MAX_HALVINGS + 1):
+            for _ in range(MAX_HALVINGS + 1):
                 trial = [steer[0] - step0, steer[1] - step1]
-                evaluated = _error_terms(state, trial, nominal_pair, flat_tolerance, _NUMPY_OPS)
+                evaluated = error_terms(state, trial, nominal_pair, flat_tolerance, _NUMPY_OPS)
                 trial_error = evaluated[0]
                 searching &= ~(trial_error[0] * trial_error[0]
                                + trial_error[1] * trial_error[1] < merit)

@@ -1,12 +1,16 @@
 """Alg. 1 (Eqs. 9-10): compensated steer by Newton's method with the analytic Jacobian."""
 
+import math
+
 import numpy as np
 import pytest
 
+from duaxel_control import steer_kernels
 from duaxel_control.geometry import Geometry
-from duaxel_control.kinematics import contact_points
+from duaxel_control.kinematics import contact_points, tilt_rows
 from duaxel_control.steer_compensation import (compensated_steer, compensated_steer_batch,
-                                               steer_error_and_jacobian, steer_error_literal)
+                                               newton_steer, steer_error_and_jacobian,
+                                               steer_error_literal)
 
 GEOMETRY = Geometry(wheelbase=1.2, wheel_separation=1.0, wheel_radius=0.25, axle_drop=0.15)
 
@@ -194,3 +198,42 @@ def test_heading_offset_is_the_ground_heading_from_the_body_yaw():
     p = contact_points(GEOMETRY, 0.0, 0.0, 0.0, *result.steer, -0.15)
     angles = [np.arctan2(v[1], v[0]) for v in (p[2] - p[0], p[3] - p[1])]
     assert min(angles) < result.heading_offset < max(angles) < 0
+
+
+def kernel_state(roll, pitch, front_roll):
+    """``steer_kernels``' 14 floats of a state (the tilt's rows, d/2, b + r, L, cos/sin Phi_f)."""
+    tilt = tilt_rows(roll, pitch, math.cos, math.sin)
+    return (*tilt[0], *tilt[1], *tilt[2], GEOMETRY.wheel_separation / 2, GEOMETRY.contact_drop,
+            GEOMETRY.wheelbase, math.cos(front_roll), math.sin(front_roll))
+
+
+@pytest.mark.parametrize('seed', range(5))
+def test_the_compiled_solves_give_the_floats_of_their_python_source(seed):
+    # Alg. 1's one-state solves run as machine code (duaxel_control.compiled): the same
+    # functions run by the interpreter must give the same floats, to the bit (repr tells -0.0
+    # from 0.0), over the envelope: converged, cut short, and held at the steer limit.
+    rng = np.random.default_rng(seed)
+    solve, bounded = steer_kernels.newton_solve, steer_kernels.bounded_solve
+    held = cut_short = 0
+    for _ in range(300):
+        state = kernel_state(*rng.uniform(-0.6, 0.6, 3).tolist())
+        limit = float(rng.choice([0.785, 0.5, math.inf]))
+        nominal = rng.uniform(-0.785, 0.785, 2).tolist()
+        start = (np.array(nominal) + rng.uniform(-0.2, 0.2, 2)).tolist()
+        settings = (1e-10, float(rng.choice([1, 2, 10])), 0.5, 1e-3, limit)
+        arguments = (*state, *nominal, *start, *settings)
+        result = solve(*arguments)
+        assert repr(result) == repr(solve.py_func(*arguments))
+        held += result[6]
+        cut_short += not result[3]
+        # Projected Gauss-Newton from anywhere in and around the box.
+        steer = rng.uniform(-1.2, 1.2, 2).tolist()
+        arguments = (*state, *steer, *nominal, min(limit, 0.785), 1e-3, 0)
+        assert repr(bounded(*arguments)) == repr(bounded.py_func(*arguments))
+    assert held > 10 and cut_short > 10
+
+
+def test_the_compiled_solve_raises_as_math_cos_on_an_infinite_start():
+    with pytest.raises(ValueError, match='math domain error'):
+        newton_steer(GEOMETRY, tilt_rows(0.0, 0.0, math.cos, math.sin), 0.0, (0.0, 0.0),
+                     initial=(math.inf, 0.0))
