@@ -88,6 +88,8 @@ case "$cmd" in
     for arg in "$@"; do
       case "$arg" in -n|-n*|--numprocesses*|no:xdist) parallel=() ;; esac
     done
+    # The compiled kernels first, once: the workers would otherwise each compile them.
+    "$VENV/bin/python" -c 'import duaxel_control.controller_runtime'
     exec "$VENV/bin/python" -m pytest "${parallel[@]}" "$@" ;;
   bench)
     ensure_venv; ros_env

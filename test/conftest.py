@@ -53,6 +53,8 @@ import pytest  # noqa: E402  (after the environment, which must come first)
 WATCHDOG_DEFAULT_S = 240.0
 #: Wall seconds the session's own ROS teardown may take.
 SESSION_TEARDOWN_S = 60.0
+#: Imports every module with compiled kernels (they compile, or load from the cache, on import).
+WARM_KERNELS = 'import duaxel_control.controller_runtime'
 #: Wall seconds the colcon build of the install space may take (within one test's watchdog).
 BUILD_TIMEOUT_S = 180.0
 ROOT = Path(__file__).resolve().parents[1]
@@ -172,6 +174,13 @@ def install_prefix(tmp_path_factory):
             done = subprocess.run(command, check=False, capture_output=True, text=True,
                                   timeout=BUILD_TIMEOUT_S, cwd=base)
             assert done.returncode == 0, done.stdout + done.stderr
+            # Compile the installed copy's kernels once, before the nodes started from it
+            # would each compile them (numba caches them beside the installed sources).
+            site = next((base / 'install' / PACKAGE / 'lib').glob('python3*/site-packages'))
+            warm = subprocess.run([sys.executable, '-c', WARM_KERNELS], check=False,
+                                  capture_output=True, text=True, timeout=BUILD_TIMEOUT_S,
+                                  env=dict(os.environ, PYTHONPATH=str(site)))
+            assert warm.returncode == 0, warm.stdout + warm.stderr
             done_marker.write_text(done.stdout + done.stderr, encoding='utf-8')
     return base / 'install' / PACKAGE
 
