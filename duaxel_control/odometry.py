@@ -66,7 +66,8 @@ both Axels, flat-ground exact arc integration, the same ``update`` signature.
 The parts have modules of their own, their public names importable from here:
 :mod:`~duaxel_control.odometry_constraints` (step 1's rows), :mod:`~duaxel_control.
 odometry_config` (the noise model), :mod:`~duaxel_control.planar_odometry` (the estimate, what
-both odometries keep, the baseline).
+both odometries keep, the baseline); steps 2-5's arithmetic is compiled in
+:mod:`~duaxel_control.odometry_solve`.
 """
 
 import math
