@@ -11,7 +11,15 @@
    given as a ratio to the plant alone.
 3. The experiment's closed loop: the same, recording every topic into a ROS 2 bag (MCAP), as
    each experiment run does; given as a ratio to the closed loop without recording.
-4. Path following on ``--follow-scenario`` (a waypoint course): plant alone, plant + controller
+4. The floor of any controller over rclpy (:func:`run_message_floor`): the same lockstep
+   loop with nodes that compute nothing: the plant steps and reads its joints and base
+   state from pybullet (no sensor model), publishes ``joint_states``, ``imu`` and ``/clock``
+   as messages, a teleop node ``cmd_vel``, and a node on the simulated clock answers each
+   period with a fixed wheel command, an ``odom`` and a ``heading_offset``: the messages of
+   a period of the real loop, taken by the same executor. Its cost over the plant alone's is
+   the least a controller node of this interface can reach on this machine; the goal's
+   budget less that floor is what the sensor model and the controller may spend.
+5. Path following on ``--follow-scenario`` (a waypoint course): plant alone, plant + controller
    (teleop twist) and plant + controller + ``duaxel_path_follower`` (the ``follow-on`` mode's
    loop: the 10 s standstill, then the follower's cmd_vel at its own rate), no recording, the
    same simulated time each; the follower loop's cost as ratios to the other two, and where its
@@ -251,6 +259,133 @@ def run_closed_loop(scenario='ramp_right', sim_seconds=60.0, physics_rate=240.0,
     }
 
 
+def run_message_floor(scenario='ramp_right', sim_seconds=60.0, physics_rate=240.0,
+                      control_rate=50.0):
+    """The closed loop's messages and physics with nodes that compute nothing; a dict.
+
+    Keys: ``floor_rtf``, ``floor_wall_s``, ``floor_ms_per_period``, ``floor_physics_ms_per_period``
+    (the plant's physics steps and its pybullet reads) and ``floor_messages_ms_per_period``
+    (the rest: building, publishing, taking and dispatching the period's seven messages).
+    """
+    import rclpy
+    from geometry_msgs.msg import Twist
+    from nav_msgs.msg import Odometry
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Imu, JointState
+    from std_msgs.msg import Float64, Float64MultiArray
+
+    from duaxel_control.interface import COMMAND_TOPIC, HEADING_OFFSET_TOPIC
+    from duaxel_control.sim.closed_loop import _events_executor
+    from duaxel_control.sim.lockstep import period_steps
+
+    spec = load_scenario(scenario_path(scenario))
+    plant = DuAxelPlant(spec, physics_rate=physics_rate)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    nodes = []
+
+    def node(name, sim_time=False):
+        nodes.append(rclpy.create_node(
+            name, context=context, start_parameter_services=False, parameter_overrides=[
+                Parameter('start_type_description_service', value=False),
+                Parameter('use_sim_time', value=sim_time)]))
+        return nodes[-1]
+
+    executor = None
+    try:
+        sim, controller, teleop = node('floor_sim'), node('floor_controller', True), node(
+            'floor_teleop')
+        received = {'joint_states': 0, 'imu': 0, 'cmd_vel': 0, 'command': 0}
+
+        def count(key):
+            def on_message(_msg):
+                received[key] += 1
+            return on_message
+
+        wheel_speed = spec.drive.linear / plant.geometry.wheel_radius
+        joints_pub = sim.create_publisher(JointState, 'joint_states', 10)
+        imu_pub = sim.create_publisher(Imu, 'imu', 10)
+        clock_pub = sim.create_publisher(Clock, '/clock', 10)
+
+        def on_command(msg):
+            received['command'] += 1
+            plant.set_wheel_commands(msg.data)
+        sim.create_subscription(Float64MultiArray, COMMAND_TOPIC, on_command, 10)
+        twist_pub = teleop.create_publisher(Twist, 'cmd_vel', 10)
+        for msg_type, topic in ((JointState, 'joint_states'), (Imu, 'imu'), (Twist, 'cmd_vel')):
+            controller.create_subscription(msg_type, topic, count(topic), 10)
+        command_pub = controller.create_publisher(Float64MultiArray, COMMAND_TOPIC, 10)
+        odom_pub = controller.create_publisher(Odometry, 'odom', 10)
+        offset_pub = controller.create_publisher(Float64, HEADING_OFFSET_TOPIC, 10)
+        command, odom, offset = Float64MultiArray(data=[wheel_speed] * 4), Odometry(), Float64()
+
+        def control():
+            command_pub.publish(command)
+            odom_pub.publish(odom)
+            offset_pub.publish(offset)
+        controller.create_timer(1.0 / control_rate, control, clock=controller.get_clock())
+        executor = _events_executor(context)
+        for each in nodes:
+            executor.add_node(each)
+
+        def spin_until(done, what):
+            deadline = time.monotonic() + 10.0
+            while not done():
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f'message floor stalled waiting for {what}')
+                executor.spin_once(timeout_sec=0.05)
+
+        spin_until(lambda: min(joints_pub.get_subscription_count(),
+                               imu_pub.get_subscription_count(),
+                               twist_pub.get_subscription_count(),
+                               command_pub.get_subscription_count(),
+                               clock_pub.get_subscription_count()) >= 1, 'discovery')
+        joints, imu, twist, clock = JointState(), Imu(), Twist(), Clock()
+        twist.linear.x, twist.angular.z = float(spec.drive.linear), float(spec.drive.angular)
+        periods = round(sim_seconds * control_rate)
+        physics = 0.0
+        start = time.perf_counter()
+        for k in range(periods):
+            tick = time.perf_counter()
+            plant.step(period_steps(k, physics_rate, control_rate))
+            names, positions, velocities = plant.joint_state()
+            pose = plant.base_pose()
+            physics += time.perf_counter() - tick
+            stamp_ns = round(plant.time * 1e9)
+            clock.clock.sec, clock.clock.nanosec = divmod(stamp_ns, 1_000_000_000)
+            joints.header.stamp = imu.header.stamp = clock.clock
+            joints.name, joints.position, joints.velocity = names, positions.tolist(), \
+                velocities.tolist()
+            o = imu.orientation
+            o.x, o.y, o.z, o.w = map(float, pose.orientation_xyzw)
+            a = imu.angular_velocity
+            a.x, a.y, a.z = map(float, pose.angular_velocity)
+            before = dict(received)
+            twist_pub.publish(twist)
+            joints_pub.publish(joints)
+            imu_pub.publish(imu)
+            spin_until(lambda: all(received[key] > before[key]
+                                   for key in ('joint_states', 'imu', 'cmd_vel')), 'the inputs')
+            clock_pub.publish(clock)
+            spin_until(lambda: received['command'] > before['command'], 'the command')
+        wall = time.perf_counter() - start
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        for each in reversed(nodes):
+            each.destroy_node()
+        rclpy.try_shutdown(context=context)
+        plant.close()
+    return {
+        'floor_rtf': periods / control_rate / wall,
+        'floor_wall_s': wall,
+        'floor_ms_per_period': wall / periods * 1e3,
+        'floor_physics_ms_per_period': physics / periods * 1e3,
+        'floor_messages_ms_per_period': (wall - physics) / periods * 1e3,
+    }
+
+
 def run_follow(scenario='rough_course', sim_seconds=60.0, physics_rate=240.0):
     """Plant alone, plant + controller, plant + controller + follower on one waypoint course.
 
@@ -295,6 +430,9 @@ def main():
     figures = run_plant_alone(args.scenario, args.seconds, args.rate)
     figures.update(run_closed_loop(args.scenario, args.seconds, args.rate))
     figures['closed_loop_vs_plant_alone'] = figures['plant_rtf'] / figures['closed_loop_rtf']
+    figures.update(run_message_floor(args.scenario, args.seconds, args.rate,
+                                     figures['control_rate']))
+    figures['floor_vs_plant_alone'] = figures['plant_rtf'] / figures['floor_rtf']
     figures.update(run_recorded(args.scenario, args.seconds, args.rate))
     figures['recorded_vs_closed_loop'] = figures['closed_loop_rtf'] / figures['recorded_rtf']
     figures.update(run_follow(args.follow_scenario, args.seconds, args.rate))
@@ -315,6 +453,15 @@ def main():
           f" wall -> real-time factor {figures['closed_loop_rtf']:.1f} (median period "
           f"{figures['period_wall_ms_median']:.2f} ms, p99 {figures['period_wall_ms_p99']:.2f} ms;"
           f" {figures['closed_loop_vs_plant_alone']:.1f}x the plant-alone cost)")
+    plant_ms = 1e3 / figures['control_rate'] / figures['plant_rtf']
+    print(f"message floor : nodes that compute nothing, the same messages and physics: "
+          f"{figures['floor_ms_per_period']:.2f} ms a period (physics and pybullet reads "
+          f"{figures['floor_physics_ms_per_period']:.2f}, messages "
+          f"{figures['floor_messages_ms_per_period']:.2f}) -> "
+          f"{figures['floor_vs_plant_alone']:.1f}x the plant-alone cost; 3x leaves "
+          f"{3 * plant_ms - figures['floor_ms_per_period']:.2f} ms a period for the sensor "
+          f"model and the controller (the loop spends "
+          f"{figures['period_wall_ms_median'] - figures['floor_ms_per_period']:.2f} ms)")
     print(f"experiment run: recording every topic into a bag ({figures['bag_messages']} messages, "
           f"{figures['bag_mb']:.1f} MB) -> real-time factor {figures['recorded_rtf']:.1f}, setup "
           f"included ({figures['recorded_vs_closed_loop']:.2f}x the closed-loop cost)")

@@ -132,12 +132,26 @@ def test_same_seed_same_run():
 def test_a_missing_node_raises_loop_stalled_naming_the_wait():
     with loop(stall_timeout=0.5) as closed_loop:
         drive(closed_loop, 2)
-        # The controller leaves the executor: its callbacks no longer run.
+        # The controller leaves the executor: its timers and callbacks no longer run. The
+        # loop still hands it its inputs (it takes them as the controller's poll timer would),
+        # but no control step answers the clock.
         closed_loop.executor.remove_node(closed_loop.controller)
         # The events executor may still run a timer callback of the removed node queued
         # before the removal (the controller's input poll, every 2 ms): let it run now.
         closed_loop.flush()
-        with pytest.raises(LoopStalled, match='controller to receive'):
+        with pytest.raises(LoopStalled, match='wheel command of this control step'):
+            closed_loop.run_period(0.1, 0.0)
+
+
+@pytest.mark.sim
+def test_a_controller_that_takes_no_input_stalls_the_loop_at_the_inputs(monkeypatch):
+    with loop(stall_timeout=0.5) as closed_loop:
+        drive(closed_loop, 2)
+        # Its subscriptions take nothing (for its poll timer and the loop's own poll alike):
+        # the loop waits for the inputs and says so.
+        for subscription in closed_loop.controller.polled_subscriptions:
+            monkeypatch.setattr(subscription, 'take', lambda: None)
+        with pytest.raises(LoopStalled, match='controller to receive cmd_vel, joint_states'):
             closed_loop.run_period(0.1, 0.0)
 
 

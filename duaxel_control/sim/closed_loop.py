@@ -219,13 +219,24 @@ class ClosedLoop:
         """Messages the recorder has received on ``topic`` (0 when not recording)."""
         return self.message_counts.get(topic, 0)
 
-    def _spin_until(self, done, what):
+    def _spin_until(self, done, what, poll=None):
+        """Spin until ``done()``; with ``poll``, call it between spins that do not wait.
+
+        ``poll`` takes messages the executor does not see (a node's own polled
+        subscriptions), so their arrival wakes nobody: the loop spins without blocking and
+        polls until they are in.
+        """
         deadline = time.monotonic() + self.stall_timeout
-        while not done():
+        timeout = 0.05 if poll is None else 0.0
+        while True:
+            if poll is not None:
+                poll()
+            if done():
+                return
             if time.monotonic() > deadline:
                 raise LoopStalled(f'closed loop stalled waiting for {what} '
                                   f'(control period {self._period})')
-            self.executor.spin_once(timeout_sec=0.05)
+            self.executor.spin_once(timeout_sec=timeout)
 
     def _wait_for_discovery(self):
         ctl, sim = self.controller, self.sim
@@ -311,7 +322,10 @@ class ClosedLoop:
                         (not joints_sent or stamp in self.joint_states)
                         and (not imu_sent or stamp in self.imu)
                         and (not twist_sent or self._received(cmd_topic) > recorded[cmd_topic]))))
-        self._spin_until(inputs_seen, 'the controller to receive cmd_vel, joint_states and imu')
+        # The controller takes its inputs on a wall-clock poll timer (every 2 ms); the loop
+        # takes them as that timer would, as soon as they arrive, instead of waiting for it.
+        self._spin_until(inputs_seen, 'the controller to receive cmd_vel, joint_states and imu',
+                         poll=ctl.poll_inputs)
         received = sim.commands_received + sim.commands_rejected
         steps = ctl.steps
         odom_before = ctl.odometry_state    # replaced when the step publishes odom
