@@ -77,6 +77,20 @@ def test_bag_messages_are_the_runs_messages_on_the_simulated_clock(recorded):
         assert reader.duration <= (PERIODS / 50.0) * 1e9
 
 
+def test_a_followed_run_has_its_plan_in_the_bag(tmp_path):
+    # The plan is sent while the loop is built, before the bag writer listens: the bag still
+    # has it, once, at the start, and every message the run counted (as a rosbag of the
+    # follower's session would have it).
+    bag = tmp_path / 'rough_course_follow_on'
+    record = run_scenario(scenario_path('rough_course'), 'follow-on', duration=0.2, bag=bag)
+    with Reader(bag) as reader:
+        topics = {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
+        first = next(iter(reader.messages()))
+    assert topics['/plan'] == ('nav_msgs/msg/Path', 1)
+    assert {t: n for t, (_, n) in topics.items()} == record['message_counts']
+    assert first[0].topic == '/plan' and first[1] == 0
+
+
 def test_experiment_command_prints_where_the_bags_went(tmp_path, capsys):
     assert main(['--scenario', 'flat', '--output', str(tmp_path), '--quiet', '--no-plots',
                  '--modes', 'on', '--duration', '1']) == 0

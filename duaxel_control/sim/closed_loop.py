@@ -129,9 +129,10 @@ class ClosedLoop:
         self.odom = {}
         #: Recorded topics, ``{resolved name: message class}``, and messages received of each.
         self.recorded_topics, self.message_counts = {}, {}
-        #: Called as ``on_message(topic, receive_time_ns, cdr_bytes)`` for every recorded
-        #: message (receive time on the simulated clock), e.g. a bag writer; ``None`` = nobody.
-        self.on_message = None
+        self._on_message = None
+        # Messages recorded before anyone listens (the plan, sent while the loop is built):
+        # kept for the first on_message, so a bag has them too.
+        self._early_messages = []
         if self.record:
             self._record_every_topic()
         self.executor = _events_executor(ctx)
@@ -166,8 +167,12 @@ class ClosedLoop:
             pose.pose.orientation.w = 1.0
             msg.poses.append(pose)
         before = self.follower.plans_received
+        recorded = self._received(self._plan_pub.topic_name)
         self._plan_pub.publish(msg)
         self._spin_until(lambda: self.follower.plans_received > before, 'the follower on plan')
+        if self.record:
+            self._spin_until(lambda: self._received(self._plan_pub.topic_name) > recorded,
+                             'the recorder on plan')
         if self.follower.follower.path is None:
             reason = self.follower.follower.step((0.0, 0.0, 0.0), 0.0).message
             raise ValueError(f'{self.scenario.name}: the path follower refused the scenario '
@@ -197,13 +202,34 @@ class ClosedLoop:
                 msg_type, topic, self._recorder(topic, msg_type, keeper),
                 publisher.qos_profile, raw=True)
 
+    @property
+    def on_message(self):
+        """Called as ``on_message(topic, receive_time_ns, cdr_bytes)`` for every recorded message.
+
+        The receive time is on the simulated clock; e.g. a bag writer. ``None`` = nobody. The
+        first callable set is handed the messages recorded before it (the ``plan`` a loop with
+        a follower sends while it is built), so it sees every message ``message_counts``
+        counts; later, messages that arrive while it is ``None`` are counted, not kept.
+        """
+        return self._on_message
+
+    @on_message.setter
+    def on_message(self, callback):
+        self._on_message = callback
+        if callback is not None and self._early_messages is not None:
+            early, self._early_messages = self._early_messages, None
+            for message in early:
+                callback(*message)
+
     def _recorder(self, topic, msg_type, keep):
         def on_raw(data):
             self.message_counts[topic] += 1
             if keep is not None:
                 keep(deserialize_message(data, msg_type))
-            if self.on_message is not None:
-                self.on_message(topic, self.sim.sim_time_ns(), data)
+            if self._on_message is not None:
+                self._on_message(topic, self.sim.sim_time_ns(), data)
+            elif self._early_messages is not None:
+                self._early_messages.append((topic, self.sim.sim_time_ns(), data))
         return on_raw
 
     def _keep_joints(self, msg):
@@ -317,15 +343,17 @@ class ClosedLoop:
             stamps = ctl.latest_input_stamps()
             return ((not joints_sent or stamps['joint_states'] == stamp)
                     and (not imu_sent or stamps['imu'] == stamp)
-                    and (not twist_sent or ctl.input_counts()['cmd_vel'] > before)
-                    and (not record or (
-                        (not joints_sent or stamp in self.joint_states)
-                        and (not imu_sent or stamp in self.imu)
-                        and (not twist_sent or self._received(cmd_topic) > recorded[cmd_topic]))))
+                    and (not twist_sent or ctl.input_counts()['cmd_vel'] > before))
         # The controller takes its inputs on a wall-clock poll timer (every 2 ms); the loop
         # takes them as that timer would, as soon as they arrive, instead of waiting for it.
         self._spin_until(inputs_seen, 'the controller to receive cmd_vel, joint_states and imu',
                          poll=ctl.poll_inputs)
+        if record:
+            self._spin_until(lambda: ((not joints_sent or stamp in self.joint_states)
+                                      and (not imu_sent or stamp in self.imu)
+                                      and (not twist_sent or self._received(cmd_topic)
+                                           > recorded[cmd_topic])),
+                             'the recorder to receive cmd_vel, joint_states and imu')
         received = sim.commands_received + sim.commands_rejected
         steps = ctl.steps
         odom_before = ctl.odometry_state    # replaced when the step publishes odom
