@@ -15,6 +15,11 @@ Run with ``scripts/run.sh bench controller`` (sets the loopback-only ROS environ
    with the controller's subscriptions and publications, publishing constant messages at the
    same rates, fed the same way.
 
+The controller is measured as it runs on a rover: the probe first feeds it still wheels and a
+resting IMU through its start-up gyro calibration (about 10 s; it holds the wheels meanwhile),
+and only once it commands the wheels drives them and starts the measurement (a held controller
+skips the control law and would measure less than a driving one).
+
 The goals (``bench_goals``): added latency <= 1.2x the relay's round trip, 500 of 500 steps a
 second (within 0.5 %), CPU at 50 Hz <= 1.5x the minimal node's.
 
@@ -23,6 +28,7 @@ The last line of output is one JSON object with the figures.
 
 import argparse
 import json
+import math
 import os
 import signal
 import statistics
@@ -38,6 +44,8 @@ GOALS = [
     Goal('cpu_ratio_50_hz', '<=', 1.5, 'CPU at 50 Hz vs a minimal node, same topics', 'x'),
 ]
 
+#: The wheels' speed while the probe drives (rad/s): 0.04 m/s on the default radius.
+WHEEL_SPEED = 0.4
 JOINTS = ['rear_steer_joint', 'front_steer_joint', 'front_roll_joint', 'rear_left_wheel_joint',
           'rear_right_wheel_joint', 'front_left_wheel_joint', 'front_right_wheel_joint']
 
@@ -121,7 +129,13 @@ def cpu_seconds(pid):
 
 
 class Probe:
-    """Publishers to one target namespace and a listener on its command topic."""
+    """Publishers to one target namespace and a listener on its command topic.
+
+    It plays a rover: the IMU reads gravity for its tilt, and the wheels stand still (velocity
+    0, positions held) until :meth:`drive` turns them at ``WHEEL_SPEED``, their positions
+    advancing with the time between two ``joint_states``. A controller is measured driving:
+    after its start-up gyro calibration (wheels still), its command no longer zero.
+    """
 
     def __init__(self, node, namespace, command_topic):
         from geometry_msgs.msg import Twist
@@ -133,18 +147,29 @@ class Probe:
         self.cmd = node.create_publisher(Twist, f'{namespace}/cmd_vel', 10)
         self.received = 0
         self.received_at = []
+        self.last_command = ()
         node.create_subscription(Float64MultiArray, f'{namespace}/{command_topic}',
                                  self._on_command, 10)
         self._joint_msg = JointState(name=JOINTS, position=[0.01, -0.01, -0.1, 0, 0, 0, 0],
-                                     velocity=[0.0, 0.0, 0.0, 0.4, 0.4, 0.4, 0.4])
+                                     velocity=[0.0] * 7)
+        self._wheel_speed = 0.0
+        self._joints_at = None
         self._imu_msg = Imu()
         self._imu_msg.orientation.x, self._imu_msg.orientation.w = -0.025, 0.99968
+        roll = 2.0 * math.atan2(-0.025, 0.99968)
+        accel = self._imu_msg.linear_acceleration    # at rest: gravity, in the body frame
+        accel.y, accel.z = 9.81 * math.sin(roll), 9.81 * math.cos(roll)
         self._twist = Twist()
         self._twist.linear.x = 0.1
 
     def _on_command(self, msg):
         self.received += 1
         self.received_at.append(time.perf_counter_ns())
+        self.last_command = tuple(msg.data)
+
+    def drive(self):
+        """From now on the wheels turn (``WHEEL_SPEED``) and their positions advance."""
+        self._wheel_speed = WHEEL_SPEED
 
     def publish_context(self):
         stamp = self.node.get_clock().now().to_msg()
@@ -153,8 +178,35 @@ class Probe:
         self.cmd.publish(self._twist)
 
     def publish_joints(self):
-        self._joint_msg.header.stamp = self.node.get_clock().now().to_msg()
-        self.joints.publish(self._joint_msg)
+        now = self.node.get_clock().now()
+        msg = self._joint_msg
+        if self._joints_at is not None and self._wheel_speed:
+            travel = self._wheel_speed * (now.nanoseconds - self._joints_at) / 1e9
+            msg.position = list(msg.position[:3]) + [q + travel for q in msg.position[3:]]
+        msg.velocity = [0.0, 0.0, 0.0] + [self._wheel_speed] * 4
+        self._joints_at = now.nanoseconds
+        msg.header.stamp = now.to_msg()
+        self.joints.publish(msg)
+
+
+def start_driving(executor, probe, timeout=60.0):
+    """Feed ``probe``'s controller still wheels at 50 Hz until it commands them; then drive.
+
+    The controller holds the wheels (zero command) while it calibrates its gyro on a still
+    rover (10 s by default); its first nonzero command says it runs the control law.
+    """
+    deadline = time.monotonic() + timeout
+    next_feed = time.monotonic()
+    while not any(probe.last_command):
+        if time.monotonic() > deadline:
+            raise RuntimeError(f'the controller on {probe.joints.topic_name} never commanded '
+                               'the wheels (still calibrating its gyro?)')
+        if time.monotonic() >= next_feed:
+            probe.publish_context()
+            probe.publish_joints()
+            next_feed += 0.02
+        executor.spin_once(timeout_sec=0.002)
+    probe.drive()
 
 
 def spin_until(executor, condition, timeout, what):
@@ -228,6 +280,8 @@ def measure_latency(executor, node, pings, block):
                    node.count_publishers('/bench_ctl/wheel_velocity_controller/commands') > 0
                    and node.count_publishers('/bench_relay/commands') > 0, 30, 'discovery')
         samples = {name: [] for name in probes}
+        start_driving(executor, probes['controller'])
+        probes['relay'].drive()
         for _ in range(50):                                    # warm-up, both matched
             for name, probe in probes.items():
                 ping(executor, probe, name == 'controller', timeout=30.0, retry_after=0.2)
@@ -235,6 +289,8 @@ def measure_latency(executor, node, pings, block):
             for name, probe in probes.items():
                 for _ in range(block):
                     samples[name].append(ping(executor, probe, name == 'controller'))
+        if not any(probes['controller'].last_command):
+            raise RuntimeError('the controller stopped commanding the wheels while measured')
         return {name: summary(values) for name, values in samples.items()}
     finally:
         stop(relay)
@@ -272,10 +328,16 @@ def measure_cpu(executor, node, rate, window, minimal=False):
                     probe.publish_joints()
                     next_feed += 0.01                           # 100 Hz sensors
                 executor.spin_once(timeout_sec=0.001)
+        if not minimal:
+            start_driving(executor, probe)
+        else:
+            probe.drive()
         feed_for(2.0)                                           # warm-up
         cpu0, received0, wall0 = cpu_seconds(controller.pid), probe.received, time.monotonic()
         feed_for(window)
         cpu1, received1, wall1 = cpu_seconds(controller.pid), probe.received, time.monotonic()
+        if not minimal and not any(probe.last_command):
+            raise RuntimeError('the controller stopped commanding the wheels while measured')
         node.destroy_subscription(subscription)
         inside = [p for p in published if wall0 <= p[0] <= wall1]
         steps_per_s = ((inside[-1][1] - inside[0][1]) / (inside[-1][0] - inside[0][0])
