@@ -45,7 +45,8 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from duaxel_control.controller_runtime import ControllerRuntime
 from duaxel_control.input_checks import ClockWatch
-from duaxel_control.interface import COMMAND_TOPIC, CONTROLLER_TOPICS, HEADING_OFFSET_TOPIC
+from duaxel_control.interface import (COMMAND_TOPIC, CONTROLLER_TOPICS, HEADING_OFFSET_TOPIC,
+                                      NS_PER_S)
 from duaxel_control.node_exit import node_usage, wants_help
 from duaxel_control.node_runner import run_until_stopped
 from duaxel_control.odometry_publisher import OdometryPublisher
@@ -207,9 +208,12 @@ class DuAxelControllerNode(Node):
         self._diagnostics_timer = self.create_timer(1.0 / node.diagnostics_rate,
                                                     self.publish_diagnostics)
         self._terrain = TerrainPublisher(self, node)
-        if node.terrain_publish_rate > 0.0:
-            self._terrain_timer = self.create_timer(1.0 / node.terrain_publish_rate,
-                                                    self.publish_terrain)
+        # The terrain goes out after the command of a step where it is due (not on a timer of
+        # its own, which could fire before or after a step at the same clock time: what it
+        # shows would then depend on which came first).
+        self._terrain_period_ns = (round(NS_PER_S / node.terrain_publish_rate)
+                                   if node.terrain_publish_rate > 0.0 else 0)
+        self._terrain_due_ns = self._terrain_period_ns
         self._wall_timer = self.create_timer(WALL_CHECK_PERIOD, self.check_clock_and_graph,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'controlling at {rate:g} Hz ({node.control_trigger}), '
@@ -492,10 +496,28 @@ class DuAxelControllerNode(Node):
             except Exception as error:  # noqa: BLE001 - a crash here would stop the rover
                 output = self.runtime.fail(error)
             self._publish(output)
-            return output.result
         finally:
             self.last_step_duration = time.perf_counter() - start
             self._step_duration_max = max(self._step_duration_max, self.last_step_duration)
+        # After the step's duration: the terrain's markers are for people, not the command.
+        if self._terrain_period_ns and self._terrain_due(now_ns):
+            self.publish_terrain()
+        return output.result
+
+    def _terrain_due(self, now_ns):
+        """Whether the terrain goes out at the step at ``now_ns`` (and when it is due next).
+
+        At the first step at or after each multiple of ``1 / terrain_publish_rate`` on the node
+        clock; a clock sent back starts the count afresh.
+        """
+        period, due = self._terrain_period_ns, self._terrain_due_ns
+        if now_ns < due - period:
+            due = (now_ns // period + 1) * period
+        if now_ns < due:
+            self._terrain_due_ns = due
+            return False
+        self._terrain_due_ns = (now_ns // period + 1) * period
+        return True
 
     def _publish(self, output):
         """Put one step's outputs on the wire: command, odom, heading offset; then the status."""
@@ -514,10 +536,12 @@ class DuAxelControllerNode(Node):
         self._set_status(output.level, output.message)
 
     def publish_terrain(self):
-        """Publish the terrain model (the terrain timer calls this; nothing before a pose)."""
+        """Publish the terrain model (a step where it is due calls this; nothing before a pose)."""
         state = self.runtime.odometry_state
         if state is not None:
-            self._terrain.publish(self.get_clock().now().to_msg(), self.runtime.terrain, state)
+            # Stamped with the step whose state it shows, as odom is.
+            self._terrain.publish(Time(nanoseconds=self.runtime.last_step_ns).to_msg(),
+                                  self.runtime.terrain, state)
 
     def _set_status(self, level, message):
         """Set the status; log it when its level or wording changes (throttled)."""

@@ -8,7 +8,8 @@
   height, and each wheel's fitted slope as a short segment at its contact (namespaces
   ``ground`` and ``slopes``).
 
-Both go out at ``terrain_publish_rate`` (a timer of the node, on its clock). The model itself
+Both go out at ``terrain_publish_rate`` (after the command of a step where they are due, on
+the node clock, stamped with that step's time). The model itself
 (:class:`~duaxel_control.terrain_model.TerrainModel`) is the runtime's; this class only
 converts.
 """

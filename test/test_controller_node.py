@@ -24,6 +24,7 @@ from duaxel_control.controller import DuAxelController, RoverState
 from duaxel_control.controller_node import CLOCK_WARN_AFTER, DuAxelControllerNode, STATUS_NAME
 from duaxel_control.geometry import Geometry
 from duaxel_control.parameters import CONTROLLER, ParameterError
+from duaxel_control.ros_conversions import stamp_to_ns
 
 GEOMETRY = Geometry(1.2, 1.0, 0.25, 0.15)
 # The limiters at the top of their ranges: one step reaches any command of these tests.
@@ -742,7 +743,13 @@ def test_the_terrain_model_goes_out_as_a_point_cloud_and_markers_in_odom(rig_fac
     assert (ribbon.ns, slopes.ns) == ('ground', 'slopes')
     assert ribbon.header.frame_id == 'odom' and len(ribbon.points) % 3 == 0
     assert len(slopes.points) == 8
-    assert len(clouds) < 20        # 10 Hz over 1 s of simulated time, not every step
+    # 10 Hz over 1 s of simulated time, not every step: the step at each multiple of 0.1 s,
+    # stamped with that step's time (the state it shows, as odom), as are the markers.
+    stamps = [stamp_to_ns(c.header.stamp) for c in clouds]
+    assert 9 <= len(clouds) <= 11
+    assert all(b - a == 100_000_000 for a, b in zip(stamps, stamps[1:])), stamps
+    assert stamps[-1] <= round(rig.t * 1e9) and stamps[-1] % 20_000_000 == 0
+    assert [stamp_to_ns(s.markers[0].header.stamp) for s in surfaces] == stamps
 
 
 def test_odom_heading_ignores_the_imu_yaw(rig_factory):
