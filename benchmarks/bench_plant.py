@@ -276,7 +276,7 @@ def run_message_floor(scenario='ramp_right', sim_seconds=60.0, physics_rate=240.
     from std_msgs.msg import Float64, Float64MultiArray
 
     from duaxel_control.interface import COMMAND_TOPIC, HEADING_OFFSET_TOPIC
-    from duaxel_control.sim.closed_loop import _events_executor
+    from duaxel_control.sim.closed_loop import events_executor
     from duaxel_control.sim.lockstep import period_steps
 
     spec = load_scenario(scenario_path(scenario))
@@ -325,7 +325,7 @@ def run_message_floor(scenario='ramp_right', sim_seconds=60.0, physics_rate=240.
             odom_pub.publish(odom)
             offset_pub.publish(offset)
         controller.create_timer(1.0 / control_rate, control, clock=controller.get_clock())
-        executor = _events_executor(context)
+        executor = events_executor(context)
         for each in nodes:
             executor.add_node(each)
 

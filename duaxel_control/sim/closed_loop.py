@@ -135,7 +135,7 @@ class ClosedLoop:
         self._early_messages = []
         if self.record:
             self._record_every_topic()
-        self.executor = _events_executor(ctx)
+        self.executor = events_executor(ctx)
         for node in self._nodes:
             self.executor.add_node(node)
         self.physics_rate = float(physics_rate)
@@ -427,7 +427,7 @@ def _publisher(node, topic):
     return next(p for p in node.publishers if p.topic_name == topic)
 
 
-def _events_executor(context):
+def events_executor(context):
     """rclpy's EventsExecutor, for far less Python work per spin than SingleThreadedExecutor.
 
     It enables ``faulthandler`` on ``sys.stderr``, which needs a real file descriptor, so a
