@@ -44,7 +44,7 @@ GOALS = [
     Goal('cpu_ratio_50_hz', '<=', 1.5, 'CPU at 50 Hz vs a minimal node, same topics', 'x'),
 ]
 
-#: The wheels' speed while the probe drives (rad/s): 0.04 m/s on the default radius.
+#: The wheels' speed while the probe drives (rad/s): 0.1 m/s on the default 0.25 m radius.
 WHEEL_SPEED = 0.4
 JOINTS = ['rear_steer_joint', 'front_steer_joint', 'front_roll_joint', 'rear_left_wheel_joint',
           'rear_right_wheel_joint', 'front_left_wheel_joint', 'front_right_wheel_joint']
@@ -209,6 +209,12 @@ def start_driving(executor, probe, timeout=60.0):
     probe.drive()
 
 
+def check_driving(probe):
+    """Raise unless the controller's latest command still turns the wheels."""
+    if not any(probe.last_command):
+        raise RuntimeError('the controller stopped commanding the wheels while measured')
+
+
 def spin_until(executor, condition, timeout, what):
     deadline = time.monotonic() + timeout
     while not condition():
@@ -289,8 +295,7 @@ def measure_latency(executor, node, pings, block):
             for name, probe in probes.items():
                 for _ in range(block):
                     samples[name].append(ping(executor, probe, name == 'controller'))
-        if not any(probes['controller'].last_command):
-            raise RuntimeError('the controller stopped commanding the wheels while measured')
+        check_driving(probes['controller'])
         return {name: summary(values) for name, values in samples.items()}
     finally:
         stop(relay)
@@ -336,8 +341,8 @@ def measure_cpu(executor, node, rate, window, minimal=False):
         cpu0, received0, wall0 = cpu_seconds(controller.pid), probe.received, time.monotonic()
         feed_for(window)
         cpu1, received1, wall1 = cpu_seconds(controller.pid), probe.received, time.monotonic()
-        if not minimal and not any(probe.last_command):
-            raise RuntimeError('the controller stopped commanding the wheels while measured')
+        if not minimal:
+            check_driving(probe)
         node.destroy_subscription(subscription)
         inside = [p for p in published if wall0 <= p[0] <= wall1]
         steps_per_s = ((inside[-1][1] - inside[0][1]) / (inside[-1][0] - inside[0][0])
